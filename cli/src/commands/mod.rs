@@ -1,0 +1,30 @@
+//! One module per verb: parse, call one function of `hrc-core`, print.
+
+pub mod ssm;
+
+use std::io::Write;
+
+/// Prints a JSON value on stdout as one line.
+pub fn print_json(value: &serde_json::Value) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    serde_json::to_writer(&mut out, value)?;
+    writeln!(out)?;
+    Ok(())
+}
+
+/// Parses a number that must be finite and >= 0, for clap.
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        Ok(v) => Err(format!("expected a finite number >= 0, got {v}")),
+        Err(_) => Err(format!("expected a number, got {s:?}")),
+    }
+}
+
+/// Parses a number that must be finite and > 0, for clap.
+pub fn positive(s: &str) -> Result<f64, String> {
+    match non_negative(s)? {
+        0.0 => Err("expected a number > 0, got 0".into()),
+        v => Ok(v),
+    }
+}

@@ -1,0 +1,37 @@
+//! How a command's outcome becomes an exit code and a message on stderr.
+
+use std::io;
+use std::process::ExitCode;
+
+/// The input is wrong in a way the user must fix on the command line: exit code 2.
+#[derive(Debug)]
+pub struct UsageError(pub String);
+
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+/// What a command that finished reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    Complete,
+}
+
+pub fn report(result: anyhow::Result<Outcome>) -> ExitCode {
+    match result {
+        Ok(Outcome::Complete) => ExitCode::SUCCESS,
+        Err(e) => {
+            // A reader that went away (`hrc ... | head`) is not an error of ours.
+            if e.downcast_ref::<io::Error>().is_some_and(|io| io.kind() == io::ErrorKind::BrokenPipe) {
+                return ExitCode::SUCCESS;
+            }
+            let usage = e.downcast_ref::<UsageError>().is_some();
+            eprintln!("hrc: {}{e:#}", if usage { "usage: " } else { "error: " });
+            ExitCode::from(if usage { 2 } else { 1 })
+        }
+    }
+}

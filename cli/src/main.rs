@@ -1,0 +1,38 @@
+//! The `hrc` binary: argument parsing and printing over `hrc-core`.
+//!
+//! Exit codes: 0 success, 1 error, 2 usage error, 3 finished but with data gaps.
+
+#![cfg_attr(not(test), warn(clippy::unwrap_used))]
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+mod exit;
+
+/// Replay human-robot collaboration sessions through a safety-aware control stack.
+///
+/// hrc implements the architecture of Pupa et al. (IEEE T-ASE 2025): a safety layer that
+/// turns voxel maps into the ISO/TS 15066 speed bound, a scheduling layer that assigns tasks
+/// to the human and the robot, and an execution layer that plans and scales the robot's
+/// motion. Every command that reports figures takes --json.
+#[derive(Debug, Parser)]
+#[command(name = "hrc", version, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    Ssm(commands::ssm::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Ssm(args) => commands::ssm::run(&args),
+    };
+    exit::report(result)
+}

@@ -1,0 +1,18 @@
+//! `hrc-core`: the control stack of Pupa et al. (IEEE T-ASE 2025) as a library.
+//!
+//! The modules follow the paper's blocks so that a reader finds an equation where the paper
+//! puts it:
+//!
+//! - [`safety`]: the safety layer of Sec. V — voxel maps, sensor fusion, the closest
+//!   human/robot pair (Eq. 4), the ISO/TS 15066 speed bound (Eq. 5-15), forbidden zones and the
+//!   watchdog that turns stale or malformed data into a stop.
+//!
+//! The library never prints and never exits the process; time is always an argument, so that a
+//! replay is deterministic and runs as fast as the CPU allows.
+//!
+//! Conventions: SI units everywhere, carried in names (`_m`, `_s`, `_mps`, `_ns`); positions are
+//! in the cell frame (the frame of the voxel map) unless a doc comment says otherwise.
+
+#![cfg_attr(not(test), warn(clippy::unwrap_used))]
+
+pub mod safety;
