@@ -27,12 +27,16 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     Ssm(commands::ssm::Args),
+    Robot(commands::robot::Args),
+    Bench(commands::bench::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Ssm(args) => commands::ssm::run(&args),
+        Command::Robot(args) => commands::robot::run(&args),
+        Command::Bench(args) => commands::bench::run(&args),
     };
     exit::report(result)
 }

@@ -6,6 +6,10 @@
 //! - [`safety`]: the safety layer of Sec. V — voxel maps, sensor fusion, the closest
 //!   human/robot pair (Eq. 4), the ISO/TS 15066 speed bound (Eq. 5-15), forbidden zones and the
 //!   watchdog that turns stale or malformed data into a stop.
+//! - [`robot`]: the arms — UR e-series from DH tables, any serial URDF — their kinematics, and
+//!   the simulated 500 Hz velocity-controlled arm.
+//! - [`scale`]: the trajectory scaler of Alg. 3, which solves Eq. 17 each tick.
+//! - [`bench`]: the seeded workloads behind `hrc bench`.
 //!
 //! The library never prints and never exits the process; time is always an argument, so that a
 //! replay is deterministic and runs as fast as the CPU allows.
@@ -15,4 +19,7 @@
 
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
+pub mod bench;
+pub mod robot;
 pub mod safety;
+pub mod scale;

@@ -1,5 +1,7 @@
 //! One module per verb: parse, call one function of `hrc-core`, print.
 
+pub mod bench;
+pub mod robot;
 pub mod ssm;
 
 use std::io::Write;

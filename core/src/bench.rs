@@ -1,0 +1,142 @@
+//! Measurement harnesses behind `hrc bench`: seeded workloads, timed with the wall clock (the
+//! one place the stack reads it), reported as distributions.
+
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::robot::{RobotModel, SimConfig, SimulatedArm};
+use crate::scale::{Eq17Solver, JointTrajectory, Knot, PathVelocity, SafetyInput, Scaler, ScalerConfig};
+
+/// Median, 99th percentile and maximum of a set of durations, ns.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Percentiles {
+    pub median: f64,
+    pub p95: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl Percentiles {
+    /// Nearest-rank percentiles; zeros for an empty set.
+    pub fn of(samples: &mut [f64]) -> Self {
+        if samples.is_empty() {
+            return Self { median: 0.0, p95: 0.0, p99: 0.0, max: 0.0 };
+        }
+        samples.sort_unstable_by(f64::total_cmp);
+        let at = |q: f64| samples[((q * samples.len() as f64).ceil() as usize).clamp(1, samples.len()) - 1];
+        Self { median: at(0.5), p95: at(0.95), p99: at(0.99), max: samples[samples.len() - 1] }
+    }
+}
+
+/// What `hrc bench scaler` reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScalerBench {
+    pub robot: String,
+    pub ticks: u64,
+    pub speed_points: usize,
+    pub infeasible_ticks: u64,
+    pub tick_ns: Percentiles,
+    pub reference_ticks: u64,
+    pub reference_tick_ns: Percentiles,
+    /// Ticks where fast path and reference disagreed on alpha by more than 1e-7.
+    pub reference_disagreements: u64,
+}
+
+/// A seeded random rest-to-rest move within the joint range, 1 to 4 s long.
+fn random_path(model: &RobotModel, rng: &mut ChaCha8Rng, from: &[f64]) -> PathVelocity {
+    let n = model.dof();
+    let to: Vec<f64> = from
+        .iter()
+        .zip(&model.joints)
+        .map(|(&q, j)| (q + rng.random_range(-1.5..1.5)).clamp(j.limits.lower.max(-3.0), j.limits.upper.min(3.0)))
+        .collect();
+    let duration = rng.random_range(1.0..4.0);
+    let mid: Vec<f64> = from.iter().zip(&to).map(|(a, b)| 0.5 * (a + b)).collect();
+    let v_mid: Vec<f64> = from.iter().zip(&to).map(|(a, b)| 1.875 * (b - a) / duration).collect();
+    let zero = vec![0.0; n];
+    let knots = [
+        Knot { t_s: 0.0, q: from.to_vec(), q_dot: zero.clone(), q_ddot: zero.clone() },
+        Knot { t_s: duration / 2.0, q: mid, q_dot: v_mid, q_ddot: zero.clone() },
+        Knot { t_s: duration, q: to, q_dot: zero.clone(), q_ddot: zero },
+    ];
+    // The knots are finite and strictly timed by construction.
+    PathVelocity::new(JointTrajectory::new(&knots).unwrap_or_else(|e| unreachable!("{e}")))
+}
+
+/// Runs `ticks` ticks of the scaler in closed loop with the simulated arm, on seeded random
+/// moves, with a seeded random safety input (the bound and direction change as maps arrive
+/// at about 15 Hz; stops now and then). Times the whole tick: FK, the modified Jacobians of
+/// every speed point, the filter and Eq. 17. The same workload then runs with the clarabel
+/// reference for `reference_ticks` ticks.
+pub fn scaler(model: &RobotModel, ticks: u64, reference_ticks: u64, seed: u64) -> ScalerBench {
+    let run = |solver: Eq17Solver, count: u64| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let q0: Vec<f64> = model.joints.iter().map(|j| rng.random_range(j.limits.lower.max(-2.0)..j.limits.upper.min(2.0))).collect();
+        let mut arm = SimulatedArm::new(model, &q0, SimConfig::default());
+        let mut sc = Scaler::new(model, random_path(model, &mut rng, &q0), ScalerConfig::default(), solver);
+        let mut input = SafetyInput { v_max_mps: 1.0, n_rh: Vector3::x(), stop: false };
+        let mut times = Vec::with_capacity(count as usize);
+        let mut alphas = Vec::with_capacity(count as usize);
+        let (mut q, mut q_dot) = (vec![0.0; model.dof()], vec![0.0; model.dof()]);
+        let mut relaxed = 0u64;
+        for _ in 0..count {
+            if rng.random_bool(1.0 / 33.0) {
+                input.v_max_mps = if rng.random_bool(0.1) { f64::INFINITY } else { rng.random_range(0.0..1.5) };
+                input.n_rh = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+                input.stop = rng.random_bool(0.02);
+            }
+            q.copy_from_slice(arm.q());
+            q_dot.copy_from_slice(arm.q_dot());
+            let start = Instant::now();
+            let r = sc.tick(&input, &q, &q_dot);
+            times.push(start.elapsed().as_nanos() as f64);
+            alphas.push(r.alpha);
+            relaxed += u64::from(r.accel_relaxed);
+            arm.step(sc.q_dot_cmd());
+            if r.done {
+                sc = Scaler::new(model, random_path(model, &mut rng, arm.q()), ScalerConfig::default(), solver);
+            }
+        }
+        (times, alphas, relaxed, sc.speed_points())
+    };
+    let (mut fast, fast_alpha, relaxed, speed_points) = run(Eq17Solver::Fast, ticks);
+    let (mut reference, ref_alpha, _, _) = run(Eq17Solver::Clarabel, reference_ticks);
+    let reference_disagreements = fast_alpha.iter().zip(&ref_alpha).filter(|(a, b)| (*a - *b).abs() > 1e-7).count() as u64;
+    ScalerBench {
+        robot: model.name.clone(),
+        ticks,
+        speed_points,
+        infeasible_ticks: relaxed,
+        tick_ns: Percentiles::of(&mut fast),
+        reference_ticks,
+        reference_tick_ns: Percentiles::of(&mut reference),
+        reference_disagreements,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::UrModel;
+
+    #[test]
+    fn percentiles_by_hand() {
+        let mut v: Vec<f64> = (1..=100).map(f64::from).collect();
+        let p = Percentiles::of(&mut v);
+        assert_eq!((p.median, p.p95, p.p99, p.max), (50.0, 95.0, 99.0, 100.0));
+    }
+
+    #[test]
+    fn scaler_bench_is_deterministic_but_for_the_clock() {
+        let m = UrModel::Ur10e.model();
+        let a = scaler(&m, 3000, 300, 9);
+        let b = scaler(&m, 3000, 300, 9);
+        assert_eq!((a.infeasible_ticks, a.speed_points), (b.infeasible_ticks, b.speed_points));
+        assert!(a.speed_points >= 20);
+        assert_eq!(a.reference_disagreements, 0);
+    }
+}

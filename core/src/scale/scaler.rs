@@ -1,0 +1,374 @@
+//! Alg. 3: one tick of the trajectory scaler.
+
+use nalgebra::{Point3, Vector3};
+
+use super::{LowPass, PathVelocity, Problem, Row, Solution, solve, solve_reference};
+use crate::robot::{Kinematics, RobotModel};
+
+/// Settings of the scaler.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScalerConfig {
+    /// The robot control period `T`, s (500 Hz: 0.002).
+    pub period_s: f64,
+    /// Cut-off of the low-pass filter on `v_max`, Hz.
+    pub filter_cutoff_hz: f64,
+    /// The value that stands for "no bound" (no human in the map) inside the filter, m/s: far
+    /// above any collaborative robot's speed, and finite so that the filter can smooth the
+    /// return from no bound to a bound.
+    pub v_unlimited_mps: f64,
+}
+
+impl Default for ScalerConfig {
+    fn default() -> Self {
+        Self { period_s: 0.002, filter_cutoff_hz: 10.0, v_unlimited_mps: 10.0 }
+    }
+}
+
+/// Which solver a tick uses for Eq. 17.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Eq17Solver {
+    /// The exact interval intersection (the real-time path).
+    Fast,
+    /// `clarabel` on the same problem (the reference, ~100 times slower).
+    Clarabel,
+}
+
+/// What `receiveSSM()` yields (Alg. 3, line 4), from the safety layer's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyInput {
+    /// m/s; infinite for no bound; NaN is taken as 0.
+    pub v_max_mps: f64,
+    /// Unit vector from robot to human (zero when there is none).
+    pub n_rh: Vector3<f64>,
+    /// Safety-rated stop: `delta_s = 0`.
+    pub stop: bool,
+}
+
+impl From<&crate::safety::SafetyState> for SafetyInput {
+    fn from(s: &crate::safety::SafetyState) -> Self {
+        Self { v_max_mps: s.v_max_mps, n_rh: s.n_rh, stop: s.stop }
+    }
+}
+
+/// One tick's figures, the `/replay/scaling` record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickReport {
+    pub alpha: f64,
+    /// Path parameter after the tick (Eq. 19).
+    pub s: f64,
+    /// The nominal `s_dot` at the tick's `s`.
+    pub s_dot: f64,
+    /// `v_max` after the filter, m/s.
+    pub v_max_mps: f64,
+    /// The robot's speed towards the human, `max_i n_RH . J_i(q) q_dot`, from the measured
+    /// state, m/s (the quantity of the paper's Fig. 13).
+    pub v_rh_mps: f64,
+    /// The same for the command of this tick, `max_i n_RH . J_i(q) q_dot_cmd`, m/s.
+    pub v_rh_cmd_mps: f64,
+    /// The acceleration limits gave way to safety this tick.
+    pub accel_relaxed: bool,
+    /// The path's end has been reached.
+    pub done: bool,
+}
+
+/// Counts over a scaler's life.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ScalerStats {
+    pub ticks: u64,
+    pub accel_relaxed_ticks: u64,
+}
+
+/// The scaler of Alg. 3 for one path. All buffers are sized at construction: a tick allocates
+/// nothing (with the fast solver).
+#[derive(Debug, Clone)]
+pub struct Scaler {
+    model: RobotModel,
+    path: PathVelocity,
+    config: ScalerConfig,
+    solver: Eq17Solver,
+    filter: LowPass,
+    kin: Kinematics,
+    /// Speed points: link and position in the link frame.
+    points: Vec<(usize, Point3<f64>)>,
+    s: f64,
+    q_ref: Vec<f64>,
+    dq_ds: Vec<f64>,
+    q_dot_cmd: Vec<f64>,
+    q_c: Vec<f64>,
+    n_cross_axis: Vec<Vector3<f64>>,
+    row: Vec<f64>,
+    problem: Problem,
+    stats: ScalerStats,
+}
+
+impl Scaler {
+    /// A scaler at the start of `path`, whose width must be `model.dof()`.
+    pub fn new(model: &RobotModel, path: PathVelocity, config: ScalerConfig, solver: Eq17Solver) -> Self {
+        let n = model.dof();
+        assert_eq!(path.trajectory().dof(), n, "path and model must have the same joints");
+        let points: Vec<_> = model.spheres().map(|(link, s)| (link, s.centre_m)).collect();
+        let mut q_c = vec![0.0; n];
+        path.eval(path.s_start(), &mut q_c, &mut []);
+        Self {
+            model: model.clone(),
+            s: path.s_start(),
+            path,
+            config,
+            solver,
+            filter: LowPass::new(config.filter_cutoff_hz, config.period_s),
+            kin: Kinematics::new(model),
+            problem: Problem { hard: Vec::with_capacity(points.len() + 2 * n), accel: Vec::with_capacity(2 * n), delta_s: 1.0 },
+            points,
+            q_ref: vec![0.0; n],
+            dq_ds: vec![0.0; n],
+            q_dot_cmd: vec![0.0; n],
+            q_c,
+            n_cross_axis: vec![Vector3::zeros(); n],
+            row: vec![0.0; n],
+            stats: ScalerStats::default(),
+        }
+    }
+
+    /// Number of speed points of Eq. 17.
+    pub fn speed_points(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn s(&self) -> f64 {
+        self.s
+    }
+
+    pub fn path(&self) -> &PathVelocity {
+        &self.path
+    }
+
+    /// Replaces the path, keeping `s` (a replanned path merged at the current `s` continues
+    /// smoothly, Alg. 2).
+    pub fn set_path(&mut self, path: PathVelocity) {
+        self.path = path;
+    }
+
+    pub fn stats(&self) -> ScalerStats {
+        self.stats
+    }
+
+    /// `q_dot_cmd` of the last tick (Eq. 18).
+    pub fn q_dot_cmd(&self) -> &[f64] {
+        &self.q_dot_cmd
+    }
+
+    /// `q_c = q(s)` after the last tick (Eq. 20), what the planner replans from.
+    pub fn q_c(&self) -> &[f64] {
+        &self.q_c
+    }
+
+    /// The problem of the last tick, for inspection and the reference solver.
+    pub fn problem(&self) -> &Problem {
+        &self.problem
+    }
+
+    /// Alg. 3, lines 4-9, given the safety state and the measured robot state.
+    pub fn tick(&mut self, safety: &SafetyInput, q: &[f64], q_dot: &[f64]) -> TickReport {
+        let t = self.config.period_s;
+        let n = self.model.dof();
+        // Line 5: filter; NaN fails safe to 0, "no bound" is the finite stand-in.
+        let raw = if safety.v_max_mps.is_nan() { 0.0 } else { safety.v_max_mps.min(self.config.v_unlimited_mps) };
+        let v_max = self.filter.apply_min(raw);
+        let s_dot = self.path.s_dot_nominal(self.s);
+        self.path.eval(self.s, &mut self.q_ref, &mut self.dq_ds);
+        // The modified Jacobians at the measured configuration, one n_RH for all points.
+        self.kin.update(&self.model, q);
+        self.kin.directed_axes(&safety.n_rh, &mut self.n_cross_axis);
+        let p = &mut self.problem;
+        p.hard.clear();
+        p.accel.clear();
+        p.delta_s = if safety.stop { 0.0 } else { 1.0 };
+        let mut v_rh = f64::NEG_INFINITY;
+        let mut c_max = f64::NEG_INFINITY;
+        for &(link, local) in &self.points {
+            let world = self.kin.pose(link) * local;
+            self.kin.directed_row(&self.model, link, &world, &safety.n_rh, &self.n_cross_axis, &mut self.row);
+            let (mut c, mut measured) = (0.0, 0.0);
+            for j in 0..n {
+                c += self.row[j] * self.dq_ds[j] * s_dot;
+                measured += self.row[j] * q_dot[j];
+            }
+            v_rh = v_rh.max(measured);
+            c_max = c_max.max(c);
+            p.hard.push(Row { c, b: v_max });
+        }
+        for (j, joint) in self.model.joints.iter().enumerate() {
+            let (v_lim, a_lim) = (joint.limits.velocity, joint.limits.acceleration);
+            let c = self.dq_ds[j] * s_dot;
+            p.hard.push(Row { c, b: v_lim });
+            p.hard.push(Row { c: -c, b: v_lim });
+            p.accel.push(Row { c, b: q_dot[j] + a_lim * t });
+            p.accel.push(Row { c: -c, b: a_lim * t - q_dot[j] });
+        }
+        let Solution { alpha, accel_relaxed } = match self.solver {
+            Eq17Solver::Fast => solve(p),
+            Eq17Solver::Clarabel => solve_reference(p),
+        };
+        for j in 0..n {
+            self.q_dot_cmd[j] = self.dq_ds[j] * s_dot * alpha;
+        }
+        self.s = (self.s + s_dot * alpha * t).min(self.path.s_end());
+        // Snap the last nanosecond: summing periods must not leave a sliver of path behind.
+        if self.path.s_end() - self.s < 1e-9 {
+            self.s = self.path.s_end();
+        }
+        self.path.eval(self.s, &mut self.q_c, &mut []);
+        self.stats.ticks += 1;
+        self.stats.accel_relaxed_ticks += u64::from(accel_relaxed);
+        TickReport {
+            alpha,
+            s: self.s,
+            s_dot,
+            v_max_mps: v_max,
+            v_rh_mps: v_rh.max(0.0),
+            v_rh_cmd_mps: (c_max * alpha).max(0.0),
+            accel_relaxed,
+            done: self.s >= self.path.s_end(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::{SimConfig, SimulatedArm, UrModel};
+    use crate::scale::{JointTrajectory, Knot};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn path(q0: &[f64], q1: &[f64], duration_s: f64) -> PathVelocity {
+        let zero = vec![0.0; q0.len()];
+        let mid: Vec<f64> = q0.iter().zip(q1).map(|(a, b)| 0.5 * (a + b)).collect();
+        let v_mid: Vec<f64> = q0.iter().zip(q1).map(|(a, b)| 1.875 * (b - a) / duration_s).collect();
+        let knots = [
+            Knot { t_s: 0.0, q: q0.to_vec(), q_dot: zero.clone(), q_ddot: zero.clone() },
+            Knot { t_s: duration_s / 2.0, q: mid, q_dot: v_mid, q_ddot: zero.clone() },
+            Knot { t_s: duration_s, q: q1.to_vec(), q_dot: zero.clone(), q_ddot: zero },
+        ];
+        PathVelocity::new(JointTrajectory::new(&knots).unwrap())
+    }
+
+    fn free() -> SafetyInput {
+        SafetyInput { v_max_mps: f64::INFINITY, n_rh: Vector3::zeros(), stop: false }
+    }
+
+    #[test]
+    fn no_human_follows_the_path_exactly() {
+        let m = UrModel::Ur10e.model();
+        let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
+        let q1 = [0.8, -1.2, 0.9, -1.3, -1.2, 0.5];
+        let mut sc = Scaler::new(&m, path(&q0, &q1, 3.0), ScalerConfig::default(), Eq17Solver::Fast);
+        let mut arm = SimulatedArm::new(&m, &q0, SimConfig::default());
+        let mut ticks = 0;
+        loop {
+            let r = sc.tick(&free(), arm.q(), arm.q_dot());
+            assert_eq!(r.alpha, 1.0, "tick {ticks}");
+            assert!(!r.accel_relaxed);
+            arm.step(sc.q_dot_cmd());
+            ticks += 1;
+            if r.done {
+                break;
+            }
+        }
+        assert_eq!(ticks, 1500);
+        for j in 0..6 {
+            assert!((arm.q()[j] - q1[j]).abs() < 1e-3, "joint {j}: {} vs {}", arm.q()[j], q1[j]);
+        }
+    }
+
+    #[test]
+    fn stop_gives_zero_and_alpha_is_monotone_in_v_max() {
+        let m = UrModel::Ur10e.model();
+        let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
+        let q1 = [1.0, -1.0, 0.5, -1.3, -1.2, 0.5];
+        let base = Scaler::new(&m, path(&q0, &q1, 2.0), ScalerConfig::default(), Eq17Solver::Fast);
+        // Mid-path, the arm moving as planned.
+        let mut q_mid = [0.0; 6];
+        let mut v_mid = [0.0; 6];
+        base.path().eval(1.0, &mut q_mid, &mut v_mid);
+        let mut stopped = base.clone();
+        stopped.s = 1.0;
+        let r = stopped.tick(&SafetyInput { stop: true, ..free() }, &q_mid, &v_mid);
+        assert_eq!(r.alpha, 0.0);
+        assert!(stopped.q_dot_cmd().iter().all(|&v| v == 0.0));
+        let n = Vector3::new(1.0, 0.3, -0.2).normalize();
+        let mut last = -1.0;
+        for k in 0..200 {
+            let v_max = f64::from(k) * 0.01;
+            let mut sc = base.clone();
+            sc.s = 1.0;
+            let r = sc.tick(&SafetyInput { v_max_mps: v_max, n_rh: n, stop: false }, &q_mid, &v_mid);
+            assert!(r.alpha >= last, "alpha must not fall as v_max rises");
+            assert!(r.alpha <= 1.0 && r.alpha >= 0.0);
+            if !r.accel_relaxed {
+                assert!(r.v_rh_cmd_mps <= v_max + 1e-12, "{} > {v_max}", r.v_rh_cmd_mps);
+            }
+            last = r.alpha;
+        }
+    }
+
+    /// Seeded random runs of the simulated arm with a human moving about: wherever the
+    /// acceleration limits allowed it, the robot's speed towards the human stays below the
+    /// bound, and every tick where they did not is counted.
+    #[test]
+    fn seeded_random_runs_respect_the_bound() {
+        let m = UrModel::Ur10e.model();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (mut relaxed, mut reported, mut total) = (0u64, 0u64, 0u64);
+        for _run in 0..20 {
+            let q0: Vec<f64> = (0..6).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let q1: Vec<f64> = q0.iter().map(|q| q + rng.random_range(-1.5..1.5)).collect();
+            let mut sc = Scaler::new(&m, path(&q0, &q1, rng.random_range(1.5..4.0)), ScalerConfig::default(), Eq17Solver::Fast);
+            let mut arm = SimulatedArm::new(&m, &q0, SimConfig::default());
+            let mut v_max = 1.0f64;
+            let mut n = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+            for _ in 0..3000 {
+                // The human's effect: the bound jumps now and then, as maps arrive at 15 Hz.
+                if rng.random_bool(0.03) {
+                    v_max = if rng.random_bool(0.2) { 0.0 } else { rng.random_range(0.0..1.5) };
+                    n = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+                }
+                let input = SafetyInput { v_max_mps: v_max, n_rh: n, stop: rng.random_bool(0.002) };
+                let q = arm.q().to_vec();
+                let r = sc.tick(&input, &q, arm.q_dot());
+                total += 1;
+                if r.accel_relaxed {
+                    relaxed += 1;
+                } else {
+                    assert!(r.v_rh_cmd_mps <= r.v_max_mps + 1e-9, "commanded {} above {}", r.v_rh_cmd_mps, r.v_max_mps);
+                    // The arm follows the command exactly when acceleration allowed it.
+                    arm.step(sc.q_dot_cmd());
+                    let mut kin = Kinematics::new(&m);
+                    kin.update(&m, &q);
+                    let mut jac = vec![Vector3::zeros(); 6];
+                    let worst = m
+                        .spheres()
+                        .map(|(link, s)| {
+                            let p = kin.pose(link) * s.centre_m;
+                            kin.point_jacobian(&m, link, &p, &mut jac);
+                            (0..6).map(|j| n.dot(&jac[j]) * arm.q_dot()[j]).sum::<f64>()
+                        })
+                        .fold(0.0, f64::max);
+                    assert!(worst <= r.v_max_mps + 1e-9, "measured {worst} above {}", r.v_max_mps);
+                    if r.done {
+                        break;
+                    }
+                    continue;
+                }
+                arm.step(sc.q_dot_cmd());
+                if r.done {
+                    break;
+                }
+            }
+            reported += sc.stats().accel_relaxed_ticks;
+        }
+        assert_eq!(relaxed, reported, "every relaxed tick is counted in the stats");
+        assert!(total > 10_000);
+        assert!(relaxed > 0, "the runs must provoke conflicts");
+    }
+}

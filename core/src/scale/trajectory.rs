@@ -1,0 +1,209 @@
+//! Time-parametrized joint trajectories `q_des(t)` and their path-velocity decomposition
+//! (paper Eq. 2-3).
+
+use thiserror::Error;
+
+/// One knot of a trajectory: time, and position, velocity and acceleration of every joint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Knot {
+    pub t_s: f64,
+    pub q: Vec<f64>,
+    pub q_dot: Vec<f64>,
+    pub q_ddot: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum TrajectoryError {
+    #[error("a trajectory needs at least two knots, got {0}")]
+    TooFewKnots(usize),
+    #[error("knot {index}: expected {expected} values per vector, got {actual}")]
+    Width { index: usize, expected: usize, actual: usize },
+    #[error("knot {index}: time {t_s} s must be finite and after the previous knot's")]
+    Time { index: usize, t_s: f64 },
+    #[error("knot {index}: values must be finite")]
+    NotFinite { index: usize },
+}
+
+/// A joint trajectory through knots, interpolated by quintic Hermite polynomials: position,
+/// velocity and acceleration are continuous (C2) and match the knots exactly.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointTrajectory {
+    times_s: Vec<f64>,
+    dof: usize,
+    /// Per segment and joint, the coefficients of `q(tau) = sum c_k tau^k`, `tau = t - t_i`.
+    coefs: Vec<[f64; 6]>,
+    /// Segment of the last lookup: sequential evaluation is O(1).
+    cursor: std::cell::Cell<usize>,
+}
+
+impl JointTrajectory {
+    pub fn new(knots: &[Knot]) -> Result<Self, TrajectoryError> {
+        if knots.len() < 2 {
+            return Err(TrajectoryError::TooFewKnots(knots.len()));
+        }
+        let dof = knots[0].q.len();
+        for (index, k) in knots.iter().enumerate() {
+            for v in [&k.q, &k.q_dot, &k.q_ddot] {
+                if v.len() != dof {
+                    return Err(TrajectoryError::Width { index, expected: dof, actual: v.len() });
+                }
+                if v.iter().any(|x| !x.is_finite()) {
+                    return Err(TrajectoryError::NotFinite { index });
+                }
+            }
+            if !k.t_s.is_finite() || (index > 0 && k.t_s <= knots[index - 1].t_s) {
+                return Err(TrajectoryError::Time { index, t_s: k.t_s });
+            }
+        }
+        let mut coefs = Vec::with_capacity((knots.len() - 1) * dof);
+        for w in knots.windows(2) {
+            let h = w[1].t_s - w[0].t_s;
+            for j in 0..dof {
+                coefs.push(quintic(h, [w[0].q[j], w[0].q_dot[j], w[0].q_ddot[j]], [w[1].q[j], w[1].q_dot[j], w[1].q_ddot[j]]));
+            }
+        }
+        Ok(Self { times_s: knots.iter().map(|k| k.t_s).collect(), dof, coefs, cursor: std::cell::Cell::new(0) })
+    }
+
+    pub fn dof(&self) -> usize {
+        self.dof
+    }
+
+    pub fn start_s(&self) -> f64 {
+        self.times_s[0]
+    }
+
+    pub fn end_s(&self) -> f64 {
+        self.times_s[self.times_s.len() - 1]
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.end_s() - self.start_s()
+    }
+
+    fn segment(&self, t: f64) -> usize {
+        let last = self.times_s.len() - 2;
+        let c = self.cursor.get().min(last);
+        let seg = if t >= self.times_s[c] && t <= self.times_s[c + 1] {
+            c
+        } else if c < last && t >= self.times_s[c + 1] && t <= self.times_s[c + 2] {
+            c + 1
+        } else {
+            self.times_s.partition_point(|&x| x <= t).saturating_sub(1).min(last)
+        };
+        self.cursor.set(seg);
+        seg
+    }
+
+    /// Position, velocity and acceleration at `t_s`, clamped to the trajectory's time span.
+    /// Any output slice may be empty to skip it.
+    pub fn eval(&self, t_s: f64, q: &mut [f64], q_dot: &mut [f64], q_ddot: &mut [f64]) {
+        let t = t_s.clamp(self.start_s(), self.end_s());
+        let seg = self.segment(t);
+        let tau = t - self.times_s[seg];
+        for j in 0..self.dof {
+            let c = &self.coefs[seg * self.dof + j];
+            if let Some(o) = q.get_mut(j) {
+                *o = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))));
+            }
+            if let Some(o) = q_dot.get_mut(j) {
+                *o = c[1] + tau * (2.0 * c[2] + tau * (3.0 * c[3] + tau * (4.0 * c[4] + tau * 5.0 * c[5])));
+            }
+            if let Some(o) = q_ddot.get_mut(j) {
+                *o = 2.0 * c[2] + tau * (6.0 * c[3] + tau * (12.0 * c[4] + tau * 20.0 * c[5]));
+            }
+        }
+    }
+}
+
+/// Coefficients of the quintic through `(p, v, a)` at 0 and `h`.
+fn quintic(h: f64, [p0, v0, a0]: [f64; 3], [p1, v1, a1]: [f64; 3]) -> [f64; 6] {
+    let (h2, h3, h4, h5) = (h * h, h * h * h, h * h * h * h, h * h * h * h * h);
+    let c3 = (20.0 * (p1 - p0) - (8.0 * v1 + 12.0 * v0) * h - (3.0 * a0 - a1) * h2) / (2.0 * h3);
+    let c4 = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * h + (3.0 * a0 - 2.0 * a1) * h2) / (2.0 * h4);
+    let c5 = (12.0 * (p1 - p0) - 6.0 * (v1 + v0) * h - (a0 - a1) * h2) / (2.0 * h5);
+    [p0, v0, a0 / 2.0, c3, c4, c5]
+}
+
+/// The path-velocity decomposition of Eq. 2-3, `q_dot_des(t) = q'(s(t)) s_dot`.
+///
+/// The path parameter `s` is the trajectory's own nominal time (inferred: the paper calls it
+/// a curvilinear abscissa; any monotone parameter of the path satisfies Eq. 2-3). With it the
+/// nominal `s_dot` is 1, `q(s) = q_des(s)` and `q'(s) = q_dot_des(s)`, so `alpha = 1` replays
+/// the planned trajectory exactly, and a rest-to-rest trajectory can start (an arc-length
+/// parameter would have `s_dot = 0` at rest and never leave it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathVelocity {
+    trajectory: JointTrajectory,
+}
+
+impl PathVelocity {
+    pub fn new(trajectory: JointTrajectory) -> Self {
+        Self { trajectory }
+    }
+
+    pub fn trajectory(&self) -> &JointTrajectory {
+        &self.trajectory
+    }
+
+    pub fn s_start(&self) -> f64 {
+        self.trajectory.start_s()
+    }
+
+    pub fn s_end(&self) -> f64 {
+        self.trajectory.end_s()
+    }
+
+    /// The nominal `s_dot(s)`: 1 with the time parameter.
+    pub fn s_dot_nominal(&self, _s: f64) -> f64 {
+        1.0
+    }
+
+    /// `q(s)` and `q'(s)` (either slice may be empty).
+    pub fn eval(&self, s: f64, q: &mut [f64], dq_ds: &mut [f64]) {
+        self.trajectory.eval(s, q, dq_ds, &mut []);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn knot(t_s: f64, q: f64, v: f64, a: f64) -> Knot {
+        Knot { t_s, q: vec![q, -q], q_dot: vec![v, -v], q_ddot: vec![a, -a] }
+    }
+
+    #[test]
+    fn interpolates_knots_exactly_and_continuously() {
+        let t = JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0), knot(0.7, 1.0, 0.5, -1.0), knot(2.0, 0.2, 0.0, 0.0)]).unwrap();
+        let (mut q, mut v, mut a) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        t.eval(0.7, &mut q, &mut v, &mut a);
+        assert!((q[0] - 1.0).abs() < 1e-12 && (v[0] - 0.5).abs() < 1e-12 && (a[0] + 1.0).abs() < 1e-9);
+        assert!((q[1] + 1.0).abs() < 1e-12);
+        // Either side of the knot.
+        let mut left = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        t.eval(0.7 - 1e-9, &mut left.0, &mut left.1, &mut left.2);
+        let mut right = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        t.eval(0.7 + 1e-9, &mut right.0, &mut right.1, &mut right.2);
+        assert!((left.2[0] - right.2[0]).abs() < 1e-6);
+        t.eval(2.0, &mut q, &mut v, &mut a);
+        assert!((q[0] - 0.2).abs() < 1e-12 && v[0].abs() < 1e-12);
+        // Velocity is the derivative of position.
+        let (mut qa, mut qb) = ([0.0; 2], [0.0; 2]);
+        for s in [0.1, 0.5, 1.3, 1.9] {
+            t.eval(s - 1e-6, &mut qa, &mut [], &mut []);
+            t.eval(s + 1e-6, &mut qb, &mut [], &mut []);
+            t.eval(s, &mut [], &mut v, &mut []);
+            assert!(((qb[0] - qa[0]) / 2e-6 - v[0]).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn bad_knots_are_refused() {
+        assert_eq!(JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0)]), Err(TrajectoryError::TooFewKnots(1)));
+        assert!(matches!(JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0), knot(0.0, 1.0, 0.0, 0.0)]), Err(TrajectoryError::Time { index: 1, .. })));
+        let mut k = knot(1.0, 1.0, 0.0, 0.0);
+        k.q.push(3.0);
+        assert!(matches!(JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0), k]), Err(TrajectoryError::Width { index: 1, .. })));
+    }
+}

@@ -1,0 +1,67 @@
+//! `hrc robot fk` and `hrc bench scaler` end to end.
+
+use hrc_tests::{json, run, stderr};
+
+#[test]
+fn fk_json_of_ur10e_at_zero() {
+    let o = run(&["robot", "fk", "--robot", "ur10e", "--q", "0,0,0,0,0,0", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["robot"], "ur10e");
+    assert_eq!(v["joints"].as_array().unwrap().len(), 6);
+    assert_eq!(v["links"].as_array().unwrap().len(), 7);
+    let p: Vec<f64> = v["tool"]["position_m"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let expected = [-0.6127 - 0.57155, -(0.17415 + 0.11655), 0.1807 - 0.11985];
+    for k in 0..3 {
+        assert!((p[k] - expected[k]).abs() < 1e-12, "{p:?}");
+    }
+    assert_eq!(v["tool"]["rotation"].as_array().unwrap().len(), 9);
+}
+
+#[test]
+fn fk_of_the_benchmark_urdf_with_a_tip() {
+    let urdf = hrc_tests::workspace_root().join("../shared/benchmarks/mbm-ur5/ur5_spherized.urdf");
+    let o = run(&["robot", "fk", "--robot", urdf.to_str().unwrap(), "--q", "0,-1.57,1.57,0,0,0", "--tip", "tool0", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert!(v["links"].as_array().unwrap().iter().any(|l| l["name"] == "robotiq_85_base_link"));
+}
+
+#[test]
+fn fk_usage_errors_say_what_was_expected() {
+    for (args, needle) in [
+        (vec!["robot", "fk", "--robot", "ur10e", "--q", "0,0,0"], "expected 6 joint values"),
+        (vec!["robot", "fk", "--robot", "ur10e", "--q", "0,0,x,0,0,0"], "not a finite number"),
+        (vec!["robot", "fk", "--robot", "ur11", "--q", "0"], "unknown robot"),
+        (vec!["robot", "fk", "--robot", "ur10e", "--q", "0,0,0,0,0,7"], "outside"),
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn fk_of_a_broken_urdf_names_the_file() {
+    let dir = std::env::temp_dir().join(format!("hrc-e2e-urdf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("loop.urdf");
+    std::fs::write(&file, r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit velocity="1" lower="0" upper="1"/></joint><joint name="k" type="revolute"><parent link="b"/><child link="a"/><limit velocity="1" lower="0" upper="1"/></joint></robot>"#).unwrap();
+    let o = run(&["robot", "fk", "--robot", file.to_str().unwrap(), "--q", "0"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("loop.urdf") && stderr(&o).contains("loop"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bench_scaler_json_has_the_documented_keys() {
+    let o = run(&["bench", "scaler", "--ticks", "2000", "--reference-ticks", "200", "--seed", "5", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    for k in ["tick_ns_median", "tick_ns_p99", "tick_ns_max", "ticks", "infeasible_ticks", "reference_tick_ns_median"] {
+        assert!(v[k].is_number(), "{k} missing: {v}");
+    }
+    assert_eq!(v["ticks"], 2000);
+    assert!(v["speed_points"].as_u64().unwrap() >= 20);
+    assert_eq!(v["reference_disagreements"], 0);
+}
