@@ -28,6 +28,7 @@ struct Cli {
 enum Command {
     Ssm(commands::ssm::Args),
     Robot(commands::robot::Args),
+    Schedule(commands::schedule::Args),
     Bench(commands::bench::Args),
 }
 
@@ -36,6 +37,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Ssm(args) => commands::ssm::run(&args),
         Command::Robot(args) => commands::robot::run(&args),
+        Command::Schedule(args) => commands::schedule::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };
     exit::report(result)

@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::robot::{RobotModel, SimConfig, SimulatedArm};
+use crate::schedule::{Backend, Events, Job, Plan, SchedulerKind, execute, random_job};
 use crate::scale::{Eq17Solver, JointTrajectory, Knot, PathVelocity, SafetyInput, Scaler, ScalerConfig};
 
 /// Median, 99th percentile and maximum of a set of durations, ns.
@@ -116,6 +117,93 @@ pub fn scaler(model: &RobotModel, ticks: u64, reference_ticks: u64, seed: u64) -
         reference_tick_ns: Percentiles::of(&mut reference),
         reference_disagreements,
     }
+}
+
+/// One measured case of `hrc bench schedule`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScheduleCase {
+    pub case: String,
+    pub tasks: usize,
+    pub model: &'static str,
+    pub solver: &'static str,
+    /// Median over the runs, ms.
+    pub solve_ms: f64,
+    pub runs: usize,
+    pub objective: Option<f64>,
+    /// `optimal`, `time_limit` (stopped with the best schedule found),
+    /// `time_limit_no_schedule` (stopped before finding any) or the error.
+    pub status: String,
+}
+
+/// Solve times of both models with every backend built in: the mock-up's nominal plan and
+/// its reschedule after the T3 failure (from an execution under `t3_events`), and seeded
+/// random jobs of `sizes` tasks. Each case runs `repeat` times (once when a run takes over a
+/// second); `limit_s` bounds every solve. `progress` hears of each case as it starts.
+pub fn schedule(mockup: &Job, t3_events: &Events, sizes: &[usize], repeat: usize, limit_s: f64, seed: u64, mut progress: impl FnMut(&str)) -> Vec<ScheduleCase> {
+    let mut cases = Vec::new();
+    let models = [SchedulerKind::Levels, SchedulerKind::Baseline];
+    let median = |mut v: Vec<f64>| Percentiles::of(&mut v).median;
+    for backend in Backend::available() {
+        for kind in models {
+            let model = kind.name();
+            let solver = backend.name();
+            progress(&format!("mock-up, {model}, {solver}"));
+            let (mut nominal, mut resched) = (Vec::new(), Vec::new());
+            let mut figures = (None, None, String::from("optimal"));
+            for _ in 0..repeat.max(1) {
+                match Plan::solve(mockup, kind, backend, Some(limit_s)).and_then(|p| execute(mockup, t3_events, kind, backend, p)) {
+                    Ok(ex) => {
+                        nominal.push(ex.plans[0].solve_ms);
+                        if let Some(r) = ex.plans.get(1) {
+                            resched.push(r.solve_ms);
+                        }
+                        figures = (Some(ex.plans[0].objective), ex.plans.get(1).map(|r| r.objective), "optimal".into());
+                    }
+                    Err(e) => {
+                        figures.2 = e.to_string();
+                        break;
+                    }
+                }
+                if nominal.last().is_some_and(|&ms| ms > 1e3) {
+                    break;
+                }
+            }
+            let status = |ms: f64, base: &str| if ms >= 0.98 * limit_s * 1e3 { "time_limit".to_owned() } else { base.to_owned() };
+            let n = mockup.tasks.len();
+            let nominal_ms = median(nominal.clone());
+            let resched_ms = median(resched.clone());
+            cases.push(ScheduleCase { case: "mockup-nominal".into(), tasks: n, model, solver, solve_ms: nominal_ms, runs: nominal.len(), objective: figures.0, status: status(nominal_ms, &figures.2) });
+            cases.push(ScheduleCase { case: "mockup-reschedule".into(), tasks: n + 1 - 10, model, solver, solve_ms: resched_ms, runs: resched.len(), objective: figures.1, status: status(resched_ms, &figures.2) });
+            for &size in sizes {
+                progress(&format!("random {size} tasks, {model}, {solver}"));
+                let job = random_job(size, seed.wrapping_add(size as u64));
+                let mut times = Vec::new();
+                let mut objective = None;
+                let mut error = None;
+                for _ in 0..repeat.max(1) {
+                    let start = Instant::now();
+                    let result = Plan::solve(&job, kind, backend, Some(limit_s));
+                    let ms = start.elapsed().as_secs_f64() * 1e3;
+                    times.push(ms);
+                    match result {
+                        Ok(p) => objective = Some(p.figures().0),
+                        Err(e) => {
+                            let text = e.to_string();
+                            error = Some(if text.contains("ime limit") { "time_limit_no_schedule".to_owned() } else { text });
+                            break;
+                        }
+                    }
+                    if ms > 1e3 {
+                        break;
+                    }
+                }
+                let ms = median(times.clone());
+                let status = error.unwrap_or_else(|| status(ms, "optimal"));
+                cases.push(ScheduleCase { case: format!("random-{size}"), tasks: size, model, solver, solve_ms: ms, runs: times.len(), objective, status });
+            }
+        }
+    }
+    cases
 }
 
 #[cfg(test)]

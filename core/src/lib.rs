@@ -22,4 +22,5 @@
 pub mod bench;
 pub mod robot;
 pub mod safety;
+pub mod schedule;
 pub mod scale;

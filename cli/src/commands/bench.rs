@@ -20,6 +20,7 @@ pub struct Args {
 #[derive(Debug, clap::Subcommand)]
 enum BenchCommand {
     Scaler(ScalerArgs),
+    Schedule(ScheduleArgs),
 }
 
 /// The trajectory scaler's tick (Alg. 3): FK, the modified Jacobians of every speed point, the
@@ -48,6 +49,7 @@ struct ScalerArgs {
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     match &args.command {
         BenchCommand::Scaler(a) => scaler(a),
+        BenchCommand::Schedule(a) => schedule(a),
     }
 }
 
@@ -86,6 +88,50 @@ fn scaler(args: &ScalerArgs) -> anyhow::Result<Outcome> {
             r.reference_tick_ns.median / r.tick_ns.median.max(1.0),
             r.reference_disagreements
         )?;
+    }
+    Ok(Outcome::Complete)
+}
+
+/// Solve times of the two scheduling models (Eq. 16 and the disjunctive baseline) with every
+/// MILP backend built in: the mock-up's nominal plan and its reschedule after the T3 failure,
+/// and seeded random jobs. The paper reports 0.03 s for the Eq. 16 reschedule and 31.6 s for
+/// its baseline, with CBC.
+///
+///   cargo run --release -p hrc-cli --features highs -- bench schedule --json
+#[derive(Debug, clap::Args)]
+pub struct ScheduleArgs {
+    /// Sizes of the random jobs, tasks.
+    #[arg(long, value_delimiter = ',', default_value = "10,20,40,80")]
+    sizes: Vec<usize>,
+    /// Runs per case (the median is reported; one run when a solve takes over a second).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
+    repeat: u64,
+    /// Time limit of every solve, s: a case that reaches it reports status "time_limit".
+    #[arg(long, default_value_t = 10.0)]
+    time_limit_s: f64,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long)]
+    json: bool,
+}
+
+const MOCKUP: &str = include_str!("../../../datasets/jobs/mockup.toml");
+const MOCKUP_T3: &str = include_str!("../../../datasets/jobs/mockup-t3-fails.toml");
+
+pub fn schedule(args: &ScheduleArgs) -> anyhow::Result<Outcome> {
+    let mockup = hrc_core::schedule::Job::parse(MOCKUP, "datasets/jobs/mockup.toml")?;
+    let events = hrc_core::schedule::Events::parse(MOCKUP_T3, "datasets/jobs/mockup-t3-fails.toml", &mockup)?;
+    let cases = bench::schedule(&mockup, &events, &args.sizes, args.repeat as usize, args.time_limit_s, args.seed, |what| eprintln!("hrc: bench schedule: {what}"));
+    if args.json {
+        let backends: Vec<&str> = hrc_core::schedule::Backend::available().iter().map(|b| b.name()).collect();
+        print_json(&json!({ "backends": backends, "time_limit_s": args.time_limit_s, "seed": args.seed, "cases": serde_json::to_value(&cases)? }))?;
+    } else {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "{:<18} {:>5} {:<9} {:<8} {:>12} {:>5} {:>10}  status", "case", "tasks", "model", "solver", "solve_ms", "runs", "objective")?;
+        for c in &cases {
+            let obj = c.objective.map_or("-".to_owned(), |o| format!("{o:.4}"));
+            writeln!(out, "{:<18} {:>5} {:<9} {:<8} {:>12.3} {:>5} {:>10}  {}", c.case, c.tasks, c.model, c.solver, c.solve_ms, c.runs, obj, c.status)?;
+        }
     }
     Ok(Outcome::Complete)
 }

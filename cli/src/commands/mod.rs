@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod robot;
+pub mod schedule;
 pub mod ssm;
 
 use std::io::Write;

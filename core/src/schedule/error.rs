@@ -1,0 +1,23 @@
+use thiserror::Error;
+
+/// What can be wrong with a job, an events file, or a solve.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ScheduleError {
+    /// The file does not parse; the message says where.
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    /// The job's data are inconsistent; the message names the task and the field.
+    #[error("{0}")]
+    Invalid(String),
+    /// The precedences form a cycle (printed as a path that returns to its start).
+    #[error("tasks form a cycle: {0}")]
+    Cycle(String),
+    /// The solver found no schedule (infeasible job-quality bounds, usually).
+    #[error("no schedule satisfies the job: {0}")]
+    Infeasible(String),
+    /// The backend is not built into this binary.
+    #[error("solver {0} is not built in (this build has: {1}); rebuild with --features {0}")]
+    Unavailable(String, String),
+    #[error("solver {solver} failed: {message}")]
+    Solver { solver: String, message: String },
+}
