@@ -19,11 +19,14 @@ impl std::error::Error for UsageError {}
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Outcome {
     Complete,
+    /// Finished, but parts of the input could not be used (exit code 3).
+    Gaps,
 }
 
 pub fn report(result: anyhow::Result<Outcome>) -> ExitCode {
     match result {
         Ok(Outcome::Complete) => ExitCode::SUCCESS,
+        Ok(Outcome::Gaps) => ExitCode::from(3),
         Err(e) => {
             // A reader that went away (`hrc ... | head`) is not an error of ours.
             if e.downcast_ref::<io::Error>().is_some_and(|io| io.kind() == io::ErrorKind::BrokenPipe) {

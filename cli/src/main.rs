@@ -27,6 +27,9 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     Ssm(commands::ssm::Args),
+    Info(commands::info::Args),
+    Audit(commands::audit::Args),
+    Synth(commands::synth::Args),
     Robot(commands::robot::Args),
     Schedule(commands::schedule::Args),
     Bench(commands::bench::Args),
@@ -36,6 +39,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Ssm(args) => commands::ssm::run(&args),
+        Command::Info(args) => commands::info::run(&args),
+        Command::Audit(args) => commands::audit::run(&args),
+        Command::Synth(args) => commands::synth::run(&args),
         Command::Robot(args) => commands::robot::run(&args),
         Command::Schedule(args) => commands::schedule::run(&args),
         Command::Bench(args) => commands::bench::run(&args),

@@ -19,7 +19,9 @@
 
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
+pub mod bag;
 pub mod bench;
+pub mod replay;
 pub mod robot;
 pub mod safety;
 pub mod schedule;

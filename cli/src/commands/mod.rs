@@ -1,11 +1,16 @@
 //! One module per verb: parse, call one function of `hrc-core`, print.
 
+pub mod audit;
 pub mod bench;
+pub mod info;
 pub mod robot;
 pub mod schedule;
 pub mod ssm;
+pub mod synth;
 
 use std::io::Write;
+
+use crate::exit::Outcome;
 
 /// Prints a JSON value on stdout as one line.
 pub fn print_json(value: &serde_json::Value) -> anyhow::Result<()> {
@@ -30,4 +35,12 @@ pub fn positive(s: &str) -> Result<f64, String> {
         0.0 => Err("expected a number > 0, got 0".into()),
         v => Ok(v),
     }
+}
+
+/// Prints the problems met reading a log on stderr; `Gaps` (exit code 3) if there were any.
+pub fn report_problems(problems: &[hrc_core::bag::Problem]) -> Outcome {
+    for p in problems {
+        eprintln!("hrc: warning: {p}");
+    }
+    if problems.is_empty() { Outcome::Complete } else { Outcome::Gaps }
 }

@@ -34,24 +34,8 @@ pub struct Args {
     /// columns distance_m,v_max_mps (the data of the paper's Fig. 4).
     #[arg(long, value_name = "FROM:TO:STEP", value_parser = parse_curve, allow_hyphen_values = true)]
     curve: Option<Curve>,
-    /// v_h, the human's speed towards the robot, m/s (ISO 13855: 1.6 for walking).
-    #[arg(long, value_name = "M/S", default_value_t = SsmParams::default().v_human_mps, value_parser = non_negative, allow_negative_numbers = true)]
-    v_human: f64,
-    /// a_max, the robot's braking deceleration, m/s^2.
-    #[arg(long, value_name = "M/S^2", default_value_t = SsmParams::default().a_max_mps2, value_parser = positive, allow_negative_numbers = true)]
-    a_max: f64,
-    /// T_r, the robot system's reaction time, s.
-    #[arg(long, value_name = "S", default_value_t = SsmParams::default().t_reaction_s, value_parser = non_negative, allow_negative_numbers = true)]
-    t_reaction: f64,
-    /// C, the sensing system's intrusion distance, m (0.85 for body detection, ISO 13855).
-    #[arg(long, value_name = "M", default_value_t = SsmParams::default().c_m, value_parser = non_negative, allow_negative_numbers = true)]
-    c: f64,
-    /// Z_d, the human position uncertainty, m.
-    #[arg(long, value_name = "M", default_value_t = SsmParams::default().z_d_m, value_parser = non_negative, allow_negative_numbers = true)]
-    z_d: f64,
-    /// Z_r, the robot position uncertainty, m.
-    #[arg(long, value_name = "M", default_value_t = SsmParams::default().z_r_m, value_parser = non_negative, allow_negative_numbers = true)]
-    z_r: f64,
+    #[command(flatten)]
+    params: SsmArgs,
     /// Print one JSON object instead of text (with --curve: the points under "curve").
     #[arg(long)]
     json: bool,
@@ -86,20 +70,46 @@ fn parse_curve(s: &str) -> Result<Curve, String> {
     Ok(Curve { from_m, to_m, step_m })
 }
 
-impl Args {
-    fn params(&self) -> SsmParams {
-        SsmParams {
+/// The SSM parameters as flags, shared by every command that computes the bound.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SsmArgs {
+    /// v_h, the human's speed towards the robot, m/s (ISO 13855: 1.6 for walking).
+    #[arg(long, value_name = "M/S", default_value_t = SsmParams::default().v_human_mps, value_parser = non_negative, allow_negative_numbers = true)]
+    v_human: f64,
+    /// a_max, the robot's braking deceleration, m/s^2.
+    #[arg(long, value_name = "M/S^2", default_value_t = SsmParams::default().a_max_mps2, value_parser = positive, allow_negative_numbers = true)]
+    a_max: f64,
+    /// T_r, the robot system's reaction time, s.
+    #[arg(long, value_name = "S", default_value_t = SsmParams::default().t_reaction_s, value_parser = non_negative, allow_negative_numbers = true)]
+    t_reaction: f64,
+    /// C, the sensing system's intrusion distance, m (0.85 for body detection, ISO 13855).
+    #[arg(long, value_name = "M", default_value_t = SsmParams::default().c_m, value_parser = non_negative, allow_negative_numbers = true)]
+    c: f64,
+    /// Z_d, the human position uncertainty, m.
+    #[arg(long, value_name = "M", default_value_t = SsmParams::default().z_d_m, value_parser = non_negative, allow_negative_numbers = true)]
+    z_d: f64,
+    /// Z_r, the robot position uncertainty, m.
+    #[arg(long, value_name = "M", default_value_t = SsmParams::default().z_r_m, value_parser = non_negative, allow_negative_numbers = true)]
+    z_r: f64,
+}
+
+impl SsmArgs {
+    /// The parameters, validated (a bad combination is a usage error).
+    pub fn params(&self) -> anyhow::Result<SsmParams> {
+        let p = SsmParams {
             v_human_mps: self.v_human,
             a_max_mps2: self.a_max,
             t_reaction_s: self.t_reaction,
             c_m: self.c,
             z_d_m: self.z_d,
             z_r_m: self.z_r,
-        }
+        };
+        p.validate().map_err(|e| UsageError(e.to_string()))?;
+        Ok(p)
     }
 }
 
-fn params_json(p: &SsmParams) -> serde_json::Value {
+pub fn params_json(p: &SsmParams) -> serde_json::Value {
     json!({
         "v_human_mps": p.v_human_mps,
         "a_max_mps2": p.a_max_mps2,
@@ -118,8 +128,7 @@ fn curve_points(c: Curve) -> impl Iterator<Item = f64> {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
-    let p = args.params();
-    p.validate().map_err(|e| UsageError(e.to_string()))?;
+    let p = args.params.params()?;
     if let Some(curve) = args.curve {
         let mut table = Table::new(["distance_m", "v_max_mps"]);
         for d in curve_points(curve) {

@@ -1,0 +1,64 @@
+//! `hrc synth`: write a synthetic session with known geometry.
+
+use std::path::PathBuf;
+
+use hrc_core::replay::synth::{SynthConfig, write_session};
+
+use super::robot::load_model;
+use super::{positive, print_json};
+use crate::exit::Outcome;
+use serde_json::json;
+
+/// Write a synthetic session: an arm waving between two poses while a human walks towards it
+/// and back, as /rs4/voxels maps and /joint_states (the bag format of hrc). For trying the
+/// tools without a cell, for tests and for benchmarks. Deterministic.
+///
+///   hrc synth session.mcap --duration-s 60
+///
+///   hrc synth joints.mcap --duration-s 600 --map-rate-hz 1 --grid 10,10,10
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    out: PathBuf,
+    #[arg(long, default_value = "ur10e")]
+    robot: String,
+    #[arg(long, default_value_t = 20.0, value_parser = positive)]
+    duration_s: f64,
+    #[arg(long, default_value_t = 500.0, value_parser = positive)]
+    joint_rate_hz: f64,
+    #[arg(long, default_value_t = 15.0, value_parser = positive)]
+    map_rate_hz: f64,
+    /// Cells along x,y,z of the 5 cm map centred on the robot.
+    #[arg(long, default_value = "80,80,40", value_parser = parse_grid)]
+    grid: [u32; 3],
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_grid(s: &str) -> Result<[u32; 3], String> {
+    let v: Vec<u32> = s.split(',').map(|x| x.trim().parse::<u32>()).collect::<Result<_, _>>().map_err(|_| format!("expected X,Y,Z cell counts, got {s:?}"))?;
+    match v[..] {
+        [x, y, z] if x > 0 && y > 0 && z > 0 => Ok([x, y, z]),
+        _ => Err(format!("expected three positive cell counts X,Y,Z, got {s:?}")),
+    }
+}
+
+pub fn run(args: &Args) -> anyhow::Result<Outcome> {
+    let model = load_model(&args.robot, None)?;
+    let res = 0.05;
+    let config = SynthConfig {
+        duration_s: args.duration_s,
+        joint_rate_hz: args.joint_rate_hz,
+        map_rate_hz: args.map_rate_hz,
+        origin_m: [-(f64::from(args.grid[0]) * res) / 2.0, -(f64::from(args.grid[1]) * res) / 2.0, 0.0],
+        size: args.grid,
+        resolution_m: res,
+        ..SynthConfig::default()
+    };
+    let r = write_session(&args.out, &model, &config)?;
+    if args.json {
+        print_json(&json!({ "path": args.out.display().to_string(), "maps": r.maps, "joint_states": r.joint_states }))?;
+    } else {
+        eprintln!("hrc: wrote {} ({} maps, {} joint states)", args.out.display(), r.maps, r.joint_states);
+    }
+    Ok(Outcome::Complete)
+}

@@ -1,0 +1,394 @@
+//! Reading logs: one `.mcap` file or a rosbag2 directory of them, memory-mapped, messages in
+//! log-time order across files, damaged parts skipped and reported.
+//!
+//! The records of each file are walked here (opcode, length, body; `mcap::read::parse_record`
+//! parses each body), so that every problem can name its byte offset, and a chunk that does
+//! not decompress or fails its CRC is skipped whole while the rest of the file is still read.
+//! A chunk's messages are collected before any is used: a bad CRC found at the chunk's end
+//! must not let its first messages through.
+
+use std::collections::{HashMap, VecDeque};
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use mcap::records::Record;
+use memmap2::Mmap;
+
+use super::BagError;
+
+/// How the log is stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Storage {
+    Mcap,
+    Rosbag2,
+}
+
+impl Storage {
+    pub fn name(self) -> &'static str {
+        match self {
+            Storage::Mcap => "mcap",
+            Storage::Rosbag2 => "rosbag2",
+        }
+    }
+}
+
+/// A channel of a file with its schema.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChannelInfo {
+    pub topic: String,
+    /// The schema name (`pkg/msg/Type`), empty when the channel has no schema.
+    pub schema_name: String,
+    pub schema_encoding: String,
+    pub schema_data: Vec<u8>,
+    pub message_encoding: String,
+}
+
+/// One message as stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawMessage {
+    pub channel: Arc<ChannelInfo>,
+    pub log_time_ns: u64,
+    pub publish_time_ns: u64,
+    pub sequence: u32,
+    pub data: Vec<u8>,
+    /// Index of the file in [`Bag::files`].
+    pub file: usize,
+}
+
+/// What went wrong while reading, and what was lost.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Problem {
+    pub file: String,
+    pub what: String,
+    /// Messages known to be lost (0 when unknown or none).
+    pub lost: u64,
+}
+
+impl std::fmt::Display for Problem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.file, self.what)
+    }
+}
+
+/// Which messages to read.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Filter {
+    /// Only these topics (all when `None`).
+    pub topics: Option<Vec<String>>,
+    /// Log time window, ns: `start <= t < end`.
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+}
+
+impl Filter {
+    fn keeps(&self, topic: &str, t: u64) -> bool {
+        self.topics.as_ref().is_none_or(|ts| ts.iter().any(|x| x == topic)) && self.start_ns.is_none_or(|s| t >= s) && self.end_ns.is_none_or(|e| t < e)
+    }
+}
+
+/// An opened log.
+#[derive(Debug)]
+pub struct Bag {
+    pub storage: Storage,
+    pub files: Vec<PathBuf>,
+    maps: Vec<Mmap>,
+}
+
+impl Bag {
+    /// Opens a `.mcap` file or a rosbag2 directory (its `metadata.yaml` lists the files; a
+    /// directory without one is read as every `.mcap` file in it, in name order).
+    pub fn open(path: &Path) -> Result<Bag, BagError> {
+        let (storage, files) = if path.is_dir() {
+            (Storage::Rosbag2, rosbag2_files(path)?)
+        } else {
+            (Storage::Mcap, vec![path.to_path_buf()])
+        };
+        let mut maps = Vec::with_capacity(files.len());
+        for f in &files {
+            let file = File::open(f).map_err(|e| BagError::Io { path: f.display().to_string(), message: e.to_string() })?;
+            let map = map_file(&file).map_err(|e| BagError::Io { path: f.display().to_string(), message: e.to_string() })?;
+            maps.push(map);
+        }
+        Ok(Bag { storage, files, maps })
+    }
+
+    /// Total size of the files, bytes.
+    pub fn size_bytes(&self) -> u64 {
+        self.maps.iter().map(|m| m.len() as u64).sum()
+    }
+
+    /// The topics of the log: from the files' summary sections where they have one, else by
+    /// reading the file.
+    pub fn topics(&self) -> std::collections::BTreeSet<String> {
+        let mut topics = std::collections::BTreeSet::new();
+        for (i, map) in self.maps.iter().enumerate() {
+            match mcap::Summary::read(&map[..]) {
+                Ok(Some(s)) if !s.channels.is_empty() => topics.extend(s.channels.values().map(|c| c.topic.clone())),
+                _ => {
+                    let mut c = FileCursor::new(&map[..], i, String::new(), Filter::default());
+                    while let Some(m) = c.next_message() {
+                        topics.insert(m.channel.topic.clone());
+                    }
+                }
+            }
+        }
+        topics
+    }
+
+    /// Messages in log-time order (ties: file order, then the order in the file).
+    pub fn messages(&self, filter: Filter) -> Messages<'_> {
+        let cursors = self.maps.iter().enumerate().map(|(i, m)| FileCursor::new(&m[..], i, self.files[i].display().to_string(), filter.clone())).collect();
+        Messages { cursors, heads: Vec::new(), started: false }
+    }
+}
+
+#[allow(unsafe_code)]
+fn map_file(file: &File) -> std::io::Result<Mmap> {
+    // SAFETY: the map is read-only and lives as long as the `Bag`; the file is a log that is
+    // not written while it is read (a concurrent writer could only change what is read, and
+    // every read is bounds-checked against the map's length taken here).
+    unsafe { Mmap::map(file) }
+}
+
+/// The `.mcap` files of a rosbag2 directory, from `metadata.yaml`'s `relative_file_paths`.
+fn rosbag2_files(dir: &Path) -> Result<Vec<PathBuf>, BagError> {
+    let meta = dir.join("metadata.yaml");
+    let mut files = Vec::new();
+    if let Ok(text) = std::fs::read_to_string(&meta) {
+        let mut in_list = false;
+        for line in text.lines() {
+            let t = line.trim();
+            if t.starts_with("relative_file_paths:") {
+                in_list = true;
+                let inline = t.trim_start_matches("relative_file_paths:").trim();
+                if let Some(items) = inline.strip_prefix('[').and_then(|s| s.strip_suffix(']')) {
+                    files.extend(items.split(',').map(|s| s.trim().trim_matches(['"', '\'']).to_owned()).filter(|s| !s.is_empty()));
+                    in_list = false;
+                }
+                continue;
+            }
+            if in_list {
+                match t.strip_prefix("- ") {
+                    Some(item) => files.push(item.trim().trim_matches(['"', '\'']).to_owned()),
+                    None if t.is_empty() => {}
+                    None => in_list = false,
+                }
+            }
+        }
+        if text.contains("storage_identifier") && !text.contains("storage_identifier: mcap") && !text.contains("storage_identifier: 'mcap'") {
+            return Err(BagError::Unsupported { path: meta.display().to_string(), message: "storage_identifier is not mcap (only the MCAP storage plugin is read)".into() });
+        }
+    }
+    if files.is_empty() {
+        let mut found: Vec<String> = std::fs::read_dir(dir)
+            .map_err(|e| BagError::Io { path: dir.display().to_string(), message: e.to_string() })?
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".mcap"))
+            .collect();
+        found.sort();
+        files = found;
+    }
+    if files.is_empty() {
+        return Err(BagError::Unsupported { path: dir.display().to_string(), message: "a directory with no metadata.yaml file list and no .mcap files".into() });
+    }
+    Ok(files.into_iter().map(|f| dir.join(f)).collect())
+}
+
+/// The merged message stream of a bag. Problems are collected, never fatal: see
+/// [`Messages::problems`].
+#[derive(Debug)]
+pub struct Messages<'a> {
+    cursors: Vec<FileCursor<'a>>,
+    heads: Vec<Option<RawMessage>>,
+    started: bool,
+}
+
+impl Messages<'_> {
+    /// Every problem met so far, file by file.
+    pub fn problems(&self) -> Vec<Problem> {
+        self.cursors.iter().flat_map(|c| c.problems.iter().cloned()).collect()
+    }
+}
+
+impl Iterator for Messages<'_> {
+    type Item = RawMessage;
+
+    fn next(&mut self) -> Option<RawMessage> {
+        if !self.started {
+            self.started = true;
+            self.heads = self.cursors.iter_mut().map(FileCursor::next_message).collect();
+        }
+        let best = (0..self.heads.len()).filter(|&i| self.heads[i].is_some()).min_by_key(|&i| self.heads[i].as_ref().map(|m| m.log_time_ns))?;
+        let next = self.cursors[best].next_message();
+        std::mem::replace(&mut self.heads[best], next)
+    }
+}
+
+/// One file's records, walked with their offsets.
+#[derive(Debug)]
+struct FileCursor<'a> {
+    buf: &'a [u8],
+    pos: usize,
+    index: usize,
+    name: String,
+    filter: Filter,
+    schemas: HashMap<u16, (String, String, Vec<u8>)>,
+    channels: HashMap<u16, Arc<ChannelInfo>>,
+    pending: VecDeque<RawMessage>,
+    done: bool,
+    last_time: HashMap<String, u64>,
+    problems: Vec<Problem>,
+    unknown_channels: u64,
+}
+
+impl<'a> FileCursor<'a> {
+    fn new(buf: &'a [u8], index: usize, name: String, filter: Filter) -> Self {
+        let mut c = Self {
+            buf,
+            pos: 0,
+            index,
+            name,
+            filter,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            pending: VecDeque::new(),
+            done: false,
+            last_time: HashMap::new(),
+            problems: Vec::new(),
+            unknown_channels: 0,
+        };
+        if buf.len() < mcap::MAGIC.len() || &buf[..mcap::MAGIC.len()] != mcap::MAGIC {
+            c.problem("does not start with the MCAP magic bytes: not an MCAP file".into(), 0);
+            c.done = true;
+        } else {
+            c.pos = mcap::MAGIC.len();
+        }
+        c
+    }
+
+    fn problem(&mut self, what: String, lost: u64) {
+        self.problems.push(Problem { file: self.name.clone(), what, lost });
+    }
+
+    fn next_message(&mut self) -> Option<RawMessage> {
+        loop {
+            if let Some(m) = self.pending.pop_front() {
+                let last = self.last_time.entry(m.channel.topic.clone()).or_insert(0);
+                if m.log_time_ns < *last {
+                    let what = format!("topic {}: message at {} ns after one at {} ns (out of time order)", m.channel.topic, m.log_time_ns, *last);
+                    self.problem(what, 0);
+                } else {
+                    *last = m.log_time_ns;
+                }
+                return Some(m);
+            }
+            if self.done {
+                if self.unknown_channels > 0 {
+                    let n = self.unknown_channels;
+                    self.unknown_channels = 0;
+                    self.problem(format!("{n} messages on channels never defined were skipped"), n);
+                }
+                return None;
+            }
+            self.step();
+        }
+    }
+
+    /// Reads one record (a chunk: all its messages).
+    fn step(&mut self) {
+        let rest = &self.buf[self.pos..];
+        if rest.is_empty() {
+            self.problem(format!("ends at byte {} without a footer (truncated?)", self.pos), 0);
+            self.done = true;
+            return;
+        }
+        if rest.len() < 9 {
+            self.problem(format!("truncated: {} stray bytes at byte {}", rest.len(), self.pos), 0);
+            self.done = true;
+            return;
+        }
+        let op = rest[0];
+        let len = u64::from_le_bytes(rest[1..9].try_into().unwrap_or_default());
+        let at = self.pos;
+        let Some(body) = usize::try_from(len).ok().and_then(|l| rest.get(9..9usize.checked_add(l)?)) else {
+            self.problem(format!("truncated: the record at byte {at} (opcode {op:#04x}) claims {len} bytes, the file has {} left", rest.len() - 9), 0);
+            self.done = true;
+            return;
+        };
+        self.pos += 9 + body.len();
+        match mcap::read::parse_record(op, body) {
+            Ok(Record::Chunk { header, data }) => self.chunk(at, header, &data),
+            Ok(Record::Footer(_)) => {
+                self.done = true;
+                // The magic that ends a whole file.
+            }
+            Ok(Record::DataEnd(_)) => {}
+            Ok(r) => self.record(r, at),
+            Err(e) => self.problem(format!("record at byte {at} (opcode {op:#04x}) does not parse: {e}"), u64::from(op == mcap::records::op::MESSAGE)),
+        }
+    }
+
+    fn record(&mut self, r: Record<'_>, at: usize) {
+        match r {
+            Record::Schema { header, data } => {
+                self.schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Record::Channel(c) => {
+                let (schema_name, schema_encoding, schema_data) = if c.schema_id == 0 {
+                    (String::new(), String::new(), Vec::new())
+                } else {
+                    match self.schemas.get(&c.schema_id) {
+                        Some(s) => s.clone(),
+                        None => {
+                            self.problem(format!("channel {} ({}) at byte {at} names schema {} which is not defined", c.id, c.topic, c.schema_id), 0);
+                            (String::new(), String::new(), Vec::new())
+                        }
+                    }
+                };
+                let info = ChannelInfo { topic: c.topic, schema_name, schema_encoding, schema_data, message_encoding: c.message_encoding };
+                self.channels.insert(c.id, Arc::new(info));
+            }
+            Record::Message { header, data } => {
+                let Some(channel) = self.channels.get(&header.channel_id).cloned() else {
+                    self.unknown_channels += 1;
+                    return;
+                };
+                if self.filter.keeps(&channel.topic, header.log_time) {
+                    self.pending.push_back(RawMessage {
+                        channel,
+                        log_time_ns: header.log_time,
+                        publish_time_ns: header.publish_time,
+                        sequence: header.sequence,
+                        data: data.into_owned(),
+                        file: self.index,
+                    });
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn chunk(&mut self, at: usize, header: mcap::records::ChunkHeader, data: &[u8]) {
+        if self.filter.start_ns.is_some_and(|s| header.message_end_time < s) || self.filter.end_ns.is_some_and(|e| header.message_start_time >= e) {
+            return;
+        }
+        let span = (header.message_start_time, header.message_end_time);
+        let records: Result<Vec<Record<'_>>, _> = match mcap::read::ChunkReader::new(header, data) {
+            Ok(reader) => reader.collect(),
+            Err(e) => Err(e),
+        };
+        match records {
+            Ok(records) => {
+                let first = self.pending.len();
+                for r in records {
+                    self.record(r, at);
+                }
+                // A chunk's messages need not be in time order.
+                self.pending.make_contiguous()[first..].sort_by_key(|m| m.log_time_ns);
+            }
+            Err(e) => self.problem(format!("chunk at byte {at} (messages from {} to {} ns) skipped: {e}", span.0, span.1), 0),
+        }
+    }
+}
