@@ -350,7 +350,7 @@ pub fn parse_fields(schema: &str) -> Result<Vec<String>, String> {
         let (Some(ty), Some(name)) = (parts.next(), parts.next()) else {
             return Err(format!("line {}: {raw:?} is not `type name`", n + 1));
         };
-        let type_ok = ty.chars().all(|c| c.is_ascii_alphanumeric() || "_/[]<=".contains(c));
+        let type_ok = valid_type(ty);
         let name = name.split('=').next().unwrap_or(name);
         let name_ok = !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
         if !type_ok || !name_ok {
@@ -365,6 +365,22 @@ pub fn parse_fields(schema: &str) -> Result<Vec<String>, String> {
         return Err("no fields".into());
     }
     Ok(names)
+}
+
+/// A field type of the msg format: a primitive, `pkg/Type` or a same-package `Type`, with an
+/// optional array suffix (`[]`, `[N]`, `[<=N]`) and string bound (`string<=N`).
+fn valid_type(ty: &str) -> bool {
+    const PRIMITIVES: [&str; 17] = ["bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring", "time", "duration"];
+    let base = ty.split('[').next().unwrap_or(ty);
+    let base = base.split("<=").next().unwrap_or(base);
+    let ident = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    let array_ok = ty[base.len()..].is_empty() || ty.contains('[') && ty.ends_with(']');
+    let base_ok = PRIMITIVES.contains(&base)
+        || match base.split_once('/') {
+            Some((pkg, t)) => ident(pkg) && ident(t.trim_start_matches("msg/")),
+            None => base.starts_with(|c: char| c.is_ascii_uppercase()) && ident(base),
+        };
+    base_ok && (array_ok || ty.starts_with("string<=") || ty.starts_with("wstring<="))
 }
 
 /// The field names hrc expects for a known type.

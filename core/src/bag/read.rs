@@ -17,6 +17,9 @@ use memmap2::Mmap;
 
 use super::BagError;
 
+/// The largest chunk (uncompressed) a reader accepts: far above any writer's chunk size.
+const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
 /// How the log is stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Storage {
@@ -371,24 +374,185 @@ impl<'a> FileCursor<'a> {
     }
 
     fn chunk(&mut self, at: usize, header: mcap::records::ChunkHeader, data: &[u8]) {
-        if self.filter.start_ns.is_some_and(|s| header.message_end_time < s) || self.filter.end_ns.is_some_and(|e| header.message_start_time >= e) {
+        // Chunks outside the time window are still read: they may define channels and schemas
+        // that later messages use.
+        let span = (header.message_start_time, header.message_end_time);
+        // The chunk header says how much to allocate for its contents; a damaged one must not
+        // make the reader ask for terabytes.
+        let plausible = if header.compression.is_empty() { header.uncompressed_size == data.len() as u64 } else { header.uncompressed_size <= MAX_CHUNK_BYTES };
+        if !plausible {
+            let what = format!("chunk at byte {at} (messages from {} to {} ns) skipped: it claims {} bytes uncompressed from {} stored", span.0, span.1, header.uncompressed_size, data.len());
+            self.problem(what, 0);
             return;
         }
-        let span = (header.message_start_time, header.message_end_time);
-        let records: Result<Vec<Record<'_>>, _> = match mcap::read::ChunkReader::new(header, data) {
-            Ok(reader) => reader.collect(),
-            Err(e) => Err(e),
-        };
-        match records {
-            Ok(records) => {
-                let first = self.pending.len();
-                for r in records {
-                    self.record(r, at);
-                }
-                // A chunk's messages need not be in time order.
-                self.pending.make_contiguous()[first..].sort_by_key(|m| m.log_time_ns);
+        let content = match decompress(&header, data) {
+            Ok(c) => c,
+            Err(e) => {
+                self.problem(format!("chunk at byte {at} (messages from {} to {} ns) skipped: {e}", span.0, span.1), 0);
+                return;
             }
-            Err(e) => self.problem(format!("chunk at byte {at} (messages from {} to {} ns) skipped: {e}", span.0, span.1), 0),
+        };
+        // Every record of the chunk is parsed before any is used.
+        let mut records = Vec::new();
+        let mut pos = 0;
+        while pos < content.len() {
+            let rest = &content[pos..];
+            let body = (rest.len() >= 9).then(|| u64::from_le_bytes(rest[1..9].try_into().unwrap_or_default())).and_then(|l| usize::try_from(l).ok()).and_then(|l| rest.get(9..9usize.checked_add(l)?));
+            let Some(body) = body else {
+                self.problem(format!("chunk at byte {at} skipped: a record at byte {pos} of its contents overruns them"), 0);
+                return;
+            };
+            match mcap::read::parse_record(rest[0], body) {
+                Ok(r) => records.push(r),
+                Err(e) => {
+                    self.problem(format!("chunk at byte {at} skipped: record at byte {pos} of its contents does not parse: {e}"), 0);
+                    return;
+                }
+            }
+            pos += 9 + body.len();
         }
+        let first = self.pending.len();
+        for r in records {
+            self.record(r, at);
+        }
+        // A chunk's messages need not be in time order.
+        self.pending.make_contiguous()[first..].sort_by_key(|m| m.log_time_ns);
+    }
+}
+
+/// A chunk's contents, decompressed into exactly the size its header states (never more) and
+/// checked against its CRC when it has one.
+///
+/// Done here rather than through `mcap::read::ChunkReader`, which sizes its buffers from record
+/// lengths inside the decompressed stream: in a damaged chunk those are garbage, and one can ask
+/// for more memory than the machine has.
+fn decompress(header: &mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<u8>, String> {
+    let size = usize::try_from(header.uncompressed_size).map_err(|_| "uncompressed size does not fit in memory".to_owned())?;
+    let content = match header.compression.as_str() {
+        "" => data.to_vec(),
+        "zstd" => zstd::bulk::decompress(data, size).map_err(|e| format!("zstd: {e}"))?,
+        "lz4" => {
+            use std::io::Read;
+            let mut out = Vec::with_capacity(size);
+            let decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;
+            decoder.take(size as u64 + 1).read_to_end(&mut out).map_err(|e| format!("lz4: {e}"))?;
+            out
+        }
+        other => return Err(format!("compression {other:?} is not supported (zstd, lz4 or none)")),
+    };
+    if content.len() != size {
+        return Err(format!("decompresses to {} bytes, its header says {size}", content.len()));
+    }
+    if header.uncompressed_crc != 0 {
+        let crc = crc32fast::hash(&content);
+        if crc != header.uncompressed_crc {
+            return Err(format!("CRC {crc:#010x} of its contents differs from the stored {:#010x}", header.uncompressed_crc));
+        }
+    }
+    Ok(content)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bag::msg::{Header, JointState, RosMessage, Time, VoxelGridMsg};
+    use crate::bag::{BagWriter, WriteSettings, check_schema};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn sample_bag() -> Vec<u8> {
+        static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("hrc-read-{}-{n}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("s.mcap");
+        let mut w = BagWriter::create(&path, WriteSettings { chunk_size: 2048 }).unwrap();
+        for k in 0..200u64 {
+            let t = 1_000_000 * k;
+            let js = JointState { header: Header { stamp: Time::from_ns(t as i64), frame_id: String::new() }, name: vec!["a".into()], position: vec![k as f64], velocity: vec![1.0], effort: vec![] };
+            w.write("/joint_states", t, &js).unwrap();
+            if k % 10 == 0 {
+                let v = VoxelGridMsg { header: Header::default(), size: [2, 2, 2], resolution: 0.1, cells: vec![k as u8 & 3; 8], ..VoxelGridMsg::default() };
+                w.write("/rs4/voxels", t, &v).unwrap();
+            }
+        }
+        w.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        bytes
+    }
+
+    fn read_all(buf: &[u8]) -> (Vec<RawMessage>, Vec<Problem>) {
+        let mut c = FileCursor::new(buf, 0, "x.mcap".into(), Filter::default());
+        let mut out = Vec::new();
+        while let Some(m) = c.next_message() {
+            out.push(m);
+        }
+        (out, c.problems)
+    }
+
+    #[test]
+    fn reads_back_what_was_written_in_order() {
+        let bytes = sample_bag();
+        let (msgs, problems) = read_all(&bytes);
+        assert!(problems.is_empty(), "{problems:?}");
+        assert_eq!(msgs.len(), 220);
+        assert!(msgs.windows(2).all(|w| w[0].log_time_ns <= w[1].log_time_ns));
+        let js: Vec<_> = msgs.iter().filter(|m| m.channel.topic == "/joint_states").collect();
+        assert_eq!(JointState::decode(&js[7].data).unwrap().position, vec![7.0]);
+        let mut c = FileCursor::new(&bytes, 0, "x".into(), Filter { topics: Some(vec!["/rs4/voxels".into()]), start_ns: Some(50_000_000), end_ns: Some(100_000_000) });
+        let mut n = 0;
+        while let Some(m) = c.next_message() {
+            assert_eq!(m.channel.topic, "/rs4/voxels");
+            assert!((50_000_000..100_000_000).contains(&m.log_time_ns));
+            n += 1;
+        }
+        assert_eq!(n, 5);
+    }
+
+    /// A bounded fuzz: seeded mutations of a valid log (flipped bytes, truncations, inserted
+    /// and deleted runs) must never panic the reader, the decoders or the schema check.
+    #[test]
+    fn mutated_logs_never_panic() {
+        let bytes = sample_bag();
+        let mut rng = ChaCha8Rng::seed_from_u64(0xbad);
+        let cases = 20_000;
+        let mut with_problems = 0;
+        for _ in 0..cases {
+            let mut b = bytes.clone();
+            for _ in 0..rng.random_range(1..6) {
+                match rng.random_range(0..4) {
+                    0 => {
+                        let i = rng.random_range(0..b.len());
+                        b[i] ^= 1 << rng.random_range(0..8);
+                    }
+                    1 => b.truncate(rng.random_range(0..b.len())),
+                    2 => {
+                        let i = rng.random_range(0..=b.len());
+                        let run: Vec<u8> = (0..rng.random_range(1..64)).map(|_| rng.random()).collect();
+                        b.splice(i..i, run);
+                    }
+                    _ => {
+                        if b.len() > 2 {
+                            let i = rng.random_range(0..b.len() - 1);
+                            let j = (i + rng.random_range(1..64)).min(b.len());
+                            b.drain(i..j);
+                        }
+                    }
+                }
+                if b.is_empty() {
+                    break;
+                }
+            }
+            let (msgs, problems) = read_all(&b);
+            with_problems += usize::from(!problems.is_empty());
+            for m in &msgs {
+                let _ = check_schema(&m.channel);
+                let _ = JointState::decode(&m.data);
+                let _ = VoxelGridMsg::decode(&m.data);
+            }
+        }
+        assert!(with_problems > cases / 2, "mutations must mostly be noticed: {with_problems}");
+        eprintln!("fuzz: {cases} mutated logs read, {with_problems} reported problems");
     }
 }

@@ -5,7 +5,7 @@ use std::collections::BTreeSet;
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::bag::msg::{JointState, SafetyStateMsg, VoxelGridMsg};
-use crate::bag::{Bag, ChannelInfo, Filter, Problem, RawMessage, check_schema, decode};
+use crate::bag::{Bag, Filter, Problem, RawMessage, check_schema, decode};
 use crate::robot::{Kinematics, RobotModel};
 use crate::safety::{Capsule, GridGeometry, RobotSide, SafetyConfig, SafetyMonitor, SafetyState, VoxelGrid, fuse};
 
@@ -134,14 +134,14 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
     let mut recorded: Option<RecordedSafety> = None;
     let mut jac = vec![Vector3::zeros(); model.dof()];
     let mut messages = bag.messages(Filter { topics: Some(wanted), ..Filter::default() });
-    let mut prev_row: Option<(AuditRow, bool)> = None;
+    let mut prev_row: Option<AuditRow> = None;
     let mut last_dt = 0.0;
     let mut was_stale = false;
     for m in messages.by_ref() {
         let topic = m.channel.topic.as_str();
         if !checked.contains(topic) {
             checked.insert(topic.to_owned());
-            if let Some(p) = schema_problem(&m.channel) {
+            if let Some(p) = check_schema(&m.channel) {
                 problems.push(Problem { file: bag.files[m.file].display().to_string(), what: format!("{p}; its messages are skipped"), lost: 0 });
                 bad_channels.insert(topic.to_owned());
             }
@@ -186,12 +186,12 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
                     .fold(0.0, f64::max)
             };
             let r = AuditRow { t_s: t as f64 * 1e-9, distance_m: state.distance_m, v_max_mps: state.v_max_mps, v_rh_mps: v_rh, margin_mps: state.v_max_mps - v_rh, stop: state.stop };
-            if let Some((p, _)) = prev_row.take() {
+            if let Some(p) = prev_row.take() {
                 last_dt = (r.t_s - p.t_s).max(0.0);
                 summary.account(&p, last_dt);
             }
             row(&r);
-            prev_row = Some((r, true));
+            prev_row = Some(r);
             last_q = Some(q);
         } else if topic == RECORDED {
             let s: SafetyStateMsg = match decode(&m) {
@@ -243,7 +243,7 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
             }
         }
     }
-    if let Some((p, _)) = prev_row {
+    if let Some(p) = prev_row {
         summary.account(&p, last_dt);
     }
     problems.extend(messages.problems());
@@ -305,10 +305,6 @@ fn observe(monitor: &mut SafetyMonitor, grid: &VoxelGrid, config: &AuditConfig, 
             monitor.observe(grid, RobotSide::Geometry(capsules))
         }
     }
-}
-
-fn schema_problem(c: &ChannelInfo) -> Option<String> {
-    check_schema(c)
 }
 
 /// Model joint k is `names[map[k]]`: by name when the names match, else by position.
