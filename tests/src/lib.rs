@@ -1,15 +1,16 @@
 //! Helpers for the end-to-end tests in `tests/`: find and run the `hrc` binary.
 //!
 //! Cargo gives a binary's path only to the integration tests of its own package, so this
-//! crate finds `hrc` beside its own test executables (`target/<profile>/hrc`). `cargo test
-//! --workspace` builds it first, because `hrc-cli` has integration tests of its own; when it
-//! is missing (this crate tested alone), it is built with the cargo that runs the tests.
+//! crate finds `hrc` beside its own test executables (`target/<profile>/hrc`), after asking
+//! cargo to bring it up to date (a no-op when `cargo test --workspace` just built it).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-/// Path of the `hrc` binary of the current build profile.
+/// Path of the `hrc` binary of the current build profile, built (or found up to date) once
+/// per test process with the cargo that runs the tests, so that `cargo test -p hrc-tests`
+/// never runs a stale binary.
 pub fn hrc_path() -> &'static Path {
     static PATH: OnceLock<PathBuf> = OnceLock::new();
     PATH.get_or_init(|| {
@@ -17,14 +18,18 @@ pub fn hrc_path() -> &'static Path {
         // target/<profile>/deps/<test> -> target/<profile>/hrc
         let profile_dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
         let bin = profile_dir.join(format!("hrc{}", std::env::consts::EXE_SUFFIX));
-        if !bin.exists() {
-            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-            let status = Command::new(cargo)
-                .args(["build", "-p", "hrc-cli", "--bin", "hrc"])
-                .status()
-                .expect("running cargo build for hrc");
-            assert!(status.success(), "cargo build -p hrc-cli failed");
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut build = Command::new(cargo);
+        build.args(["build", "--quiet", "-p", "hrc-cli", "--bin", "hrc"]).current_dir(workspace_root());
+        if profile_dir.file_name().is_some_and(|n| n == "release") {
+            build.arg("--release");
         }
+        if cfg!(feature = "highs") {
+            build.args(["--features", "highs"]);
+        }
+        let status = build.status().expect("running cargo build for hrc");
+        assert!(status.success(), "cargo build -p hrc-cli failed");
+        assert!(bin.exists(), "{} was not built", bin.display());
         bin
     })
 }
@@ -62,4 +67,25 @@ pub fn stderr(o: &Output) -> String {
 pub fn json(o: &Output) -> serde_json::Value {
     serde_json::from_slice(&o.stdout)
         .unwrap_or_else(|e| panic!("stdout is not JSON ({e}):\n{}\nstderr:\n{}", stdout(o), stderr(o)))
+}
+
+/// The Python of the project's venv (`.venv`, made by `.ci/run`) with rosbags, mcap and
+/// mcap-ros2-support. `None` when there is none, unless `HRC_REQUIRE_PYTHON` is set (as in CI),
+/// where a missing venv fails the test instead of skipping it.
+pub fn python() -> Option<PathBuf> {
+    let py = workspace_root().join(".venv/bin/python");
+    if py.exists() {
+        return Some(py);
+    }
+    assert!(std::env::var_os("HRC_REQUIRE_PYTHON").is_none(), "HRC_REQUIRE_PYTHON is set but {} does not exist", py.display());
+    eprintln!("skipped: no {} (run .ci/run, or make it with pip install rosbags mcap mcap-ros2-support)", py.display());
+    None
+}
+
+/// A fresh temporary directory for one test.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hrc-e2e-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
 }

@@ -415,7 +415,20 @@ impl<'a> FileCursor<'a> {
         for r in records {
             self.record(r, at);
         }
-        // A chunk's messages need not be in time order.
+        // A chunk's messages need not be stored in time order; they are read in it, and a
+        // disorder within one topic is reported (it usually means a clock went backwards).
+        let mut last: HashMap<&str, u64> = HashMap::new();
+        let mut disordered: std::collections::BTreeMap<String, u64> = std::collections::BTreeMap::new();
+        for m in self.pending.range(first..) {
+            let l = last.entry(m.channel.topic.as_str()).or_insert(0);
+            if m.log_time_ns < *l {
+                *disordered.entry(m.channel.topic.clone()).or_insert(0) += 1;
+            }
+            *l = (*l).max(m.log_time_ns);
+        }
+        for (topic, n) in disordered {
+            self.problem(format!("topic {topic}: {n} messages stored out of time order in the chunk at byte {at} (read in log-time order)"), 0);
+        }
         self.pending.make_contiguous()[first..].sort_by_key(|m| m.log_time_ns);
     }
 }

@@ -1,0 +1,307 @@
+//! Logs end to end: interoperability with the Python ROS 2 tools, damaged logs, and the audit
+//! on sessions of known geometry.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use hrc_core::bag::msg::{Float64MultiArray, Header, JointState, MultiArrayDimension, PointCloud2, PointField, SafetyStateMsg, TaskEventMsg, Time, VoxelGridMsg, Xyz};
+use hrc_core::bag::{Bag, BagWriter, Filter, WriteSettings};
+use hrc_core::safety::SsmParams;
+use hrc_tests::{json, python, run, stderr, temp_dir, workspace_root};
+
+fn header(t_ns: u64, frame: &str) -> Header {
+    Header { stamp: Time::from_ns(t_ns as i64), frame_id: frame.into() }
+}
+
+const UR_JOINTS: [&str; 6] = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"];
+
+/// A bag with one message of every type hrc writes, and what each holds.
+fn every_type(path: &Path) {
+    let mut w = BagWriter::create(path, WriteSettings { chunk_size: 4096 }).unwrap();
+    for k in 0..20u64 {
+        let t = 1_000_000_000 + 10_000_000 * k;
+        w.write("/joint_states", t, &JointState { header: header(t, "base"), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: vec![0.1 * k as f64; 6], velocity: vec![-0.5; 6], effort: vec![] }).unwrap();
+    }
+    let t = 1_050_000_000;
+    w.write("/rs4/voxels", t, &VoxelGridMsg { header: header(t, "cell"), origin: Xyz { x: -1.0, y: 0.5, z: 0.0 }, resolution: 0.25, size: [2, 3, 1], cells: vec![0, 5, 9, 13, 2, 6] }).unwrap();
+    w.write("/replay/safety", t, &SafetyStateMsg { header: header(t, "cell"), v_max: 0.75, n_rh: Xyz { x: 0.0, y: 1.0, z: 0.0 }, distance: 1.6, stop: true }).unwrap();
+    w.write("/replay/events", t, &TaskEventMsg { header: header(t, ""), task_id: "3".into(), actor: "robot".into(), kind: 2, payload: String::new() }).unwrap();
+    w.write("/replay/scaling", t, &Float64MultiArray { dim: vec![MultiArrayDimension { label: "field".into(), size: 5, stride: 5 }], data_offset: 0, data: vec![0.5, 1.25, 1.0, 0.3, 0.7] }).unwrap();
+    let xyz = |x: f32, y: f32, z: f32, label: u8| [x.to_le_bytes().as_slice(), &y.to_le_bytes(), &z.to_le_bytes(), &[label]].concat();
+    let fields = ["x", "y", "z"].iter().enumerate().map(|(i, n)| PointField { name: n.to_string(), offset: 4 * i as u32, datatype: 7, count: 1 }).chain([PointField { name: "label".into(), offset: 12, datatype: 2, count: 1 }]).collect();
+    w.write("/replay/human_points", t, &PointCloud2 { header: header(t, "cell"), height: 1, width: 2, fields, is_bigendian: false, point_step: 13, row_step: 26, data: [xyz(1.0, 2.0, 0.5, 1), xyz(-1.0, 0.0, 1.5, 1)].concat(), is_dense: true }).unwrap();
+    w.finish().unwrap();
+}
+
+#[test]
+fn bags_written_by_hrc_decode_in_rosbags_and_mcap() {
+    let Some(py) = python() else { return };
+    let dir = temp_dir("interop-read");
+    let bag = dir.join("every.mcap");
+    every_type(&bag);
+    let out = Command::new(&py).arg(workspace_root().join("tests/python/interop.py")).arg("read").arg(&bag).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<serde_json::Value> = String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    for reader in ["rosbags", "mcap"] {
+        let of = |topic: &str| rows.iter().filter(|r| r["reader"] == reader && r["topic"] == topic).collect::<Vec<_>>();
+        let js = of("/joint_states");
+        assert_eq!(js.len(), 20, "{reader}");
+        assert_eq!(js[3]["msg"]["header"]["frame_id"], "base");
+        assert_eq!(js[3]["msg"]["name"][5], "wrist_3_joint");
+        assert!((js[3]["msg"]["position"][0].as_f64().unwrap() - 0.3).abs() < 1e-12, "{reader}: {}", js[3]);
+        assert_eq!(js[19]["log_time"], 1_190_000_000u64);
+        let v = &of("/rs4/voxels")[0]["msg"];
+        assert_eq!((v["size_x"].as_u64(), v["size_y"].as_u64(), v["size_z"].as_u64()), (Some(2), Some(3), Some(1)), "{reader}: {v}");
+        assert_eq!(v["cells"], "0005090d0206", "{reader}");
+        assert_eq!(v["resolution"], 0.25);
+        assert_eq!(v["origin"]["y"], 0.5);
+        let s = &of("/replay/safety")[0]["msg"];
+        assert_eq!((s["v_max"].as_f64(), s["distance"].as_f64(), s["stop"].as_bool()), (Some(0.75), Some(1.6), Some(true)), "{reader}");
+        assert_eq!(s["n_rh"]["y"], 1.0);
+        let e = &of("/replay/events")[0]["msg"];
+        assert_eq!((e["task_id"].as_str(), e["actor"].as_str(), e["kind"].as_u64()), (Some("3"), Some("robot"), Some(2)), "{reader}");
+        let f = &of("/replay/scaling")[0]["msg"];
+        assert_eq!(f["data"], serde_json::json!([0.5, 1.25, 1.0, 0.3, 0.7]), "{reader}");
+        assert_eq!(f["layout"]["dim"][0]["label"], "field");
+        let p = &of("/replay/human_points")[0]["msg"];
+        assert_eq!((p["width"].as_u64(), p["point_step"].as_u64()), (Some(2), Some(13)), "{reader}");
+        assert_eq!(p["fields"][3]["name"], "label");
+    }
+    assert!(rows.iter().filter(|r| r["reader"] == "mcap").all(|r| r["profile"] == "ros2"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bags_from_other_writers_yield_exactly_the_messages_written() {
+    let Some(py) = python() else { return };
+    let dir = temp_dir("interop-write");
+    let out = Command::new(&py).arg(workspace_root().join("tests/python/interop.py")).arg("write").arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+    let expected: Vec<(String, u64, String)> = manifest["messages"].as_array().unwrap().iter().map(|m| (m["topic"].as_str().unwrap().to_owned(), m["log_time"].as_u64().unwrap(), m["data"].as_str().unwrap().to_owned())).collect();
+    let bags = manifest["bags"].as_array().unwrap();
+    assert!(bags.len() >= 20, "every variant: {}", bags.len());
+    let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
+    for name in bags {
+        let path = dir.join(name.as_str().unwrap());
+        let bag = Bag::open(&path).unwrap();
+        let mut msgs = bag.messages(Filter::default());
+        let got: Vec<(String, u64, String)> = msgs.by_ref().map(|m| (m.channel.topic.clone(), m.log_time_ns, hex(&m.data))).collect();
+        assert!(msgs.problems().is_empty(), "{name}: {:?}", msgs.problems());
+        assert_eq!(got.len(), expected.len(), "{name}");
+        assert!(got == expected, "{name}: messages differ");
+    }
+    // The rosbag2 directory, through the binary.
+    let split = dir.join("rosbags_split");
+    let o = run(&["info", split.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["storage"], "rosbag2");
+    assert_eq!(v["files"].as_array().unwrap().len(), 2);
+    assert_eq!(v["message_count"], expected.len() as u64);
+    let o = run(&["audit", split.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(json(&o)["joint_states"], 300);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A static UR10e at q0 with robot cells at its base, and a human block, in 5 cm maps.
+fn session(path: &Path, human_cell_x: u32, q_dot: [f64; 6]) {
+    let res = 0.05f32;
+    let size = [120u32, 60, 40];
+    let origin = Xyz { x: -1.5, y: -1.5, z: 0.0 };
+    let mut w = BagWriter::create(path, WriteSettings::default()).unwrap();
+    let idx = |x: u32, y: u32, z: u32| (x + size[0] * (y + size[1] * z)) as usize;
+    for k in 0..2000u64 {
+        let t = 1_000_000_000 + 2_000_000 * k;
+        if k % 33 == 0 {
+            let mut cells = vec![0u8; (size[0] * size[1] * size[2]) as usize];
+            // Robot cells: a 10 cm column at the origin (cells 30..32 in x and y).
+            for z in 0..10 {
+                for y in 30..32 {
+                    for x in 30..32 {
+                        cells[idx(x, y, z)] = 9;
+                    }
+                }
+            }
+            // The human: a block from cell human_cell_x on.
+            for z in 0..30 {
+                for y in 26..36 {
+                    for x in human_cell_x..(human_cell_x + 6).min(size[0]) {
+                        cells[idx(x, y, z)] = 5;
+                    }
+                }
+            }
+            w.write("/rs4/voxels", t, &VoxelGridMsg { header: header(t, "cell"), origin, resolution: res, size, cells }).unwrap();
+        }
+        let q = [0.0, -1.57, 0.0, -1.57, 0.0, 0.0];
+        w.write("/joint_states", t, &JointState { header: header(t, ""), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: q.to_vec(), velocity: q_dot.to_vec(), effort: vec![] }).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn audit_of_a_static_robot_gives_eq15_and_no_violation() {
+    let dir = temp_dir("audit-static");
+    let bag = dir.join("static.mcap");
+    session(&bag, 67, [0.0; 6]);
+    let csv = dir.join("timeline.csv");
+    let o = run(&["audit", bag.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    // Robot cell centres at x = -1.5 + 31.5 * 0.05 = 0.075, the human's nearest at 1.875 (+-1 cell).
+    let d = v["min_distance_m"].as_f64().unwrap();
+    assert!((d - 1.8).abs() < 1e-6, "{d}");
+    assert_eq!(v["violations"]["count"], 0);
+    assert_eq!(v["joint_states"], 2000);
+    assert!(v["frames"].as_u64().unwrap() >= 60);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t_s,distance_m,v_max_mps,v_rh_mps,margin_mps,stop"));
+    let row: Vec<&str> = lines.nth(100).unwrap().split(',').collect();
+    let (d, v_max): (f64, f64) = (row[1].parse().unwrap(), row[2].parse().unwrap());
+    assert!((d - 1.8).abs() < 1e-6);
+    assert!((v_max - SsmParams::default().v_max_mps(d)).abs() < 1e-12, "{v_max}");
+    assert!((v_max - 1.3762).abs() < 1e-4, "Eq. 15 at 1.8 m by hand: sqrt(11.500225) - 2.015");
+    assert_eq!(row[3].parse::<f64>().unwrap(), 0.0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn audit_of_a_robot_driven_at_the_human_counts_violations() {
+    let dir = temp_dir("audit-fast");
+    let bag = dir.join("fast.mcap");
+    // At q = (0, -pi/2, 0, -pi/2, 0, 0) the arm stands up; turning the shoulder lift sweeps the
+    // upright arm along +x (the joint axis is -y), towards the human 1.45 m away, at about
+    // 1.4 m/s at the flange.
+    session(&bag, 60, [0.0, -1.0, 0.0, 0.0, 0.0, 0.0]);
+    let o = run(&["audit", bag.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    let bound = SsmParams::default().v_max_mps(1.45);
+    assert!(v["violations"]["count"].as_u64().unwrap() > 1000, "{v}");
+    let worst = v["violations"]["worst_mps"].as_f64().unwrap();
+    assert!(worst < 0.0 && worst > -3.0, "{worst} with a bound of {bound}");
+    assert!(v["violations"]["duration_s"].as_f64().unwrap() > 3.0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn audit_needs_maps_and_names_the_topic() {
+    let dir = temp_dir("audit-nomaps");
+    let bag = dir.join("joints.mcap");
+    let mut w = BagWriter::create(&bag, WriteSettings::default()).unwrap();
+    w.write("/joint_states", 1, &JointState::default()).unwrap();
+    w.finish().unwrap();
+    let o = run(&["audit", bag.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/rs4/voxels") && stderr(&o).contains("joints.mcap"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The records of an MCAP file: (offset, opcode, length).
+fn records(b: &[u8]) -> Vec<(usize, u8, usize)> {
+    let mut out = Vec::new();
+    let mut pos = 8;
+    while pos + 9 <= b.len() {
+        let len = u64::from_le_bytes(b[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        out.push((pos, b[pos], len));
+        pos += 9 + len;
+    }
+    out
+}
+
+fn small_session(dir: &Path) -> PathBuf {
+    let bag = dir.join("s.mcap");
+    let mut w = BagWriter::create(&bag, WriteSettings { chunk_size: 8192 }).unwrap();
+    for k in 0..3000u64 {
+        let t = 1_000_000 * k;
+        w.write("/joint_states", t, &JointState { header: header(t, ""), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: vec![k as f64 * 1e-3; 6], velocity: vec![0.0; 6], effort: vec![] }).unwrap();
+    }
+    w.finish().unwrap();
+    bag
+}
+
+#[test]
+fn damaged_logs_are_reported_and_read_past() {
+    let dir = temp_dir("damaged");
+    let good = std::fs::read(small_session(&dir)).unwrap();
+    let count = |o: &std::process::Output| json(o)["message_count"].as_u64().unwrap();
+
+    // Truncated: what is before the cut is read, exit 3.
+    let cut = dir.join("truncated.mcap");
+    std::fs::write(&cut, &good[..good.len() / 2]).unwrap();
+    let o = run(&["info", cut.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(3));
+    assert!(stderr(&o).contains("truncated.mcap") && stderr(&o).contains("truncated"), "{}", stderr(&o));
+    let n = count(&o);
+    assert!(n > 500 && n < 3000, "{n}");
+
+    // A bad byte in the second chunk: that chunk is skipped, the others read.
+    let chunks: Vec<_> = records(&good).into_iter().filter(|r| r.1 == 0x06).collect();
+    assert!(chunks.len() > 3);
+    let mut bad = good.clone();
+    let (at, _, len) = chunks[1];
+    bad[at + 9 + len - 10] ^= 0x55;
+    let crc = dir.join("badchunk.mcap");
+    std::fs::write(&crc, &bad).unwrap();
+    let o = run(&["info", crc.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(3));
+    assert!(stderr(&o).contains(&format!("chunk at byte {at}")), "{}", stderr(&o));
+    let n = count(&o);
+    assert!(n < 3000 && n > 3000 - 3000 / chunks.len() as u64 * 2, "{n} of 3000 with one of {} chunks lost", chunks.len());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A file written with the mcap crate directly, for what hrc's own writer never produces.
+fn raw_bag(path: &Path, schema: &str, messages: &[(u64, Vec<u8>)], topic: &str, type_name: &str) {
+    let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut w = mcap::WriteOptions::new().profile("ros2").create(f).unwrap();
+    let s = w.add_schema(type_name, "ros2msg", schema.as_bytes()).unwrap();
+    let c = w.add_channel(s, topic, "cdr", &Default::default()).unwrap();
+    for (i, (t, data)) in messages.iter().enumerate() {
+        w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: c, sequence: i as u32, log_time: *t, publish_time: *t }, data).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn bad_schemas_undecodable_messages_and_disorder_are_named() {
+    use hrc_core::bag::msg::RosMessage;
+    let dir = temp_dir("bad-content");
+    let def = hrc_core::bag::msg::definition("sensor_msgs/msg/JointState").unwrap();
+    let js = |t: u64| JointState { header: header(t, ""), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: vec![0.0; 6], velocity: vec![0.0; 6], effort: vec![] }.encode();
+    let map = VoxelGridMsg { header: header(5, "cell"), resolution: 0.1, size: [1, 1, 1], cells: vec![0], ..VoxelGridMsg::default() }.encode();
+
+    // Out of order.
+    let p = dir.join("disorder.mcap");
+    raw_bag(&p, &def, &[(10, js(10)), (30, js(30)), (20, js(20))], "/joint_states", "sensor_msgs/msg/JointState");
+    let o = run(&["info", p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3));
+    assert!(stderr(&o).contains("disorder.mcap") && stderr(&o).contains("/joint_states") && stderr(&o).contains("out of time order"), "{}", stderr(&o));
+
+    // A map topic whose schema does not parse, and joint states that do not decode.
+    let p = dir.join("badschema.mcap");
+    {
+        let f = std::io::BufWriter::new(std::fs::File::create(&p).unwrap());
+        let mut w = mcap::WriteOptions::new().profile("ros2").create(f).unwrap();
+        let s1 = w.add_schema("hrc_msgs/msg/VoxelGrid", "ros2msg", b"this is not a schema at all").unwrap();
+        let c1 = w.add_channel(s1, "/rs4/voxels", "cdr", &Default::default()).unwrap();
+        let s2 = w.add_schema("sensor_msgs/msg/JointState", "ros2msg", def.as_bytes()).unwrap();
+        let c2 = w.add_channel(s2, "/joint_states", "cdr", &Default::default()).unwrap();
+        let h = |c, t| mcap::records::MessageHeader { channel_id: c, sequence: 0, log_time: t, publish_time: t };
+        w.write_to_known_channel(&h(c1, 5), &map).unwrap();
+        w.write_to_known_channel(&h(c2, 10), &js(10)).unwrap();
+        w.write_to_known_channel(&h(c2, 20), &[0, 1, 0, 0, 0xff, 0xff, 0xff, 0x7f]).unwrap();
+        w.finish().unwrap();
+    }
+    let o = run(&["audit", p.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("badschema.mcap") && e.contains("topic /rs4/voxels: schema hrc_msgs/msg/VoxelGrid does not parse"), "{e}");
+    assert!(e.contains("topic /joint_states: message at 20 ns does not decode"), "{e}");
+    let v = json(&o);
+    assert_eq!(v["joint_states"], 1);
+    assert_eq!(v["frames"], 0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
