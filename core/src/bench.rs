@@ -206,6 +206,52 @@ pub fn schedule(mockup: &Job, t3_events: &Events, sizes: &[usize], repeat: usize
     cases
 }
 
+/// What `hrc bench read` measures: every message read and, for the types hrc knows,
+/// decoded.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReadBench {
+    pub messages: u64,
+    pub decoded: u64,
+    /// Message payload bytes.
+    pub bytes: u64,
+    pub seconds: f64,
+    pub messages_per_s: f64,
+    pub mb_per_s: f64,
+    pub problems: usize,
+}
+
+/// Reads the whole log and decodes every message of a known type, timed.
+pub fn read(bag: &crate::bag::Bag) -> ReadBench {
+    use crate::bag::msg::{Float64MultiArray, JointState, PointCloud2, RosMessage, SafetyStateMsg, TaskEventMsg, VoxelGridMsg};
+    let start = Instant::now();
+    let (mut messages, mut decoded, mut bytes) = (0u64, 0u64, 0u64);
+    let mut stream = bag.messages(crate::bag::Filter::default());
+    for m in stream.by_ref() {
+        messages += 1;
+        bytes += m.data.len() as u64;
+        let ok = match m.channel.schema_name.as_str() {
+            JointState::TYPE => std::hint::black_box(JointState::decode(&m.data)).is_ok(),
+            VoxelGridMsg::TYPE => std::hint::black_box(VoxelGridMsg::decode(&m.data)).is_ok(),
+            SafetyStateMsg::TYPE => std::hint::black_box(SafetyStateMsg::decode(&m.data)).is_ok(),
+            TaskEventMsg::TYPE => std::hint::black_box(TaskEventMsg::decode(&m.data)).is_ok(),
+            Float64MultiArray::TYPE => std::hint::black_box(Float64MultiArray::decode(&m.data)).is_ok(),
+            PointCloud2::TYPE => std::hint::black_box(PointCloud2::decode(&m.data)).is_ok(),
+            _ => false,
+        };
+        decoded += u64::from(ok);
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    ReadBench {
+        messages,
+        decoded,
+        bytes,
+        seconds,
+        messages_per_s: messages as f64 / seconds.max(1e-12),
+        mb_per_s: bytes as f64 / 1e6 / seconds.max(1e-12),
+        problems: stream.problems().len(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -21,6 +21,7 @@ pub struct Args {
 enum BenchCommand {
     Scaler(ScalerArgs),
     Schedule(ScheduleArgs),
+    Read(ReadArgs),
 }
 
 /// The trajectory scaler's tick (Alg. 3): FK, the modified Jacobians of every speed point, the
@@ -50,6 +51,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     match &args.command {
         BenchCommand::Scaler(a) => scaler(a),
         BenchCommand::Schedule(a) => schedule(a),
+        BenchCommand::Read(a) => read(a),
     }
 }
 
@@ -131,6 +133,66 @@ pub fn schedule(args: &ScheduleArgs) -> anyhow::Result<Outcome> {
         for c in &cases {
             let obj = c.objective.map_or("-".to_owned(), |o| format!("{o:.4}"));
             writeln!(out, "{:<18} {:>5} {:<9} {:<8} {:>12.3} {:>5} {:>10}  {}", c.case, c.tasks, c.model, c.solver, c.solve_ms, c.runs, obj, c.status)?;
+        }
+    }
+    Ok(Outcome::Complete)
+}
+
+/// Read a whole log and decode every message of a known type: messages per second and MB/s.
+/// With --rosbags, the same log is read and deserialized by the Python rosbags library in the
+/// same run (reports/scripts/rosbags_read.py) and the ratio is reported.
+///
+///   hrc synth js.mcap --duration-s 600 --map-rate-hz 1 --grid 20,20,10
+///
+///   cargo run --release -p hrc-cli -- bench read js.mcap --rosbags .venv/bin/python --json
+#[derive(Debug, clap::Args)]
+pub struct ReadArgs {
+    bag: std::path::PathBuf,
+    /// A Python with rosbags installed, to measure the baseline in the same run.
+    #[arg(long, value_name = "PYTHON")]
+    rosbags: Option<std::path::PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+const ROSBAGS_SCRIPT: &str = include_str!("../../../reports/scripts/rosbags_read.py");
+
+fn read(args: &ReadArgs) -> anyhow::Result<Outcome> {
+    use anyhow::Context;
+    let bag = hrc_core::bag::Bag::open(&args.bag)?;
+    let r = bench::read(&bag);
+    let baseline = match &args.rosbags {
+        None => None,
+        Some(py) => {
+            eprintln!("hrc: bench read: the same log with rosbags ({})", py.display());
+            let out = std::process::Command::new(py).arg("-c").arg(ROSBAGS_SCRIPT).arg(&args.bag).output().with_context(|| format!("running {}", py.display()))?;
+            // `python -c` takes the script's arguments after it; sys.argv[1] is the bag.
+            if !out.status.success() {
+                anyhow::bail!("the rosbags baseline failed: {}", String::from_utf8_lossy(&out.stderr));
+            }
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).context("reading the baseline's output")?;
+            Some(v)
+        }
+    };
+    let speedup = baseline.as_ref().and_then(|b| b["seconds"].as_f64()).map(|s| s / r.seconds.max(1e-12));
+    if args.json {
+        print_json(&json!({
+            "bag": args.bag.display().to_string(),
+            "messages": r.messages,
+            "decoded": r.decoded,
+            "bytes": r.bytes,
+            "seconds": r.seconds,
+            "messages_per_s": r.messages_per_s,
+            "mb_per_s": r.mb_per_s,
+            "problems": r.problems,
+            "rosbags": baseline,
+            "speedup_vs_rosbags": speedup,
+        }))?;
+    } else {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "{}: {} messages ({} decoded), {:.1} MB in {:.3} s: {:.0} msg/s, {:.1} MB/s", args.bag.display(), r.messages, r.decoded, r.bytes as f64 / 1e6, r.seconds, r.messages_per_s, r.mb_per_s)?;
+        if let (Some(b), Some(x)) = (&baseline, speedup) {
+            writeln!(out, "rosbags: {} messages in {:.3} s; hrc is {x:.1} times faster", b["messages"], b["seconds"].as_f64().unwrap_or(0.0))?;
         }
     }
     Ok(Outcome::Complete)

@@ -9,7 +9,7 @@ mod read;
 mod write;
 
 pub use info::{BagInfo, TopicInfo, info};
-pub use read::{Bag, ChannelInfo, Filter, Messages, Problem, RawMessage, Storage};
+pub use read::{Bag, ChannelInfo, Filter, Messages, Payload, Problem, RawMessage, Storage};
 pub use write::{BagWriter, WriteSettings};
 
 use thiserror::Error;

@@ -47,6 +47,28 @@ pub struct ChannelInfo {
     pub message_encoding: String,
 }
 
+/// A message's bytes: a slice of the decompressed chunk it came from, shared, so that
+/// reading a message copies nothing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Payload {
+    buf: Arc<Vec<u8>>,
+    start: usize,
+    end: usize,
+}
+
+impl Payload {
+    fn copy_of(b: &[u8]) -> Self {
+        Self { buf: Arc::new(b.to_vec()), start: 0, end: b.len() }
+    }
+}
+
+impl std::ops::Deref for Payload {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        &self.buf[self.start..self.end]
+    }
+}
+
 /// One message as stored.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RawMessage {
@@ -54,7 +76,7 @@ pub struct RawMessage {
     pub log_time_ns: u64,
     pub publish_time_ns: u64,
     pub sequence: u32,
-    pub data: Vec<u8>,
+    pub data: Payload,
     /// Index of the file in [`Bag::files`].
     pub file: usize,
 }
@@ -238,10 +260,12 @@ struct FileCursor<'a> {
     name: String,
     filter: Filter,
     schemas: HashMap<u16, (String, String, Vec<u8>)>,
-    channels: HashMap<u16, Arc<ChannelInfo>>,
-    pending: VecDeque<RawMessage>,
+    /// Channels by id (ids are `u16`: a table beats hashing on the hot path).
+    channels: Vec<Option<Arc<ChannelInfo>>>,
+    pending: VecDeque<(u16, RawMessage)>,
     done: bool,
-    last_time: HashMap<String, u64>,
+    /// Latest log time read per channel id.
+    last_time: Vec<u64>,
     problems: Vec<Problem>,
     unknown_channels: u64,
 }
@@ -255,10 +279,10 @@ impl<'a> FileCursor<'a> {
             name,
             filter,
             schemas: HashMap::new(),
-            channels: HashMap::new(),
+            channels: Vec::new(),
             pending: VecDeque::new(),
             done: false,
-            last_time: HashMap::new(),
+            last_time: Vec::new(),
             problems: Vec::new(),
             unknown_channels: 0,
         };
@@ -277,8 +301,8 @@ impl<'a> FileCursor<'a> {
 
     fn next_message(&mut self) -> Option<RawMessage> {
         loop {
-            if let Some(m) = self.pending.pop_front() {
-                let last = self.last_time.entry(m.channel.topic.clone()).or_insert(0);
+            if let Some((id, m)) = self.pending.pop_front() {
+                let last = &mut self.last_time[usize::from(id)];
                 if m.log_time_ns < *last {
                     let what = format!("topic {}: message at {} ns after one at {} ns (out of time order)", m.channel.topic, m.log_time_ns, *last);
                     self.problem(what, 0);
@@ -321,6 +345,12 @@ impl<'a> FileCursor<'a> {
             return;
         };
         self.pos += 9 + body.len();
+        if op == mcap::records::op::MESSAGE {
+            if !self.message(body, |r| Payload::copy_of(&body[r])) {
+                self.problem(format!("message record at byte {at} is shorter than its header"), 1);
+            }
+            return;
+        }
         match mcap::read::parse_record(op, body) {
             Ok(Record::Chunk { header, data }) => self.chunk(at, header, &data),
             Ok(Record::Footer(_)) => {
@@ -331,6 +361,26 @@ impl<'a> FileCursor<'a> {
             Ok(r) => self.record(r, at),
             Err(e) => self.problem(format!("record at byte {at} (opcode {op:#04x}) does not parse: {e}"), u64::from(op == mcap::records::op::MESSAGE)),
         }
+    }
+
+    /// A message record's body: channel id, sequence, log and publish time, data. Parsed here
+    /// rather than by `parse_record`, which copies the data: this is the reader's hot path.
+    fn message(&mut self, body: &[u8], payload: impl FnOnce(std::ops::Range<usize>) -> Payload) -> bool {
+        if body.len() < 22 {
+            return false;
+        }
+        let channel_id = u16::from_le_bytes([body[0], body[1]]);
+        let le64 = |i: usize| u64::from_le_bytes(body[i..i + 8].try_into().unwrap_or_default());
+        let (sequence, log_time, publish_time) = (u32::from_le_bytes(body[2..6].try_into().unwrap_or_default()), le64(6), le64(14));
+        let Some(channel) = self.channels.get(usize::from(channel_id)).and_then(Option::clone) else {
+            self.unknown_channels += 1;
+            return true;
+        };
+        if self.filter.keeps(&channel.topic, log_time) {
+            let data = payload(22..body.len());
+            self.pending.push_back((channel_id, RawMessage { channel, log_time_ns: log_time, publish_time_ns: publish_time, sequence, data, file: self.index }));
+        }
+        true
     }
 
     fn record(&mut self, r: Record<'_>, at: usize) {
@@ -351,22 +401,14 @@ impl<'a> FileCursor<'a> {
                     }
                 };
                 let info = ChannelInfo { topic: c.topic, schema_name, schema_encoding, schema_data, message_encoding: c.message_encoding };
-                self.channels.insert(c.id, Arc::new(info));
-            }
-            Record::Message { header, data } => {
-                let Some(channel) = self.channels.get(&header.channel_id).cloned() else {
-                    self.unknown_channels += 1;
-                    return;
-                };
-                if self.filter.keeps(&channel.topic, header.log_time) {
-                    self.pending.push_back(RawMessage {
-                        channel,
-                        log_time_ns: header.log_time,
-                        publish_time_ns: header.publish_time,
-                        sequence: header.sequence,
-                        data: data.into_owned(),
-                        file: self.index,
-                    });
+                let id = usize::from(c.id);
+                if self.channels.len() <= id {
+                    self.channels.resize(id + 1, None);
+                    self.last_time.resize(id + 1, 0);
+                }
+                // A channel repeated in the summary is the same channel: keep the first.
+                if self.channels[id].is_none() {
+                    self.channels[id] = Some(Arc::new(info));
                 }
             }
             _ => {}
@@ -392,8 +434,10 @@ impl<'a> FileCursor<'a> {
                 return;
             }
         };
-        // Every record of the chunk is parsed before any is used.
+        // Every record of the chunk is framed and parsed before any is used.
+        let content = Arc::new(content);
         let mut records = Vec::new();
+        let mut messages = Vec::new();
         let mut pos = 0;
         while pos < content.len() {
             let rest = &content[pos..];
@@ -402,6 +446,15 @@ impl<'a> FileCursor<'a> {
                 self.problem(format!("chunk at byte {at} skipped: a record at byte {pos} of its contents overruns them"), 0);
                 return;
             };
+            if rest[0] == mcap::records::op::MESSAGE {
+                if body.len() < 22 {
+                    self.problem(format!("chunk at byte {at} skipped: a message record at byte {pos} of its contents is shorter than its header"), 0);
+                    return;
+                }
+                messages.push((records.len(), pos + 9..pos + 9 + body.len()));
+                pos += 9 + body.len();
+                continue;
+            }
             match mcap::read::parse_record(rest[0], body) {
                 Ok(r) => records.push(r),
                 Err(e) => {
@@ -412,15 +465,25 @@ impl<'a> FileCursor<'a> {
             pos += 9 + body.len();
         }
         let first = self.pending.len();
-        for r in records {
+        // Schemas and channels come before the messages that use them, in stored order.
+        let mut next = messages.into_iter().peekable();
+        for (k, r) in records.into_iter().enumerate() {
+            while let Some((_, body)) = next.next_if(|(before, _)| *before <= k) {
+                let buf = Arc::clone(&content);
+                self.message(&content[body.clone()], |r| Payload { buf, start: body.start + r.start, end: body.start + r.end });
+            }
             self.record(r, at);
+        }
+        for (_, body) in next {
+            let buf = Arc::clone(&content);
+            self.message(&content[body.clone()], |r| Payload { buf, start: body.start + r.start, end: body.start + r.end });
         }
         // A chunk's messages need not be stored in time order; they are read in it, and a
         // disorder within one topic is reported (it usually means a clock went backwards).
-        let mut last: HashMap<&str, u64> = HashMap::new();
+        let mut last = vec![0u64; self.channels.len()];
         let mut disordered: std::collections::BTreeMap<String, u64> = std::collections::BTreeMap::new();
-        for m in self.pending.range(first..) {
-            let l = last.entry(m.channel.topic.as_str()).or_insert(0);
+        for (id, m) in self.pending.range(first..) {
+            let l = &mut last[usize::from(*id)];
             if m.log_time_ns < *l {
                 *disordered.entry(m.channel.topic.clone()).or_insert(0) += 1;
             }
@@ -429,7 +492,7 @@ impl<'a> FileCursor<'a> {
         for (topic, n) in disordered {
             self.problem(format!("topic {topic}: {n} messages stored out of time order in the chunk at byte {at} (read in log-time order)"), 0);
         }
-        self.pending.make_contiguous()[first..].sort_by_key(|m| m.log_time_ns);
+        self.pending.make_contiguous()[first..].sort_by_key(|(_, m)| m.log_time_ns);
     }
 }
 
