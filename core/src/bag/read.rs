@@ -163,8 +163,35 @@ impl Bag {
 
     /// Messages in log-time order (ties: file order, then the order in the file).
     pub fn messages(&self, filter: Filter) -> Messages<'_> {
-        let cursors = self.maps.iter().enumerate().map(|(i, m)| FileCursor::new(&m[..], i, self.files[i].display().to_string(), filter.clone())).collect();
+        let cursors = self
+            .maps
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let mut c = FileCursor::new(&m[..], i, self.files[i].display().to_string(), filter.clone());
+                c.map = Some(m);
+                c
+            })
+            .collect();
         Messages { cursors, heads: Vec::new(), started: false }
+    }
+}
+
+/// Read data is released in steps of this many bytes.
+const RELEASE_BYTES: usize = 8 << 20;
+
+/// Tells the kernel that the pages of `range` will not be read again, so that reading a long
+/// log keeps a flat footprint instead of keeping every page it has touched resident.
+#[allow(unsafe_code)]
+fn release(map: &Mmap, range: std::ops::Range<usize>) {
+    let page = 4096;
+    let start = range.start.next_multiple_of(page);
+    let end = range.end / page * page;
+    if end > start {
+        // SAFETY: the map is a private read-only file mapping; after MADV_DONTNEED a later
+        // access reads the pages from the file again, so no data the reader holds changes
+        // (payloads are copies or decompressed buffers, never borrowed from the map).
+        let _ = unsafe { map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, start, end - start) };
     }
 }
 
@@ -255,6 +282,9 @@ impl Iterator for Messages<'_> {
 #[derive(Debug)]
 struct FileCursor<'a> {
     buf: &'a [u8],
+    /// The map `buf` is, when it is one: read pages are released from it.
+    map: Option<&'a Mmap>,
+    released: usize,
     pos: usize,
     index: usize,
     name: String,
@@ -274,6 +304,8 @@ impl<'a> FileCursor<'a> {
     fn new(buf: &'a [u8], index: usize, name: String, filter: Filter) -> Self {
         let mut c = Self {
             buf,
+            map: None,
+            released: 0,
             pos: 0,
             index,
             name,
@@ -345,6 +377,10 @@ impl<'a> FileCursor<'a> {
             return;
         };
         self.pos += 9 + body.len();
+        if let Some(map) = self.map.filter(|_| self.pos - self.released >= RELEASE_BYTES) {
+            release(map, self.released..at);
+            self.released = at;
+        }
         if op == mcap::records::op::MESSAGE {
             if !self.message(body, |r| Payload::copy_of(&body[r])) {
                 self.problem(format!("message record at byte {at} is shorter than its header"), 1);
