@@ -1,16 +1,18 @@
 //! Helpers for the end-to-end tests in `tests/`: find and run the `hrc` binary.
 //!
 //! Cargo gives a binary's path only to the integration tests of its own package, so this
-//! crate finds `hrc` beside its own test executables (`target/<profile>/hrc`), after asking
-//! cargo to bring it up to date (a no-op when `cargo test --workspace` just built it).
+//! crate finds `hrc` beside its own test executables (`target/<profile>/hrc`).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-/// Path of the `hrc` binary of the current build profile, built (or found up to date) once
-/// per test process with the cargo that runs the tests, so that `cargo test -p hrc-tests`
-/// never runs a stale binary.
+/// Path of the `hrc` binary of the current build profile.
+///
+/// `cargo test --workspace` builds it before any test runs (`hrc-cli` has integration tests
+/// of its own), with the same features as the tests. Only when it is missing or older than the
+/// sources it is built from (this crate tested alone after an edit) is it built here, with the
+/// cargo that runs the tests.
 pub fn hrc_path() -> &'static Path {
     static PATH: OnceLock<PathBuf> = OnceLock::new();
     PATH.get_or_init(|| {
@@ -18,20 +20,36 @@ pub fn hrc_path() -> &'static Path {
         // target/<profile>/deps/<test> -> target/<profile>/hrc
         let profile_dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
         let bin = profile_dir.join(format!("hrc{}", std::env::consts::EXE_SUFFIX));
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut build = Command::new(cargo);
-        build.args(["build", "--quiet", "-p", "hrc-cli", "--bin", "hrc"]).current_dir(workspace_root());
-        if profile_dir.file_name().is_some_and(|n| n == "release") {
-            build.arg("--release");
+        let built = std::fs::metadata(&bin).and_then(|m| m.modified()).ok();
+        let root = workspace_root();
+        let newest_source = ["core/src", "cli/src", "reports/src", "datasets/jobs", "reports/scripts"].iter().filter_map(|d| newest(&root.join(d))).max();
+        if built.is_none() || newest_source.is_some_and(|s| Some(s) > built) {
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            let mut build = Command::new(cargo);
+            build.args(["build", "--quiet", "-p", "hrc-cli", "--bin", "hrc"]).current_dir(&root);
+            if profile_dir.file_name().is_some_and(|n| n == "release") {
+                build.arg("--release");
+            }
+            if cfg!(feature = "highs") {
+                build.args(["--features", "highs"]);
+            }
+            let status = build.status().expect("running cargo build for hrc");
+            assert!(status.success(), "cargo build -p hrc-cli failed");
         }
-        if cfg!(feature = "highs") {
-            build.args(["--features", "highs"]);
-        }
-        let status = build.status().expect("running cargo build for hrc");
-        assert!(status.success(), "cargo build -p hrc-cli failed");
         assert!(bin.exists(), "{} was not built", bin.display());
         bin
     })
+}
+
+/// The newest modification time of the files under `dir`.
+fn newest(dir: &Path) -> Option<std::time::SystemTime> {
+    let mut best = None;
+    for entry in std::fs::read_dir(dir).ok()?.flatten() {
+        let path = entry.path();
+        let t = if path.is_dir() { newest(&path) } else { entry.metadata().and_then(|m| m.modified()).ok() };
+        best = best.max(t);
+    }
+    best
 }
 
 /// Runs `hrc` with `args` in `dir` (the workspace root when `None`).

@@ -106,7 +106,7 @@ fn bags_from_other_writers_yield_exactly_the_messages_written() {
 }
 
 /// A static UR10e at q0 with robot cells at its base, and a human block, in 5 cm maps.
-fn session(path: &Path, human_cell_x: u32, q_dot: [f64; 6]) {
+fn session(path: &Path, human_cell_x: u32, q_dot: [f64; 6], recorded_v_max: Option<f64>) {
     let res = 0.05f32;
     let size = [120u32, 60, 40];
     let origin = Xyz { x: -1.5, y: -1.5, z: 0.0 };
@@ -133,6 +133,11 @@ fn session(path: &Path, human_cell_x: u32, q_dot: [f64; 6]) {
                 }
             }
             w.write("/rs4/voxels", t, &VoxelGridMsg { header: header(t, "cell"), origin, resolution: res, size, cells }).unwrap();
+            if let Some(v_max) = recorded_v_max {
+                // What a recorded safety layer said, a millisecond after the map.
+                let t = t + 1_000_000;
+                w.write("/rs4/safety", t, &SafetyStateMsg { header: header(t, "cell"), v_max, n_rh: Xyz { x: 1.0, y: 0.0, z: 0.0 }, distance: 1.8, stop: false }).unwrap();
+            }
         }
         let q = [0.0, -1.57, 0.0, -1.57, 0.0, 0.0];
         w.write("/joint_states", t, &JointState { header: header(t, ""), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: q.to_vec(), velocity: q_dot.to_vec(), effort: vec![] }).unwrap();
@@ -144,7 +149,7 @@ fn session(path: &Path, human_cell_x: u32, q_dot: [f64; 6]) {
 fn audit_of_a_static_robot_gives_eq15_and_no_violation() {
     let dir = temp_dir("audit-static");
     let bag = dir.join("static.mcap");
-    session(&bag, 67, [0.0; 6]);
+    session(&bag, 67, [0.0; 6], Some(1.3762));
     let csv = dir.join("timeline.csv");
     let o = run(&["audit", bag.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
@@ -154,6 +159,12 @@ fn audit_of_a_static_robot_gives_eq15_and_no_violation() {
     assert!((d - 1.8).abs() < 1e-6, "{d}");
     assert_eq!(v["violations"]["count"], 0);
     assert_eq!(v["joint_states"], 2000);
+    // The recorded bound (rounded to 1e-4) against the recomputed one.
+    let rec = &v["recorded_safety"];
+    assert_eq!(rec["messages"], v["frames"]);
+    let diff = rec["max_abs_diff_mps"].as_f64().unwrap();
+    assert!(diff < 1e-4 && diff > 0.0, "{diff}");
+    assert_eq!(rec["stop_disagreements"], 0);
     assert!(v["frames"].as_u64().unwrap() >= 60);
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
@@ -174,7 +185,7 @@ fn audit_of_a_robot_driven_at_the_human_counts_violations() {
     // At q = (0, -pi/2, 0, -pi/2, 0, 0) the arm stands up; turning the shoulder lift sweeps the
     // upright arm along +x (the joint axis is -y), towards the human 1.45 m away, at about
     // 1.4 m/s at the flange.
-    session(&bag, 60, [0.0, -1.0, 0.0, 0.0, 0.0, 0.0]);
+    session(&bag, 60, [0.0, -1.0, 0.0, 0.0, 0.0, 0.0], None);
     let o = run(&["audit", bag.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
