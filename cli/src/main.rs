@@ -11,6 +11,11 @@ use clap::{Parser, Subcommand};
 mod commands;
 mod exit;
 
+/// Reading a log decodes millions of small messages (a JointState is ten allocations); the
+/// system allocator spends a sixth of that time in malloc and free, mimalloc a fraction of it.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Replay human-robot collaboration sessions through a safety-aware control stack.
 ///
 /// hrc implements the architecture of Pupa et al. (IEEE T-ASE 2025): a safety layer that

@@ -151,6 +151,9 @@ pub struct ReadArgs {
     /// A Python with rosbags installed, to measure the baseline in the same run.
     #[arg(long, value_name = "PYTHON")]
     rosbags: Option<std::path::PathBuf>,
+    /// Reads by hrc; the run with the median time is reported (the machines are shared).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
+    repeat: u64,
     #[arg(long)]
     json: bool,
 }
@@ -160,7 +163,10 @@ const ROSBAGS_SCRIPT: &str = include_str!("../../../reports/scripts/rosbags_read
 fn read(args: &ReadArgs) -> anyhow::Result<Outcome> {
     use anyhow::Context;
     let bag = hrc_core::bag::Bag::open(&args.bag)?;
-    let r = bench::read(&bag);
+    let mut runs: Vec<_> = (0..args.repeat).map(|_| bench::read(&bag)).collect();
+    runs.sort_by(|a, b| a.seconds.total_cmp(&b.seconds));
+    let seconds_all: Vec<f64> = runs.iter().map(|r| r.seconds).collect();
+    let r = runs.swap_remove(runs.len() / 2);
     let baseline = match &args.rosbags {
         None => None,
         Some(py) => {
@@ -182,6 +188,7 @@ fn read(args: &ReadArgs) -> anyhow::Result<Outcome> {
             "decoded": r.decoded,
             "bytes": r.bytes,
             "seconds": r.seconds,
+            "seconds_all": seconds_all,
             "messages_per_s": r.messages_per_s,
             "mb_per_s": r.mb_per_s,
             "problems": r.problems,
