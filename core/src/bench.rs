@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::robot::{RobotModel, SimConfig, SimulatedArm};
 use crate::schedule::{Backend, Events, Job, Plan, SchedulerKind, execute, random_job};
-use crate::scale::{Eq17Solver, JointTrajectory, Knot, PathVelocity, SafetyInput, Scaler, ScalerConfig};
+use crate::scale::{Eq17Solver, JointTrajectory, PathVelocity, SafetyInput, Scaler, ScalerConfig};
 
 /// Median, 99th percentile and maximum of a set of durations, ns.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -49,23 +49,14 @@ pub struct ScalerBench {
 
 /// A seeded random rest-to-rest move within the joint range, 1 to 4 s long.
 fn random_path(model: &RobotModel, rng: &mut ChaCha8Rng, from: &[f64]) -> PathVelocity {
-    let n = model.dof();
     let to: Vec<f64> = from
         .iter()
         .zip(&model.joints)
         .map(|(&q, j)| (q + rng.random_range(-1.5..1.5)).clamp(j.limits.lower.max(-3.0), j.limits.upper.min(3.0)))
         .collect();
     let duration = rng.random_range(1.0..4.0);
-    let mid: Vec<f64> = from.iter().zip(&to).map(|(a, b)| 0.5 * (a + b)).collect();
-    let v_mid: Vec<f64> = from.iter().zip(&to).map(|(a, b)| 1.875 * (b - a) / duration).collect();
-    let zero = vec![0.0; n];
-    let knots = [
-        Knot { t_s: 0.0, q: from.to_vec(), q_dot: zero.clone(), q_ddot: zero.clone() },
-        Knot { t_s: duration / 2.0, q: mid, q_dot: v_mid, q_ddot: zero.clone() },
-        Knot { t_s: duration, q: to, q_dot: zero.clone(), q_ddot: zero },
-    ];
-    // The knots are finite and strictly timed by construction.
-    PathVelocity::new(JointTrajectory::new(&knots).unwrap_or_else(|e| unreachable!("{e}")))
+    // Finite joint values and a positive duration: the trajectory is valid by construction.
+    PathVelocity::new(JointTrajectory::rest_to_rest(from, &to, duration).unwrap_or_else(|e| unreachable!("{e}")))
 }
 
 /// Runs `ticks` ticks of the scaler in closed loop with the simulated arm, on seeded random

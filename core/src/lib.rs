@@ -9,6 +9,11 @@
 //! - [`robot`]: the arms — UR e-series from DH tables, any serial URDF — their kinematics, and
 //!   the simulated 500 Hz velocity-controlled arm.
 //! - [`scale`]: the trajectory scaler of Alg. 3, which solves Eq. 17 each tick.
+//! - [`schedule`]: the scheduling layer of Sec. VI-A — the Eq. 16 level MILP, the dynamic
+//!   scheduler of Alg. 1, the disjunctive baseline, and simulated executions under events.
+//! - [`bag`]: logs (MCAP files, rosbag2 directories), CDR messages, damage reports, writing.
+//! - [`replay`]: what needs all of the above together: the audit of a recorded session and
+//!   synthetic sessions.
 //! - [`bench`]: the seeded workloads behind `hrc bench`.
 //!
 //! The library never prints and never exits the process; time is always an argument, so that a

@@ -121,12 +121,6 @@ impl RobotModel {
         self.links.iter().enumerate().flat_map(|(i, l)| l.spheres.iter().map(move |s| (i, s)))
     }
 
-    /// Sets every joint's acceleration limit.
-    pub fn set_acceleration_limit(&mut self, acceleration: f64) {
-        for j in &mut self.joints {
-            j.limits.acceleration = acceleration;
-        }
-    }
 }
 
 /// Spheres that cover the capsule of radius `cover_m` around the segment `a`-`b`: centres

@@ -89,11 +89,6 @@ impl SafetyState {
             human_cells: 0,
         }
     }
-
-    /// `delta_s` of Alg. 3: 0 on stop, 1 otherwise.
-    pub fn delta_s(&self) -> f64 {
-        if self.stop { 0.0 } else { 1.0 }
-    }
 }
 
 /// The safety layer as a state machine over maps: feed it maps with [`observe`], ask it for

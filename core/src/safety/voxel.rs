@@ -194,10 +194,6 @@ impl VoxelGrid {
         self.stamp_ns
     }
 
-    pub fn set_stamp_ns(&mut self, stamp_ns: i64) {
-        self.stamp_ns = stamp_ns;
-    }
-
     pub fn frame_id(&self) -> &str {
         &self.frame_id
     }

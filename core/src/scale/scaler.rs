@@ -142,12 +142,6 @@ impl Scaler {
         &self.path
     }
 
-    /// Replaces the path, keeping `s` (a replanned path merged at the current `s` continues
-    /// smoothly, Alg. 2).
-    pub fn set_path(&mut self, path: PathVelocity) {
-        self.path = path;
-    }
-
     pub fn stats(&self) -> ScalerStats {
         self.stats
     }
@@ -160,11 +154,6 @@ impl Scaler {
     /// `q_c = q(s)` after the last tick (Eq. 20), what the planner replans from.
     pub fn q_c(&self) -> &[f64] {
         &self.q_c
-    }
-
-    /// The problem of the last tick, for inspection and the reference solver.
-    pub fn problem(&self) -> &Problem {
-        &self.problem
     }
 
     /// Alg. 3, lines 4-9, given the safety state and the measured robot state.
@@ -237,20 +226,12 @@ impl Scaler {
 mod tests {
     use super::*;
     use crate::robot::{SimConfig, SimulatedArm, UrModel};
-    use crate::scale::{JointTrajectory, Knot};
+    use crate::scale::JointTrajectory;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     fn path(q0: &[f64], q1: &[f64], duration_s: f64) -> PathVelocity {
-        let zero = vec![0.0; q0.len()];
-        let mid: Vec<f64> = q0.iter().zip(q1).map(|(a, b)| 0.5 * (a + b)).collect();
-        let v_mid: Vec<f64> = q0.iter().zip(q1).map(|(a, b)| 1.875 * (b - a) / duration_s).collect();
-        let knots = [
-            Knot { t_s: 0.0, q: q0.to_vec(), q_dot: zero.clone(), q_ddot: zero.clone() },
-            Knot { t_s: duration_s / 2.0, q: mid, q_dot: v_mid, q_ddot: zero.clone() },
-            Knot { t_s: duration_s, q: q1.to_vec(), q_dot: zero.clone(), q_ddot: zero },
-        ];
-        PathVelocity::new(JointTrajectory::new(&knots).unwrap())
+        PathVelocity::new(JointTrajectory::rest_to_rest(q0, q1, duration_s).unwrap())
     }
 
     fn free() -> SafetyInput {

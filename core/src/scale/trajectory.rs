@@ -65,6 +65,20 @@ impl JointTrajectory {
         Ok(Self { times_s: knots.iter().map(|k| k.t_s).collect(), dof, coefs, cursor: std::cell::Cell::new(0) })
     }
 
+    /// A rest-to-rest move from `from` to `to` in `duration_s`: a knot at each end at rest and
+    /// one in the middle at the peak speed of a quintic minimum-jerk profile (15/8 of the mean
+    /// speed), zero acceleration at all three.
+    pub fn rest_to_rest(from: &[f64], to: &[f64], duration_s: f64) -> Result<Self, TrajectoryError> {
+        let zero = vec![0.0; from.len()];
+        let mid: Vec<f64> = from.iter().zip(to).map(|(a, b)| 0.5 * (a + b)).collect();
+        let peak: Vec<f64> = from.iter().zip(to).map(|(a, b)| 1.875 * (b - a) / duration_s).collect();
+        Self::new(&[
+            Knot { t_s: 0.0, q: from.to_vec(), q_dot: zero.clone(), q_ddot: zero.clone() },
+            Knot { t_s: duration_s / 2.0, q: mid, q_dot: peak, q_ddot: zero.clone() },
+            Knot { t_s: duration_s, q: to.to_vec(), q_dot: zero.clone(), q_ddot: zero },
+        ])
+    }
+
     pub fn dof(&self) -> usize {
         self.dof
     }

@@ -22,16 +22,6 @@ pub struct LevelPlan {
 }
 
 impl LevelPlan {
-    /// The actor of every task (`None` for tasks not in the plan).
-    pub fn actor_of(&self, n: usize) -> Vec<Option<Actor>> {
-        let mut a = vec![None; n];
-        for (h, r) in &self.levels {
-            h.iter().for_each(|&i| a[i] = Some(Actor::Human));
-            r.iter().for_each(|&i| a[i] = Some(Actor::Robot));
-        }
-        a
-    }
-
     /// The plan's level (0-based) of every task.
     pub fn level_of(&self, n: usize) -> Vec<Option<usize>> {
         let mut v = vec![None; n];
