@@ -14,7 +14,7 @@
 //! - [`bag`]: logs (MCAP files, rosbag2 directories), CDR messages, damage reports, writing.
 //! - [`replay`]: what needs all of the above together: the audit of a recorded session and
 //!   synthetic sessions.
-//! - [`bench`]: the seeded workloads behind `hrc bench`.
+//! - [`bench`](mod@bench): the seeded workloads behind `hrc bench`.
 //!
 //! The library never prints and never exits the process; time is always an argument, so that a
 //! replay is deterministic and runs as fast as the CPU allows.
