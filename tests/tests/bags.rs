@@ -316,3 +316,23 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
     assert_eq!(v["frames"], 0);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The bundled session and its expected audit: a regression of the whole safety path.
+#[test]
+fn demo_session_audits_to_its_expected_figures() {
+    let o = run(&["audit", "datasets/bags/demo.mcap", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let expected: serde_json::Value = serde_json::from_slice(&std::fs::read(workspace_root().join("datasets/bags/demo.audit.json")).unwrap()).unwrap();
+    assert_eq!(json(&o), expected, "regenerate datasets/bags/demo.audit.json only for an intended change");
+}
+
+/// `hrc synth` is deterministic: it regenerates the bundled session byte for byte.
+#[test]
+fn demo_session_is_regenerated_byte_for_byte() {
+    let dir = temp_dir("synth");
+    let out = dir.join("demo.mcap");
+    let o = run(&["synth", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(std::fs::read(&out).unwrap() == std::fs::read(workspace_root().join("datasets/bags/demo.mcap")).unwrap());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
