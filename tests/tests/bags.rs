@@ -336,3 +336,36 @@ fn demo_session_is_regenerated_byte_for_byte() {
     assert!(std::fs::read(&out).unwrap() == std::fs::read(workspace_root().join("datasets/bags/demo.mcap")).unwrap());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The `/rs4/points` form of the maps: cell centres with labels.
+#[test]
+fn audit_reads_maps_given_as_points() {
+    let dir = temp_dir("points");
+    let bag = dir.join("points.mcap");
+    let mut w = BagWriter::create(&bag, WriteSettings::default()).unwrap();
+    let fields: Vec<PointField> = ["x", "y", "z"].iter().enumerate().map(|(i, n)| PointField { name: n.to_string(), offset: 4 * i as u32, datatype: 7, count: 1 }).chain([PointField { name: "label".into(), offset: 12, datatype: 2, count: 1 }]).collect();
+    let point = |x: f32, y: f32, z: f32, label: u8| [x.to_le_bytes().as_slice(), &y.to_le_bytes(), &z.to_le_bytes(), &[label]].concat();
+    for k in 0..300u64 {
+        let t = 1_000_000_000 + 2_000_000 * k;
+        if k % 33 == 0 {
+            // Robot cells around the base, a human 1.8 m away along x, on a 0.05 m lattice.
+            let mut data = Vec::new();
+            for z in 0..4 {
+                data.extend(point(0.025, 0.025, 0.025 + 0.05 * z as f32, 2));
+                data.extend(point(1.825, 0.025, 0.025 + 0.05 * z as f32, 1));
+            }
+            let n = (data.len() / 13) as u32;
+            w.write("/rs4/points", t, &PointCloud2 { header: header(t, "cell"), height: 1, width: n, fields: fields.clone(), is_bigendian: false, point_step: 13, row_step: 13 * n, data, is_dense: true }).unwrap();
+        }
+        w.write("/joint_states", t, &JointState { header: header(t, ""), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: vec![0.0; 6], velocity: vec![0.0; 6], effort: vec![] }).unwrap();
+    }
+    w.finish().unwrap();
+    let o = run(&["audit", bag.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["map_source"], "/rs4/points");
+    assert_eq!(v["frames"], 10);
+    assert!((v["min_distance_m"].as_f64().unwrap() - 1.8).abs() < 1e-6, "{v}");
+    assert_eq!(v["violations"]["count"], 0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -4,10 +4,10 @@ use std::collections::BTreeSet;
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use crate::bag::msg::{JointState, SafetyStateMsg, VoxelGridMsg};
+use crate::bag::msg::{JointState, PointCloud2, SafetyStateMsg, VoxelGridMsg};
 use crate::bag::{Bag, Filter, Problem, RawMessage, check_schema, decode};
 use crate::robot::{Kinematics, RobotModel};
-use crate::safety::{Capsule, GridGeometry, RobotSide, SafetyConfig, SafetyMonitor, SafetyState, VoxelGrid, fuse};
+use crate::safety::{Capsule, Cell, GridGeometry, RobotSide, SafetyConfig, SafetyMonitor, SafetyState, VoxelGrid, fuse};
 
 /// Where the robot side of the distance comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -77,6 +77,7 @@ pub struct AuditSummary {
 }
 
 const FUSED: &str = "/rs4/voxels";
+const POINTS: &str = "/rs4/points";
 const JOINTS: &str = "/joint_states";
 const RECORDED: &str = "/rs4/safety";
 
@@ -94,6 +95,37 @@ fn grid_of(msg: VoxelGridMsg, m: &RawMessage) -> Result<VoxelGrid, String> {
     VoxelGrid::new(stamp_ns(msg.header.stamp.to_ns(), m), msg.header.frame_id, geometry, msg.cells).map_err(|e| format!("topic {}: map at {} ns: {e}", m.channel.topic, m.log_time_ns))
 }
 
+/// The grid of a `/rs4/points` cloud: float32 `x`, `y`, `z` and uint8 `label` (and
+/// optionally uint8 `state`, else occupied) per cell centre, the codes of VoxelGrid.
+fn grid_of_points(msg: PointCloud2, m: &RawMessage) -> Result<VoxelGrid, String> {
+    let what = |e: String| format!("topic {}: cloud at {} ns: {e}", m.channel.topic, m.log_time_ns);
+    let field = |name: &str, datatype: u8| msg.fields.iter().find(|f| f.name == name && f.datatype == datatype).map(|f| f.offset as usize);
+    let (Some(x), Some(y), Some(z), Some(label)) = (field("x", 7), field("y", 7), field("z", 7), field("label", 2)) else {
+        return Err(what("needs float32 fields x, y, z and a uint8 field label".into()));
+    };
+    let state = field("state", 2);
+    let step = msg.point_step as usize;
+    let n = (msg.width as usize).saturating_mul(msg.height as usize);
+    if step == 0 || msg.is_bigendian || n.saturating_mul(step) > msg.data.len() || [x, y, z].iter().any(|&o| o + 4 > step) || label >= step || state.is_some_and(|s| s >= step) {
+        return Err(what(format!("{n} points of {step} bytes do not fit its {} bytes of little-endian data", msg.data.len())));
+    }
+    if n == 0 {
+        // Nothing occupied anywhere: a map with no human (as an all-free grid would be).
+        let g = GridGeometry { origin_m: Point3::origin(), resolution_m: 0.05, size: [1, 1, 1] };
+        return VoxelGrid::filled(stamp_ns(msg.header.stamp.to_ns(), m), msg.header.frame_id, g, Cell::FREE).map_err(|e| what(e.to_string()));
+    }
+    let f32_at = |p: &[u8], o: usize| f64::from(f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]));
+    let mut cells = Vec::with_capacity(n);
+    for p in msg.data.chunks_exact(step).take(n) {
+        let byte = state.map_or(1, |s| p[s]) | (p[label] << 2);
+        let cell = Cell::from_byte(byte).ok_or_else(|| what(format!("state/label byte {byte:#04x} is not a VoxelGrid cell code")))?;
+        // float32 centres: round to the micrometre so that the lattice is found.
+        let c = [f32_at(p, x), f32_at(p, y), f32_at(p, z)].map(|v| (v * 1e6).round() / 1e6);
+        cells.push((Point3::new(c[0], c[1], c[2]), cell));
+    }
+    VoxelGrid::from_cell_centres(stamp_ns(msg.header.stamp.to_ns(), m), msg.header.frame_id, &cells, 0.05, 64_000_000).map_err(|e| what(e.to_string()))
+}
+
 /// Runs the audit over the whole log, calling `row` for every joint state in time order.
 ///
 /// Errors only when the log has no map topic or no joint states: every other problem is
@@ -105,18 +137,20 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
         FUSED.to_owned()
     } else if !sensors.is_empty() {
         sensors.join(" + ")
+    } else if topics.contains(POINTS) {
+        POINTS.to_owned()
     } else {
-        return Err(format!("no {FUSED} (nor /rs4/sensor_<k>/voxels to fuse) in the log: the audit needs the voxel maps"));
+        return Err(format!("no {FUSED} (nor /rs4/sensor_<k>/voxels to fuse, nor {POINTS}) in the log: the audit needs the voxel maps"));
     };
     if !topics.contains(JOINTS) {
         return Err(format!("no {JOINTS} in the log: the audit needs the recorded robot"));
     }
-    let use_sensors = !topics.contains(FUSED);
+    let use_sensors = !topics.contains(FUSED) && !sensors.is_empty();
     let mut wanted = vec![JOINTS.to_owned(), RECORDED.to_owned()];
     if use_sensors {
         wanted.extend(sensors.iter().cloned());
     } else {
-        wanted.push(FUSED.to_owned());
+        wanted.push(map_source.clone());
     }
     let mut monitor = SafetyMonitor::new(config.safety.clone()).map_err(|e| e.to_string())?;
     let model = &config.robot;
@@ -209,7 +243,8 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
             }
             r.stop_disagreements += u64::from(s.stop != ours.stop);
         } else {
-            let grid = match decode::<VoxelGridMsg>(&m).and_then(|g| grid_of(g, &m)) {
+            let decoded = if topic == POINTS { decode::<PointCloud2>(&m).and_then(|p| grid_of_points(p, &m)) } else { decode::<VoxelGridMsg>(&m).and_then(|g| grid_of(g, &m)) };
+            let grid = match decoded {
                 Ok(g) => g,
                 Err(e) => {
                     monitor.observe_malformed(i64::try_from(m.log_time_ns).unwrap_or(i64::MAX), e.clone());

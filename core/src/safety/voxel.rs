@@ -189,6 +189,52 @@ impl VoxelGrid {
         Ok(Self { stamp_ns, frame_id: frame_id.into(), geometry, cells: vec![cell.byte(); geometry.cell_count()] })
     }
 
+    /// The grid that holds cells given by their centres (the `/rs4/points` form of a map):
+    /// the resolution is the smallest spacing between distinct centres along an axis (one
+    /// point alone gets `fallback_resolution_m`), the origin half a cell below the lowest
+    /// centres. Centres that do not lie on one lattice, or a lattice of more than `max_cells`
+    /// cells, are an error: the map cannot be rebuilt faithfully.
+    pub fn from_cell_centres(stamp_ns: i64, frame_id: impl Into<String>, cells: &[(Point3<f64>, Cell)], fallback_resolution_m: f64, max_cells: usize) -> Result<Self, SafetyError> {
+        if cells.is_empty() {
+            return Err(SafetyError::Size("no points".into()));
+        }
+        let mut res = f64::INFINITY;
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for k in 0..3 {
+            let mut v: Vec<f64> = cells.iter().map(|(p, _)| p[k]).collect();
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(SafetyError::Geometry { field: "points", expected: "finite coordinates", value: f64::NAN });
+            }
+            v.sort_by(f64::total_cmp);
+            lo[k] = v[0];
+            hi[k] = v[v.len() - 1];
+            for w in v.windows(2) {
+                let gap = w[1] - w[0];
+                if gap > 1e-6 {
+                    res = res.min(gap);
+                }
+            }
+        }
+        if !res.is_finite() {
+            res = fallback_resolution_m;
+        }
+        let size = [0, 1, 2].map(|k| ((hi[k] - lo[k]) / res).round() as u64 + 1);
+        if size.iter().product::<u64>() > max_cells as u64 {
+            return Err(SafetyError::Size(format!("the points span {size:?} cells of {res} m, more than {max_cells}")));
+        }
+        let geometry = GridGeometry { origin_m: Point3::new(lo[0] - res / 2.0, lo[1] - res / 2.0, lo[2] - res / 2.0), resolution_m: res, size: size.map(|s| s as u32) };
+        let mut grid = VoxelGrid::filled(stamp_ns, frame_id, geometry, Cell::FREE)?;
+        for (p, c) in cells {
+            let idx = [0, 1, 2].map(|k| (p[k] - lo[k]) / res);
+            if idx.iter().any(|i| (i - i.round()).abs() > 0.05) {
+                return Err(SafetyError::Geometry { field: "points", expected: "cell centres on one lattice", value: idx[0] });
+            }
+            grid.set(idx.map(|i| i.round() as u32), *c);
+        }
+        Ok(grid)
+    }
+
     /// Acquisition time, nanoseconds (the header stamp).
     pub fn stamp_ns(&self) -> i64 {
         self.stamp_ns
@@ -320,6 +366,23 @@ mod tests {
         g.resolution_m = 0.0;
         assert!(matches!(VoxelGrid::new(0, "", g, vec![0; 8]), Err(SafetyError::Geometry { field: "resolution", .. })));
         assert!(matches!(VoxelGrid::new(0, "", geometry([0, 2, 2]), vec![]), Err(SafetyError::Size(_))));
+    }
+
+    #[test]
+    fn grids_are_rebuilt_from_cell_centres() {
+        let h = Cell::new(CellState::Occupied, Label::Human);
+        let r = Cell::new(CellState::Occupied, Label::Robot);
+        let pts = [(Point3::new(0.05, 0.05, 0.05), r), (Point3::new(0.55, 0.15, 0.05), h), (Point3::new(0.15, 0.05, 0.05), r)];
+        let g = VoxelGrid::from_cell_centres(7, "cell", &pts, 0.05, 1_000_000).unwrap();
+        assert!((g.geometry().resolution_m - 0.1).abs() < 1e-12);
+        assert_eq!(g.geometry().size, [6, 2, 1]);
+        assert_eq!(g.get([5, 1, 0]), Some(h));
+        assert_eq!(g.get([1, 0, 0]), Some(r));
+        assert!((g.geometry().centre_m([5, 1, 0]) - Point3::new(0.55, 0.15, 0.05)).norm() < 1e-12);
+        let off = [(Point3::new(0.0, 0.0, 0.0), h), (Point3::new(0.1, 0.0, 0.0), h), (Point3::new(0.25, 0.0, 0.0), h)];
+        assert!(VoxelGrid::from_cell_centres(0, "", &off, 0.05, 1_000_000).is_err(), "0.25 is not on the 0.1 lattice");
+        assert!(VoxelGrid::from_cell_centres(0, "", &pts, 0.05, 5).is_err());
+        assert!(VoxelGrid::from_cell_centres(0, "", &[], 0.05, 5).is_err());
     }
 
     #[test]
