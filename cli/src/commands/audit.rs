@@ -18,7 +18,8 @@ use crate::exit::{Outcome, UsageError};
 
 /// Open-loop audit of a recorded session against the speed bound.
 ///
-/// For each voxel map (/rs4/voxels, or the fusion of /rs4/sensor_<k>/voxels), the safety layer
+/// For each voxel map (/rs4/voxels, the fusion of /rs4/sensor_<k>/voxels, or the cell centres
+/// of /rs4/points), the safety layer
 /// computes the closest human/robot pair and v_max (Eq. 15), held until the next map; for
 /// each recorded joint state (/joint_states), the robot's speed towards the human v_RH from the
 /// model's speed points. The margin is v_max - v_RH; a negative margin is a violation. Maps

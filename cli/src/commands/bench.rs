@@ -9,8 +9,10 @@ use super::print_json;
 use super::robot::load_model;
 use crate::exit::Outcome;
 
-/// Benchmarks of the real-time and planning parts. Figures vary with the machine: compare
-/// them with a baseline measured in the same run (each benchmark reports its own).
+/// Benchmarks of the real-time, scheduling and log-reading parts.
+///
+/// Figures vary with the machine: compare them with the baseline each benchmark measures in
+/// the same run, and build with --release.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(subcommand)]

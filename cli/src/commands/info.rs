@@ -9,8 +9,9 @@ use serde_json::json;
 use super::{print_json, report_problems};
 use crate::exit::Outcome;
 
-/// Storage, files, time span, message count, and per topic the type, encoding, count and rate.
+/// What a log holds, like `ros2 bag info`.
 ///
+/// Storage, files, time span, message count, and per topic the type, encoding, count and rate.
 /// BAG is a .mcap file or a rosbag2 directory. Every message is read (not decoded), so the
 /// figures are those of what can be read: damaged parts are reported on stderr and the exit
 /// code is 3.

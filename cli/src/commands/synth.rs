@@ -9,9 +9,11 @@ use super::{positive, print_json};
 use crate::exit::Outcome;
 use serde_json::json;
 
-/// Write a synthetic session: an arm waving between two poses while a human walks towards it
-/// and back, as /rs4/voxels maps and /joint_states (the bag format of hrc). For trying the
-/// tools without a cell, for tests and for benchmarks. Deterministic.
+/// Write a synthetic session with known geometry.
+///
+/// An arm waves between two poses while a human walks towards it and back, recorded as
+/// /rs4/voxels maps and /joint_states (the bag format of hrc): for trying the tools without a
+/// cell, for tests and for benchmarks. Deterministic: the same flags give the same bytes.
 ///
 ///   hrc synth session.mcap --duration-s 60
 ///
