@@ -314,6 +314,7 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
     let v = json(&o);
     assert_eq!(v["joint_states"], 1);
     assert_eq!(v["frames"], 0);
+    assert_eq!(v["lost_messages"], 1, "the joint state that does not decode");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

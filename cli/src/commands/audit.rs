@@ -120,6 +120,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "stale_maps": summary.stale_maps,
             "recorded_safety": recorded,
             "problems": summary.problems.iter().map(|p| p.to_string()).collect::<Vec<_>>(),
+            "lost_messages": super::lost_messages(&summary.problems),
             "params": params_json(&ssm),
         }))?;
     } else {

@@ -44,3 +44,8 @@ pub fn report_problems(problems: &[hrc_core::bag::Problem]) -> Outcome {
     }
     if problems.is_empty() { Outcome::Complete } else { Outcome::Gaps }
 }
+
+/// Messages the problems say were lost (those whose count is known).
+pub fn lost_messages(problems: &[hrc_core::bag::Problem]) -> u64 {
+    problems.iter().map(|p| p.lost).sum()
+}
