@@ -37,6 +37,7 @@ enum Command {
     Synth(commands::synth::Args),
     Robot(commands::robot::Args),
     Schedule(commands::schedule::Args),
+    Plan(commands::plan::Args),
     Bench(commands::bench::Args),
 }
 
@@ -49,6 +50,7 @@ fn main() -> ExitCode {
         Command::Synth(args) => commands::synth::run(&args),
         Command::Robot(args) => commands::robot::run(&args),
         Command::Schedule(args) => commands::schedule::run(&args),
+        Command::Plan(args) => commands::plan::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };
     exit::report(result)

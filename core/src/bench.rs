@@ -1,6 +1,8 @@
 //! Measurement harnesses behind `hrc bench`: seeded workloads, timed with the wall clock (the
 //! one place the stack reads it), reported as distributions.
 
+mod planner;
+
 use std::time::Instant;
 
 use nalgebra::Vector3;
@@ -32,6 +34,8 @@ impl Percentiles {
         Self { median: at(0.5), p95: at(0.95), p99: at(0.99), max: samples[samples.len() - 1] }
     }
 }
+
+pub use planner::{FamilyBench, PlannerBench, planner_mbm};
 
 /// What `hrc bench scaler` reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]

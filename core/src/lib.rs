@@ -26,6 +26,7 @@
 
 pub mod bag;
 pub mod bench;
+pub mod plan;
 pub mod replay;
 pub mod robot;
 pub mod safety;

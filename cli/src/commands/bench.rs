@@ -1,5 +1,7 @@
 //! `hrc bench`: the speed targets, measured on seeded workloads, with JSON output.
 
+mod planner;
+
 use std::io::Write;
 
 use hrc_core::bench;
@@ -9,7 +11,7 @@ use super::print_json;
 use super::robot::load_model;
 use crate::exit::Outcome;
 
-/// Benchmarks of the real-time, scheduling and log-reading parts.
+/// Benchmarks of the real-time, scheduling, planning and log-reading parts.
 ///
 /// Figures vary with the machine: compare them with the baseline each benchmark measures in
 /// the same run, and build with --release.
@@ -24,6 +26,7 @@ enum BenchCommand {
     Scaler(ScalerArgs),
     Schedule(ScheduleArgs),
     Read(ReadArgs),
+    Planner(planner::Args),
 }
 
 /// The trajectory scaler's tick (Alg. 3): FK, the modified Jacobians of every speed point, the
@@ -54,6 +57,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         BenchCommand::Scaler(a) => scaler(a),
         BenchCommand::Schedule(a) => schedule(a),
         BenchCommand::Read(a) => read(a),
+        BenchCommand::Planner(a) => planner::run(a),
     }
 }
 

@@ -73,17 +73,17 @@ pub fn load_model(spec: &str, tip: Option<&str>) -> anyhow::Result<RobotModel> {
 
 /// Parses `q1,...,qn` for a model: wrong count, a non-number or a value outside the joint
 /// range is a usage error that says what was expected.
-pub fn parse_q(model: &RobotModel, text: &str) -> anyhow::Result<Vec<f64>> {
+pub fn parse_q(model: &RobotModel, flag: &str, text: &str) -> anyhow::Result<Vec<f64>> {
     let q: Vec<f64> = text
         .split(',')
         .enumerate()
         .map(|(i, s)| {
             s.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
-                UsageError(format!("--q: value {} ({:?}) is not a finite number; expected {} comma-separated joint values", i + 1, s, model.dof()))
+                UsageError(format!("{flag}: value {} ({:?}) is not a finite number; expected {} comma-separated joint values", i + 1, s, model.dof()))
             })
         })
         .collect::<Result<_, _>>()?;
-    model.check_q(&q).map_err(|e| UsageError(format!("--q: {e}")))?;
+    model.check_q(&q).map_err(|e| UsageError(format!("{flag}: {e}")))?;
     Ok(q)
 }
 
@@ -97,7 +97,7 @@ fn pose_json(p: &Isometry3<f64>) -> serde_json::Value {
 
 fn fk(args: &FkArgs) -> anyhow::Result<Outcome> {
     let model = load_model(&args.robot, args.tip.as_deref())?;
-    let q = parse_q(&model, &args.q)?;
+    let q = parse_q(&model, "--q", &args.q)?;
     let mut kin = Kinematics::new(&model);
     kin.update(&model, &q);
     if !model.approximations.is_empty() {

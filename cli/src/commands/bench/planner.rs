@@ -1,0 +1,98 @@
+//! `hrc bench planner`: the MotionBenchMaker UR5 problems.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use hrc_core::bench::{self, FamilyBench};
+use hrc_core::plan::{AllowedPairs, CollisionChecker, PlannerConfig, RrtConfig, Scene, mbm};
+use hrc_core::robot::load_urdf;
+use serde_json::json;
+
+use crate::commands::print_json;
+use crate::exit::Outcome;
+
+/// RRT-Connect on the MotionBenchMaker UR5 problems (7 families x 100), with the spherized UR5
+/// and the SRDF of the benchmark directory. A problem is valid when its start and goal are
+/// within the limits and collision-free. The planner's edge checks are certified (an accepted
+/// edge is free along its whole length); every solved path is re-checked independently by
+/// plain sampling at --recheck-m of sphere travel, a quarter of the 2 cm a sampling checker
+/// would use (invalid_paths). VAMP reports all 608 valid problems solved, median
+/// 39 us, on a much faster CPU; OMPL/MoveIt RRT-Connect is reported at 80-130 ms.
+///
+///   cargo run --release -p hrc-cli -- bench planner --mbm ../shared/benchmarks/mbm-ur5 --json
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The benchmark directory (ur5_spherized.urdf, ur5.srdf, problems/).
+    #[arg(long, value_name = "DIR")]
+    mbm: PathBuf,
+    /// Only this family (e.g. bookshelf_small).
+    #[arg(long)]
+    family: Option<String>,
+    /// Time limit per problem, s.
+    #[arg(long, default_value_t = 1.0, value_parser = crate::commands::positive)]
+    time_limit_s: f64,
+    /// Re-check every solved path by sampling configurations at most this far apart (travel of
+    /// any robot sphere), m.
+    #[arg(long, default_value_t = 0.005, value_parser = crate::commands::positive)]
+    recheck_m: f64,
+    /// Longest edge RRT-Connect grows by, rad.
+    #[arg(long, default_value_t = 1.0, value_parser = crate::commands::positive)]
+    range: f64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long)]
+    json: bool,
+}
+
+fn family_json(f: &FamilyBench) -> serde_json::Value {
+    let p = |x: &bench::Percentiles| json!({ "median": x.median, "p95": x.p95, "max": x.max });
+    json!({
+        "family": f.family,
+        "problems": f.problems,
+        "valid": f.valid,
+        "solved": f.solved,
+        "invalid_paths": f.invalid_paths,
+        "planning_us": p(&f.planning_us),
+        "simplify_us": p(&f.simplify_us),
+        "waypoints_median": f.waypoints_median,
+        "unsolved": f.unsolved,
+    })
+}
+
+pub fn run(args: &Args) -> anyhow::Result<Outcome> {
+    let model = load_urdf(&args.mbm.join("ur5_spherized.urdf"), &Default::default())?;
+    let allowed = AllowedPairs::load(&args.mbm.join("ur5.srdf"))?;
+    eprintln!("hrc: bench planner: loading problems from {}", args.mbm.display());
+    let problems = mbm::load_problems(&args.mbm, &model, args.family.as_deref())?;
+    let checker = CollisionChecker::new(model, Scene::default(), Some(&allowed));
+    let config = PlannerConfig {
+        rrt: RrtConfig { range: args.range, time_limit_s: args.time_limit_s, seed: args.seed, ..RrtConfig::default() },
+        ..PlannerConfig::default()
+    };
+    eprintln!("hrc: bench planner: {} problems", problems.len());
+    let r = bench::planner_mbm(problems, checker, config, args.recheck_m, |f| {
+        eprintln!("hrc: bench planner: {}: {}/{} valid solved, median {:.0} us", f.family, f.solved, f.valid, f.planning_us.median);
+    });
+    if args.json {
+        let mut v = family_json(&r.all);
+        if let Some(o) = v.as_object_mut() {
+            o.remove("family");
+            o.insert("families".into(), r.families.iter().map(family_json).collect());
+            o.insert("time_limit_s".into(), json!(args.time_limit_s));
+            o.insert("recheck_m".into(), json!(args.recheck_m));
+            o.insert("seed".into(), json!(args.seed));
+        }
+        print_json(&v)?;
+    } else {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "{:<18} {:>8} {:>6} {:>7} {:>8} {:>10} {:>10} {:>10} {:>10}", "family", "problems", "valid", "solved", "invalid", "plan_med", "plan_p95", "plan_max", "simp_med")?;
+        for f in r.families.iter().chain([&r.all]) {
+            writeln!(
+                out,
+                "{:<18} {:>8} {:>6} {:>7} {:>8} {:>8.0}us {:>8.0}us {:>8.0}us {:>8.0}us",
+                f.family, f.problems, f.valid, f.solved, f.invalid_paths, f.planning_us.median, f.planning_us.p95, f.planning_us.max, f.simplify_us.median
+            )?;
+        }
+    }
+    Ok(Outcome::Complete)
+}

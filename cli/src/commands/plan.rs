@@ -1,0 +1,109 @@
+//! `hrc plan`: one collision-free joint-space motion in a static scene.
+
+use std::path::{Path, PathBuf};
+
+use hrc_core::plan::{AllowedPairs, CollisionChecker, PlanError, Planner, PlannerConfig, RrtConfig, Scene, time_parametrize};
+use serde_json::json;
+
+use super::print_json;
+use super::robot::{load_model, parse_q};
+use crate::exit::{Outcome, UsageError};
+
+/// Plan a collision-free motion with RRT-Connect, shortcut it and time it.
+///
+/// The scene is a MoveIt planning-scene YAML file (boxes, cylinders and spheres, in the
+/// robot's base frame). The path is RRT-Connect in joint space; every edge is checked with
+/// certainty, not by samples: the clearance of each probed configuration bounds how far every
+/// robot sphere may move before it could touch anything, and the checker probes until those
+/// bounds cover the whole edge. The path is then shortcut and timed as rest-to-rest
+/// minimum-jerk moves at the joint speed and acceleration limits. The same seed gives the same
+/// path.
+///
+///   hrc plan --robot ur5_spherized.urdf --srdf ur5.srdf --scene scene0001.yaml \
+///       --start 1.57,-1.57,0,-1.57,-1.57,3.14 --goal -0.6,-0.77,1.37,-2.18,-1.56,0.11
+///
+/// Exit codes: 0 a path was found; 1 no path within the time limit (or a file could not be
+/// read); 2 a start or goal outside the limits or in collision, which it names.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// ur3e, ur5e, ur10e, ur16e, or a path to a .urdf file.
+    #[arg(long)]
+    robot: String,
+    /// The tip link of a URDF model (default: the child of the last movable joint).
+    #[arg(long)]
+    tip: Option<String>,
+    /// The SRDF whose disable_collisions pairs are left out of self-collision checking.
+    /// Without it, self-collision is not checked.
+    #[arg(long)]
+    srdf: Option<PathBuf>,
+    /// MoveIt planning-scene YAML file with the static obstacles.
+    #[arg(long)]
+    scene: PathBuf,
+    /// Start joint values, comma-separated, in the model's joint order (rad).
+    #[arg(long, allow_hyphen_values = true)]
+    start: String,
+    /// Goal joint values, comma-separated (rad).
+    #[arg(long, allow_hyphen_values = true)]
+    goal: String,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Give up after this long, s.
+    #[arg(long, default_value_t = 1.0, value_parser = super::positive)]
+    time_limit_s: f64,
+    /// Longest edge RRT-Connect grows by, rad (joint-space norm).
+    #[arg(long, default_value_t = 1.0, value_parser = super::positive)]
+    range: f64,
+    #[arg(long)]
+    json: bool,
+}
+
+/// The checker for a model and scene, with the SRDF's pairs if given.
+pub fn load_checker(robot: &str, tip: Option<&str>, srdf: Option<&Path>, scene: Scene) -> anyhow::Result<CollisionChecker> {
+    let model = load_model(robot, tip)?;
+    let allowed = srdf.map(AllowedPairs::load).transpose()?;
+    if allowed.is_none() {
+        eprintln!("hrc: note: no --srdf: self-collision is not checked");
+    }
+    Ok(CollisionChecker::new(model, scene, allowed.as_ref()))
+}
+
+pub fn run(args: &Args) -> anyhow::Result<Outcome> {
+    let scene = Scene::load(&args.scene)?;
+    let checker = load_checker(&args.robot, args.tip.as_deref(), args.srdf.as_deref(), scene)?;
+    let start = parse_q(checker.model(), "--start", &args.start)?;
+    let goal = parse_q(checker.model(), "--goal", &args.goal)?;
+    let config = PlannerConfig {
+        rrt: RrtConfig { range: args.range, time_limit_s: args.time_limit_s, seed: args.seed, ..RrtConfig::default() },
+        ..PlannerConfig::default()
+    };
+    let mut planner = Planner::new(checker, config);
+    let planned = planner.plan(&start, &goal, false).map_err(|e| match e {
+        PlanError::InCollision { .. } | PlanError::BadConfiguration { .. } => anyhow::Error::new(UsageError(e.to_string())),
+        other => other.into(),
+    })?;
+    let model = planner.checker.model();
+    let duration_s = planned.path.as_deref().and_then(|p| time_parametrize(model, p)).map_or(0.0, |t| t.duration_s());
+    let waypoints = planned.path.clone().unwrap_or_default();
+    if args.json {
+        print_json(&json!({
+            "solved": planned.path.is_some(),
+            "planning_us": planned.planning_us,
+            "simplify_us": planned.simplify_us,
+            "waypoints": waypoints,
+            "duration_s": duration_s,
+            "raw_waypoints": planned.raw_waypoints,
+            "samples": planned.samples,
+            "robot": model.name,
+            "seed": args.seed,
+        }))?;
+    } else if planned.path.is_some() {
+        println!("solved in {:.0} us (+ {:.0} us shortcutting): {} waypoints (from {}), {:.3} s at the joint limits", planned.planning_us, planned.simplify_us, waypoints.len(), planned.raw_waypoints, duration_s);
+        for q in &waypoints {
+            println!("  {}", q.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(","));
+        }
+    }
+    if planned.path.is_none() {
+        anyhow::bail!("no path found within {} s ({} samples)", args.time_limit_s, planned.samples);
+    }
+    Ok(Outcome::Complete)
+}

@@ -1,0 +1,112 @@
+//! `hrc bench planner`: RRT-Connect on the MotionBenchMaker UR5 problems.
+
+use serde::Serialize;
+
+use super::Percentiles;
+use crate::plan::mbm::Problem;
+use crate::plan::{CollisionChecker, Planner, PlannerConfig};
+
+/// Figures of one family, or of all problems together.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FamilyBench {
+    pub family: String,
+    pub problems: usize,
+    /// Problems whose start and goal are within the limits and collision-free.
+    pub valid: usize,
+    pub solved: usize,
+    /// Solved paths that failed the re-check by plain sampling.
+    pub invalid_paths: usize,
+    /// Planning (RRT-Connect) time of the valid problems, us; unsolved ones count at the time
+    /// they gave up.
+    pub planning_us: Percentiles,
+    /// Shortcutting time of the solved problems, us.
+    pub simplify_us: Percentiles,
+    /// Waypoints after shortcutting, median.
+    pub waypoints_median: f64,
+    /// Numbers of the valid problems left unsolved.
+    pub unsolved: Vec<u32>,
+}
+
+/// What `hrc bench planner` reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlannerBench {
+    pub all: FamilyBench,
+    pub families: Vec<FamilyBench>,
+}
+
+#[derive(Default)]
+struct Tally {
+    problems: usize,
+    valid: usize,
+    solved: usize,
+    invalid_paths: usize,
+    planning_us: Vec<f64>,
+    simplify_us: Vec<f64>,
+    waypoints: Vec<f64>,
+    unsolved: Vec<u32>,
+}
+
+impl Tally {
+    fn finish(mut self, family: String) -> FamilyBench {
+        FamilyBench {
+            family,
+            problems: self.problems,
+            valid: self.valid,
+            solved: self.solved,
+            invalid_paths: self.invalid_paths,
+            planning_us: Percentiles::of(&mut self.planning_us),
+            simplify_us: Percentiles::of(&mut self.simplify_us),
+            waypoints_median: Percentiles::of(&mut self.waypoints).median,
+            unsolved: self.unsolved,
+        }
+    }
+}
+
+/// Plans every problem with `checker`'s robot (its scene replaced by each problem's), one
+/// seed for all, and re-checks every solved path by plain sampling, configurations at most
+/// `recheck_m` of sphere travel apart. `progress` is called after each family.
+pub fn planner_mbm(problems: Vec<Problem>, checker: CollisionChecker, config: PlannerConfig, recheck_m: f64, mut progress: impl FnMut(&FamilyBench)) -> PlannerBench {
+    let mut planner = Planner::new(checker, config);
+    let mut all = Tally::default();
+    let mut families = Vec::new();
+    let mut current: Option<(String, Tally)> = None;
+    for p in problems {
+        if current.as_ref().is_none_or(|(f, _)| *f != p.family) {
+            if let Some((f, t)) = current.take() {
+                families.push(t.finish(f));
+                progress(&families[families.len() - 1]);
+            }
+            current = Some((p.family.clone(), Tally::default()));
+        }
+        let Some((_, tally)) = current.as_mut() else { continue };
+        planner.checker.set_scene(p.scene);
+        tally.problems += 1;
+        all.problems += 1;
+        // An invalid problem is an error of the query, which the benchmark counts, not fails on.
+        let Ok(planned) = planner.plan(&p.start, &p.goal, false) else { continue };
+        for t in [&mut *tally, &mut all] {
+            t.valid += 1;
+            t.planning_us.push(planned.planning_us);
+        }
+        match &planned.path {
+            None => {
+                tally.unsolved.push(p.number);
+                all.unsolved.push(p.number);
+            }
+            Some(path) => {
+                let ok = planner.path_is_free(path, recheck_m, false);
+                for t in [&mut *tally, &mut all] {
+                    t.solved += 1;
+                    t.invalid_paths += usize::from(!ok);
+                    t.simplify_us.push(planned.simplify_us);
+                    t.waypoints.push(path.len() as f64);
+                }
+            }
+        }
+    }
+    if let Some((f, t)) = current.take() {
+        families.push(t.finish(f));
+        progress(&families[families.len() - 1]);
+    }
+    PlannerBench { all: all.finish("all".into()), families }
+}

@@ -1,0 +1,445 @@
+//! Collision checking of a configuration: the robot's spheres against the static scene
+//! (`parry3d` point queries), against each other (the link pairs not disabled by the SRDF), and
+//! against the human cells of the latest map with the clearance `d_adm` of Eq. 1.
+
+use std::fmt;
+
+use parry3d::math::Vector;
+
+use crate::robot::{Kinematics, RobotModel};
+
+use super::scene::to_parry_point;
+use super::{AllowedPairs, HumanObstacles, Scene};
+
+/// What a configuration collides with.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Contact {
+    Scene { link: String, object: String },
+    SelfCollision { link_a: String, link_b: String },
+    Human { link: String, cell_m: [f64; 3] },
+}
+
+impl fmt::Display for Contact {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Contact::Scene { link, object } => write!(f, "link {link} hits scene object {object:?}"),
+            Contact::SelfCollision { link_a, link_b } => write!(f, "link {link_a} hits link {link_b}"),
+            Contact::Human { link, cell_m: [x, y, z] } => {
+                write!(f, "link {link} is closer than d_adm to the human cell at ({x:.3}, {y:.3}, {z:.3}) m")
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Hit {
+    Scene { sphere: usize, obstacle: usize },
+    SelfCollision { a: usize, b: usize },
+    Human { sphere: usize, cell: Vector },
+}
+
+#[derive(Debug, Clone, Copy)]
+struct BodySphere {
+    link: usize,
+    centre_m: nalgebra::Point3<f64>,
+    radius_m: f32,
+}
+
+/// Checks configurations of one robot in one scene. Not shared between threads: it keeps the
+/// kinematics and sphere buffers of the last query, so a check allocates nothing.
+#[derive(Debug, Clone)]
+pub struct CollisionChecker {
+    model: RobotModel,
+    kinematics: Kinematics,
+    scene: Scene,
+    human: HumanObstacles,
+    spheres: Vec<BodySphere>,
+    world: Vec<Vector>,
+    /// Sphere pairs checked for self-collision, grouped by link pair.
+    self_pairs: Vec<(u32, u32)>,
+    /// Per link pair with pairs to check: the two links' bounding spheres and the range of
+    /// `self_pairs`, so that links far apart skip all their sphere pairs.
+    link_pairs: Vec<LinkPair>,
+    bounds: Vec<Bound>,
+    bound_world: Vec<Vector>,
+    /// Per bound, the largest clearance of its spheres in the current probe.
+    bound_slack: Vec<f32>,
+    /// Per sphere, the clearance of the last probe.
+    clearances: Vec<f32>,
+    /// Per sphere and joint, the lever arm (speed per unit joint speed) of the last probe
+    /// that asked for them.
+    levers: Vec<f64>,
+    jacobian: Vec<nalgebra::Vector3<f64>>,
+    always_in_contact: Vec<(String, String)>,
+    checks: u64,
+}
+
+/// A sphere that encloses all spheres of one link, link frame.
+#[derive(Debug, Clone, Copy)]
+struct Bound {
+    link: usize,
+    centre_m: nalgebra::Point3<f64>,
+    radius_m: f32,
+    /// The link's spheres, a range of `CollisionChecker::spheres`.
+    first: u32,
+    end: u32,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct LinkPair {
+    a: u32,
+    b: u32,
+    start: u32,
+    end: u32,
+}
+
+/// Random configurations that decide which link pairs are in contact by construction.
+pub const ALWAYS_SAMPLES: usize = 1000;
+
+/// Sorts `pairs` by link pair and returns the links' bounding spheres and the groups.
+fn group_pairs(spheres: &[BodySphere], pairs: &mut [(u32, u32)]) -> (Vec<Bound>, Vec<LinkPair>) {
+    let mut bounds: Vec<Bound> = Vec::new();
+    let mut bound_of = std::collections::BTreeMap::new();
+    // The spheres of a link are contiguous (model order).
+    let mut links: Vec<usize> = spheres.iter().map(|s| s.link).collect();
+    links.dedup();
+    for link in links {
+        let first = spheres.iter().position(|s| s.link == link).unwrap_or(0);
+        let end = first + spheres[first..].iter().take_while(|s| s.link == link).count();
+        let own = &spheres[first..end];
+        let centre = nalgebra::Point3::from(own.iter().map(|s| s.centre_m.coords).sum::<nalgebra::Vector3<f64>>() / own.len() as f64);
+        let radius = own.iter().map(|s| (s.centre_m - centre).norm() + f64::from(s.radius_m)).fold(0.0, f64::max);
+        bound_of.insert(link, bounds.len() as u32);
+        bounds.push(Bound { link, centre_m: centre, radius_m: radius as f32 * (1.0 + 1e-6) + 1e-6, first: first as u32, end: end as u32 });
+    }
+    let key = |&(a, b): &(u32, u32)| link_pair(spheres[a as usize].link, spheres[b as usize].link);
+    pairs.sort_by_key(key);
+    let mut groups = Vec::new();
+    let mut start = 0;
+    while start < pairs.len() {
+        let k = key(&pairs[start]);
+        let end = start + pairs[start..].iter().take_while(|p| key(p) == k).count();
+        groups.push(LinkPair { a: bound_of[&k.0], b: bound_of[&k.1], start: start as u32, end: end as u32 });
+        start = end;
+    }
+    (bounds, groups)
+}
+
+fn link_pair(a: usize, b: usize) -> (usize, usize) {
+    (a.min(b), a.max(b))
+}
+
+/// Link pairs (among `pairs` of spheres) that overlap in every one of `ALWAYS_SAMPLES` random
+/// configurations drawn uniformly in the joint limits from a fixed seed.
+fn links_always_in_contact(model: &RobotModel, kinematics: &mut Kinematics, spheres: &[BodySphere], pairs: &[(u32, u32)]) -> Vec<(usize, usize)> {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5e1f);
+    let mut candidates: Option<std::collections::BTreeSet<(usize, usize)>> = None;
+    let mut q = vec![0.0; model.dof()];
+    for _ in 0..ALWAYS_SAMPLES {
+        for (v, j) in q.iter_mut().zip(&model.joints) {
+            *v = rng.random_range(j.limits.lower..=j.limits.upper);
+        }
+        kinematics.update(model, &q);
+        let world: Vec<_> = spheres.iter().map(|s| kinematics.pose(s.link) * s.centre_m).collect();
+        let touching: std::collections::BTreeSet<(usize, usize)> = pairs
+            .iter()
+            .filter(|&&(a, b)| {
+                let (a, b) = (a as usize, b as usize);
+                (world[a] - world[b]).norm() < f64::from(spheres[a].radius_m + spheres[b].radius_m)
+            })
+            .map(|&(a, b)| link_pair(spheres[a as usize].link, spheres[b as usize].link))
+            .collect();
+        let next = match candidates {
+            None => touching,
+            Some(c) => c.intersection(&touching).copied().collect(),
+        };
+        if next.is_empty() {
+            return Vec::new();
+        }
+        candidates = Some(next);
+    }
+    candidates.unwrap_or_default().into_iter().collect()
+}
+
+impl CollisionChecker {
+    /// A checker for `model` in `scene`. Self-collision is checked between the spheres of every
+    /// pair of distinct links that `allowed` does not disable, except pairs whose spheres
+    /// overlap in every one of [`ALWAYS_SAMPLES`] seeded random configurations: those touch by
+    /// construction of the sphere cover (the spherized UR5's wrist_2_link and fts_robotside
+    /// do), which is what MoveIt's setup assistant disables as "Always" for meshes; they are
+    /// listed by [`always_in_contact`](Self::always_in_contact). With no SRDF (`None`)
+    /// self-collision is not checked at all, since a generic model does not say which links may
+    /// touch.
+    pub fn new(model: RobotModel, scene: Scene, allowed: Option<&AllowedPairs>) -> Self {
+        let spheres: Vec<BodySphere> = model.spheres().map(|(link, s)| BodySphere { link, centre_m: s.centre_m, radius_m: s.radius_m as f32 }).collect();
+        let mut kinematics = Kinematics::new(&model);
+        let mut self_pairs = Vec::new();
+        let mut always = Vec::new();
+        if let Some(allowed) = allowed {
+            for (i, a) in spheres.iter().enumerate() {
+                for (j, b) in spheres.iter().enumerate().skip(i + 1) {
+                    if a.link != b.link && !allowed.contains(&model.links[a.link].name, &model.links[b.link].name) {
+                        self_pairs.push((i as u32, j as u32));
+                    }
+                }
+            }
+            always = links_always_in_contact(&model, &mut kinematics, &spheres, &self_pairs);
+            self_pairs.retain(|&(a, b)| !always.contains(&link_pair(spheres[a as usize].link, spheres[b as usize].link)));
+        }
+        let always_in_contact = always.iter().map(|&(a, b)| (model.links[a].name.clone(), model.links[b].name.clone())).collect();
+        let (bounds, link_pairs) = group_pairs(&spheres, &mut self_pairs);
+        Self {
+            kinematics,
+            world: vec![Vector::ZERO; spheres.len()],
+            bound_world: vec![Vector::ZERO; bounds.len()],
+            bound_slack: vec![0.0; bounds.len()],
+            clearances: vec![0.0; spheres.len()],
+            levers: vec![0.0; spheres.len() * model.dof()],
+            jacobian: vec![nalgebra::Vector3::zeros(); model.dof()],
+            model,
+            scene,
+            human: HumanObstacles::empty(),
+            spheres,
+            self_pairs,
+            link_pairs,
+            bounds,
+            always_in_contact,
+            checks: 0,
+        }
+    }
+
+    /// Link pairs left out of self-collision because their spheres always overlap.
+    pub fn always_in_contact(&self) -> &[(String, String)] {
+        &self.always_in_contact
+    }
+
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// Replaces the static scene (the self-collision pairs stay as they were derived).
+    pub fn set_scene(&mut self, scene: Scene) {
+        self.scene = scene;
+    }
+
+    /// Replaces the dynamic obstacles (the human of the latest map).
+    pub fn set_human(&mut self, human: HumanObstacles) {
+        self.human = human;
+    }
+
+    pub fn human(&self) -> &HumanObstacles {
+        &self.human
+    }
+
+    /// Number of sphere pairs checked for self-collision.
+    pub fn self_pair_count(&self) -> usize {
+        self.self_pairs.len()
+    }
+
+    /// Configurations checked so far.
+    pub fn checks(&self) -> u64 {
+        self.checks
+    }
+
+    /// Whether `q` is collision-free (scene, self and, if `dynamic`, the human). Touching is
+    /// not a collision.
+    pub fn is_free(&mut self, q: &[f64], dynamic: bool) -> bool {
+        self.probe(q, dynamic, 0.0).is_ok()
+    }
+
+    /// What `q` collides with, if anything, named for a person.
+    pub fn contact(&mut self, q: &[f64], dynamic: bool) -> Option<Contact> {
+        let hit = self.probe(q, dynamic, 0.0).err()?;
+        let link = |s: usize| self.model.links[self.spheres[s].link].name.clone();
+        Some(match hit {
+            Hit::Scene { sphere, obstacle } => Contact::Scene { link: link(sphere), object: self.scene.obstacles[obstacle].id.clone() },
+            Hit::SelfCollision { a, b } => Contact::SelfCollision { link_a: link(a), link_b: link(b) },
+            Hit::Human { sphere, cell } => Contact::Human { link: link(sphere), cell_m: [f64::from(cell.x), f64::from(cell.y), f64::from(cell.z)] },
+        })
+    }
+
+    /// Per sphere, the clearance of the last probe that found no collision (see
+    /// [`probe_spheres`](Self::probe_spheres)).
+    pub fn sphere_clearances(&self) -> &[f32] {
+        &self.clearances
+    }
+
+    /// Number of spheres (the length of [`sphere_clearances`](Self::sphere_clearances)).
+    pub fn sphere_count(&self) -> usize {
+        self.spheres.len()
+    }
+
+    /// Measures every sphere's clearance at `q`, capped at `cap_m`, into
+    /// [`sphere_clearances`](Self::sphere_clearances): the gap to the nearest obstacle, half
+    /// the gap to any sphere it may not touch (so that two spheres that each keep within their
+    /// clearance cannot meet), and, if `dynamic`, the gap to the human beyond `d_adm`. Whether
+    /// `q` is free.
+    pub fn probe_spheres(&mut self, q: &[f64], dynamic: bool, cap_m: f64) -> bool {
+        let free = self.probe(q, dynamic, cap_m as f32).is_ok();
+        if free {
+            let dof = self.model.dof();
+            for (i, s) in self.spheres.iter().enumerate() {
+                let centre = self.kinematics.pose(s.link) * s.centre_m;
+                self.kinematics.point_jacobian(&self.model, s.link, &centre, &mut self.jacobian);
+                for (l, c) in self.levers[i * dof..(i + 1) * dof].iter_mut().zip(&self.jacobian) {
+                    *l = c.norm();
+                }
+            }
+        }
+        free
+    }
+
+    /// Per sphere (rows) and joint, the speed of the sphere's centre per unit speed of the
+    /// joint at the last configuration [`probe_spheres`](Self::probe_spheres) found free: its
+    /// distance to the joint's axis (1 for a prismatic joint).
+    pub fn sphere_levers(&self) -> &[f64] {
+        &self.levers
+    }
+
+    fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<f32, Hit> {
+        self.checks += 1;
+        self.kinematics.update(&self.model, q);
+        for (s, w) in self.spheres.iter().zip(self.world.iter_mut()) {
+            *w = to_parry_point(&(self.kinematics.pose(s.link) * s.centre_m));
+        }
+        for (i, (s, w)) in self.spheres.iter().zip(&self.world).enumerate() {
+            self.clearances[i] = self.scene.sphere_clearance(*w, s.radius_m, cap_m).map_err(|obstacle| Hit::Scene { sphere: i, obstacle })?;
+        }
+        if !self.link_pairs.is_empty() {
+            // A pair can only lower a sphere's clearance below what the obstacles left it if
+            // they are within twice that clearance of each other.
+            for (b, w) in self.bounds.iter().zip(self.bound_world.iter_mut()) {
+                *w = to_parry_point(&(self.kinematics.pose(b.link) * b.centre_m));
+            }
+            for (b, m) in self.bounds.iter().zip(self.bound_slack.iter_mut()) {
+                *m = self.clearances[b.first as usize..b.end as usize].iter().copied().fold(0.0, f32::max);
+            }
+            for lp in &self.link_pairs {
+                let (a, b) = (lp.a as usize, lp.b as usize);
+                let reach = self.bounds[a].radius_m + self.bounds[b].radius_m + 2.0 * self.bound_slack[a].max(self.bound_slack[b]);
+                if self.bound_world[a].distance_squared(self.bound_world[b]) >= reach * reach {
+                    continue;
+                }
+                let bound_b = &self.bounds[b];
+                let mut skip_a = u32::MAX;
+                for &(a, b) in &self.self_pairs[lp.start as usize..lp.end as usize] {
+                    if a == skip_a {
+                        continue;
+                    }
+                    let (a, b) = (a as usize, b as usize);
+                    // Sphere a against link b's bounding sphere first: one test for all of b.
+                    let ca = self.clearances[a];
+                    let reach_b = self.spheres[a].radius_m + bound_b.radius_m + 2.0 * if ca > self.bound_slack[lp.b as usize] { ca } else { self.bound_slack[lp.b as usize] };
+                    if self.world[a].distance_squared(self.bound_world[lp.b as usize]) >= reach_b * reach_b {
+                        skip_a = a as u32;
+                        continue;
+                    }
+                    let r = self.spheres[a].radius_m + self.spheres[b].radius_m;
+                    let cb = self.clearances[b];
+                    let reach = r + 2.0 * if ca > cb { ca } else { cb };
+                    let d2 = self.world[a].distance_squared(self.world[b]);
+                    if d2 < reach * reach {
+                        let half_gap = 0.5 * (d2.sqrt() - r);
+                        if half_gap < 0.0 {
+                            return Err(Hit::SelfCollision { a, b });
+                        }
+                        if half_gap < ca {
+                            self.clearances[a] = half_gap;
+                        }
+                        if half_gap < cb {
+                            self.clearances[b] = half_gap;
+                        }
+                    }
+                }
+            }
+        }
+        if dynamic && !self.human.is_empty() {
+            for (i, (s, w)) in self.spheres.iter().zip(&self.world).enumerate() {
+                let c = self.human.sphere_clearance(*w, s.radius_m, self.clearances[i]).map_err(|cell| Hit::Human { sphere: i, cell })?;
+                self.clearances[i] = self.clearances[i].min(c);
+            }
+        }
+        Ok(self.clearances.iter().copied().fold(cap_m, f32::min))
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use nalgebra::{Isometry3, Point3, Translation3};
+
+    use super::*;
+    use crate::robot::UrModel;
+
+    /// UR10e sphere positions at `q`, for placing obstacles by hand.
+    pub(crate) fn sphere_world(model: &RobotModel, q: &[f64]) -> Vec<(String, Point3<f64>, f64)> {
+        let mut k = Kinematics::new(model);
+        k.update(model, q);
+        model.spheres().map(|(l, s)| (model.links[l].name.clone(), k.pose(l) * s.centre_m, s.radius_m)).collect()
+    }
+
+    #[test]
+    fn hand_placed_box_hit_miss_and_graze() {
+        let model = UrModel::Ur10e.model();
+        let q = [0.0, -1.2, 1.4, -0.5, 1.2, 0.0];
+        // Find the sphere of largest x and put a box face just beyond it.
+        let spheres = sphere_world(&model, &q);
+        let (link, c, r) = spheres.iter().max_by(|a, b| (a.1.x + a.2).total_cmp(&(b.1.x + b.2))).unwrap().clone();
+        let face_x = c.x + r;
+        let place = |gap: f64| {
+            let mut scene = Scene::default();
+            scene.push_box("wall", [0.2, 0.01, 0.01], &Isometry3::from_parts(Translation3::new(face_x + gap + 0.1, c.y, c.z), Default::default()));
+            CollisionChecker::new(model.clone(), scene, None)
+        };
+        assert!(place(0.001).is_free(&q, false), "1 mm gap");
+        let mut hit = place(-0.001);
+        assert_eq!(hit.contact(&q, false), Some(Contact::Scene { link, object: "wall".into() }));
+        // Grazing: touching exactly (within f32) is not counted as a collision.
+        assert!(place(1e-5).is_free(&q, false));
+    }
+
+    #[test]
+    fn human_cells_are_kept_at_d_adm() {
+        let model = UrModel::Ur10e.model();
+        let q = [0.0, -1.2, 1.4, -0.5, 1.2, 0.0];
+        let spheres = sphere_world(&model, &q);
+        let (link, c, r) = spheres.iter().max_by(|a, b| (a.1.z + a.2).total_cmp(&(b.1.z + b.2))).unwrap().clone();
+        let d_adm = 0.3;
+        let res = 0.05;
+        let mut checker = CollisionChecker::new(model, Scene::default(), None);
+        // A cell whose lower face is at d_adm + 2 mm above the top of the highest sphere.
+        let at = |gap: f64| vec![Point3::new(c.x, c.y, c.z + r + gap + res / 2.0)];
+        checker.set_human(HumanObstacles::from_centres(&at(d_adm + 0.002), res, d_adm));
+        assert!(checker.is_free(&q, true));
+        checker.set_human(HumanObstacles::from_centres(&at(d_adm - 0.002), res, d_adm));
+        assert!(!checker.is_free(&q, true));
+        assert!(checker.is_free(&q, false), "the static check ignores the human");
+        match checker.contact(&q, true) {
+            Some(Contact::Human { link: l, .. }) => assert_eq!(l, link),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn srdf_pairs_are_left_out_of_self_collision() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5");
+        let model = crate::robot::load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
+        let allowed = AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
+        let mut with = CollisionChecker::new(model.clone(), Scene::default(), Some(&allowed));
+        let everything = CollisionChecker::new(model, Scene::default(), Some(&AllowedPairs::default()));
+        let home = [0.0, -1.57, 0.0, -1.57, 0.0, 0.0];
+        assert!(with.is_free(&home, false), "{:?}", with.contact(&home, false));
+        assert_eq!(with.always_in_contact(), [("wrist_2_link".to_owned(), "fts_robotside".to_owned())]);
+        // With nothing disabled, the sampling finds the adjacent links, whose spheres overlap
+        // at the joints.
+        let found = everything.always_in_contact();
+        assert!(found.contains(&("base_link".to_owned(), "shoulder_link".to_owned())) && found.len() > 3, "{found:?}");
+        // Folding the elbow fully brings the forearm into the upper arm.
+        let folded = [0.0, -1.57, 3.1, 0.0, 0.0, 0.0];
+        assert!(matches!(with.contact(&folded, false), Some(Contact::SelfCollision { .. })), "{:?}", with.contact(&folded, false));
+    }
+}

@@ -1,0 +1,181 @@
+//! The dynamic part of the planning scene: the human (and occluded) cells of the latest voxel
+//! map, which a configuration must keep at least `d_adm` away from (paper Eq. 1).
+//!
+//! Distances are from a robot sphere's surface to the cube of a cell (not its centre), so a
+//! configuration that the planner accepts keeps `d_adm` from everything the map may hold in
+//! that cell. The map must be in the robot's base frame.
+
+use nalgebra::Point3;
+use parry3d::math::Vector;
+
+use crate::safety::{HumanSide, VoxelGrid};
+
+use super::scene::to_parry_point;
+
+/// Cells are bucketed into blocks of `BLOCK^3` so that a sphere far from a block skips it with
+/// one box test.
+const BLOCK: u32 = 8;
+
+#[derive(Debug, Clone, Copy)]
+struct Block {
+    mins: Vector,
+    maxs: Vector,
+    /// Range into `HumanObstacles::centres`.
+    start: u32,
+    end: u32,
+}
+
+/// The cells to keep out of, as cube centres grouped by block, base frame, `f32`.
+#[derive(Debug, Clone, Default)]
+pub struct HumanObstacles {
+    centres: Vec<Vector>,
+    blocks: Vec<Block>,
+    half_cell_m: f32,
+    d_adm_m: f32,
+    mins: Vector,
+    maxs: Vector,
+}
+
+impl HumanObstacles {
+    /// Nothing to keep out of.
+    pub fn empty() -> Self {
+        Self::default()
+    }
+
+    /// The cells of `grid` that `side` counts as human, kept `d_adm_m` away from.
+    pub fn from_grid(grid: &VoxelGrid, side: HumanSide, d_adm_m: f64) -> Self {
+        let g = grid.geometry();
+        let mut keyed: Vec<(u64, Vector)> = grid
+            .non_free()
+            .filter(|&(_, cell)| side.contains(cell))
+            .map(|(index, _)| {
+                let c = g.coords(index);
+                let key = (u64::from(c[0] / BLOCK) << 42) | (u64::from(c[1] / BLOCK) << 21) | u64::from(c[2] / BLOCK);
+                (key, to_parry_point(&g.centre_m(c)))
+            })
+            .collect();
+        Self::from_keyed(&mut keyed, g.resolution_m, d_adm_m)
+    }
+
+    /// Cubes of side `resolution_m` at the given centres (base frame), kept `d_adm_m` away from.
+    pub fn from_centres(centres: &[Point3<f64>], resolution_m: f64, d_adm_m: f64) -> Self {
+        let block_m = resolution_m * f64::from(BLOCK);
+        let mut keyed: Vec<(u64, Vector)> = centres
+            .iter()
+            .map(|p| {
+                let k = |v: f64| ((v / block_m).floor() as i64 + (1 << 20)) as u64 & ((1 << 21) - 1);
+                ((k(p.x) << 42) | (k(p.y) << 21) | k(p.z), to_parry_point(p))
+            })
+            .collect();
+        Self::from_keyed(&mut keyed, resolution_m, d_adm_m)
+    }
+
+    fn from_keyed(keyed: &mut [(u64, Vector)], resolution_m: f64, d_adm_m: f64) -> Self {
+        keyed.sort_unstable_by_key(|&(k, _)| k);
+        let half = resolution_m as f32 / 2.0;
+        let mut out = Self { half_cell_m: half, d_adm_m: d_adm_m as f32, mins: Vector::splat(f32::INFINITY), maxs: Vector::splat(f32::NEG_INFINITY), ..Self::default() };
+        out.centres = keyed.iter().map(|&(_, c)| c).collect();
+        let mut start = 0;
+        while start < keyed.len() {
+            let key = keyed[start].0;
+            let end = start + keyed[start..].iter().take_while(|&&(k, _)| k == key).count();
+            let (mut mins, mut maxs) = (Vector::splat(f32::INFINITY), Vector::splat(f32::NEG_INFINITY));
+            for c in &out.centres[start..end] {
+                mins = mins.min(*c - half);
+                maxs = maxs.max(*c + half);
+            }
+            out.mins = out.mins.min(mins);
+            out.maxs = out.maxs.max(maxs);
+            out.blocks.push(Block { mins, maxs, start: start as u32, end: end as u32 });
+            start = end;
+        }
+        out
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.centres.is_empty()
+    }
+
+    pub fn cell_count(&self) -> usize {
+        self.centres.len()
+    }
+
+    pub fn d_adm_m(&self) -> f64 {
+        f64::from(self.d_adm_m)
+    }
+
+    /// The clearance of a sphere: the distance from its surface to the nearest cell cube
+    /// minus `d_adm`, capped at `cap_m`, or the centre of a cell closer than `d_adm` (the
+    /// sphere violates Eq. 1). A cell exactly at `d_adm` is admissible.
+    pub fn sphere_clearance(&self, centre: Vector, radius_m: f32, cap_m: f32) -> Result<f32, Vector> {
+        let reach = radius_m + self.d_adm_m + cap_m;
+        let far = |mins: Vector, maxs: Vector| {
+            let d = (mins - centre).max(centre - maxs).max(Vector::ZERO);
+            d.length_squared() >= reach * reach
+        };
+        if self.centres.is_empty() || far(self.mins, self.maxs) {
+            return Ok(cap_m);
+        }
+        let half = Vector::splat(self.half_cell_m);
+        let mut best2 = reach * reach;
+        for b in &self.blocks {
+            if far(b.mins, b.maxs) {
+                continue;
+            }
+            for c in &self.centres[b.start as usize..b.end as usize] {
+                let d2 = ((*c - centre).abs() - half).max(Vector::ZERO).length_squared();
+                if d2 < best2 {
+                    best2 = d2;
+                    if best2.sqrt() < radius_m + self.d_adm_m {
+                        return Err(*c);
+                    }
+                }
+            }
+        }
+        Ok((best2.sqrt() - radius_m - self.d_adm_m).min(cap_m))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::safety::{Cell, CellState, GridGeometry, Label};
+
+    #[test]
+    fn clearance_is_measured_to_the_cell_cube() {
+        // One human cell of 0.1 m centred at (0.05, 0.05, 0.05): its face is at x = 0.1.
+        let geometry = GridGeometry { origin_m: Point3::origin(), resolution_m: 0.1, size: [4, 4, 4] };
+        let mut grid = VoxelGrid::filled(0, "base", geometry, Cell::FREE).unwrap();
+        grid.set([0, 0, 0], Cell::new(CellState::Occupied, Label::Human));
+        grid.set([3, 3, 3], Cell::new(CellState::Occupied, Label::Robot));
+        let h = HumanObstacles::from_grid(&grid, HumanSide::default(), 0.2);
+        assert_eq!(h.cell_count(), 1);
+        // Sphere of 0.05 at x = 0.1 + 0.05 + 0.2 = 0.35: exactly at the clearance, admissible.
+        assert!(h.sphere_clearance(Vector::new(0.35, 0.05, 0.05), 0.05, 0.0).is_ok());
+        assert!(h.sphere_clearance(Vector::new(0.349, 0.05, 0.05), 0.05, 0.0).is_err());
+        assert!(h.sphere_clearance(Vector::new(0.36, 0.05, 0.05), 0.05, 0.0).is_ok());
+        // The robot's own cell is not an obstacle.
+        assert!(h.sphere_clearance(Vector::new(0.35, 0.35, 0.35), 0.01, 0.0).is_ok());
+    }
+
+    #[test]
+    fn agrees_with_brute_force_on_random_cells() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..50 {
+            let cells: Vec<Point3<f64>> = (0..rng.random_range(1..300))
+                .map(|_| Point3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..2.0)))
+                .collect();
+            let h = HumanObstacles::from_centres(&cells, 0.05, 0.1);
+            for _ in 0..200 {
+                let p = Point3::new(rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5), rng.random_range(-0.5..2.5));
+                let r = rng.random_range(0.01..0.2);
+                let nearest = cells.iter().map(|c| (c - p).map(|v| (v.abs() - 0.025).max(0.0)).norm()).fold(f64::INFINITY, f64::min);
+                match h.sphere_clearance(to_parry_point(&p), r as f32, 0.3) {
+                    Err(_) => assert!(nearest < r + 0.1),
+                    Ok(c) => assert!((f64::from(c) - (nearest - r - 0.1).min(0.3)).abs() < 1e-5, "{c} vs {nearest}"),
+                }
+            }
+        }
+    }
+}

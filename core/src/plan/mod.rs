@@ -1,0 +1,49 @@
+//! The trajectory planner of the flexible execution layer (paper Sec. VI-B1, Alg. 2).
+//!
+//! - [`scene`]: static obstacles from a MoveIt planning-scene YAML file, as `parry3d` shapes.
+//! - [`srdf`]: the link pairs a SRDF declares unable to collide.
+//! - [`human`]: the dynamic part of the scene, the human and occluded cells of the latest voxel
+//!   map, kept out by the admissible distance `d_adm` of Eq. 1.
+//! - [`collision`]: the robot's spheres against the scene, itself and the human.
+//! - [`motion`]: certified edge checks: an accepted edge is collision-free along its whole
+//!   length, not only at samples.
+//! - [`planner`]: one query end to end (endpoint checks, planning, shortcutting, timings).
+//! - [`rrt`]: RRT-Connect in joint space; [`simplify`]: shortcutting; [`timing`]: the time
+//!   parametrization that gives the `q_des(t)` the scaler consumes.
+//! - [`alg2`]: Alg. 2 itself — plan on the static map, check a horizon of the trajectory
+//!   against the dynamic map at each map update, replan and merge, tmpFail and Fail.
+//! - [`mbm`]: the MotionBenchMaker problem files, for `hrc bench planner`.
+//!
+//! Conventions: configurations are joint vectors in the model's joint order (rad, m);
+//! positions are in the model's base frame, which is the frame of the scene and of the voxel
+//! map (the caller places them in one frame).
+//!
+//! `parry3d` works in `f32` with `glam` types while the robot models are `nalgebra` `f64`:
+//! the conversion happens in one place, [`scene::to_parry_pose`] and [`scene::to_parry_point`],
+//! when a scene is loaded (poses) and once per sphere per configuration (centres). `f32` keeps
+//! about 0.1 um at 1 m, far below any clearance that matters here.
+
+pub mod alg2;
+pub mod collision;
+mod error;
+pub mod human;
+pub mod mbm;
+pub mod motion;
+pub mod planner;
+pub mod rrt;
+pub mod scene;
+pub mod simplify;
+pub mod srdf;
+pub mod timing;
+
+pub use alg2::{Alg2Config, Alg2Event, Phase, TrajectoryPlanner};
+pub use collision::{CollisionChecker, Contact};
+pub use error::PlanError;
+pub use human::HumanObstacles;
+pub use motion::{EdgeChecker, MIN_STEP_M};
+pub use planner::{Planned, Planner, PlannerConfig};
+pub use rrt::{RrtConfig, RrtConnect, RrtOutcome};
+pub use scene::Scene;
+pub use simplify::shortcut;
+pub use srdf::AllowedPairs;
+pub use timing::time_parametrize;

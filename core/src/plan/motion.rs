@@ -1,0 +1,320 @@
+//! Edges in joint space and how they are checked, so that no obstacle is skipped.
+//!
+//! An edge is the straight segment between two configurations, `q(t) = a + t (b - a)`. Along
+//! it, the centre of sphere `s` travels at most `g_s = sum_j |b_j - a_j| rho_sj`, where
+//! `rho_sj` bounds the distance from joint `j`'s axis to the sphere's centre (the lengths of
+//! the chain between them added up, so the bound holds in every configuration; 1 per metre for
+//! a prismatic joint).
+//!
+//! The check is certified, not sampled. Every probed configuration gives each sphere's
+//! clearance `c_s` (see [`CollisionChecker::probe_spheres`]) and its lever arms `D_sj`, the
+//! distances to the joint axes. Over a sub-interval `[t0, t1]` of length `l` a lever arm
+//! changes only through the joints after `j`, by at most `R_sj = sum_{k>j} |dq_k| rho_sk` per
+//! unit of `t`, so it stays below `L_sj = min(rho_sj, (D_sj(t0) + D_sj(t1) + l R_sj) / 2)` and
+//! the sphere travels at most `T_s = l sum_j |dq_j| L_sj`. Every point of the sweep is within
+//! `T_s / 2` of one of the two ends along the path, so if `T_s <= c_s(t0) + c_s(t1)` for every
+//! sphere, the sweep touches nothing (for two spheres of the robot, each keeps within half
+//! their gap). The check starts from
+//! the two ends and halves every sub-interval where that fails, breadth first (the midpoint,
+//! then the quarters, ...) so that a blocked edge is usually found after a few probes; a
+//! sub-interval that would need halving below [`MIN_STEP_M`] of travel counts as blocked.
+//! Hence **an edge accepted here is collision-free along its whole length**, however thin the
+//! obstacles, and in free space it costs a handful of probes, however long the edge; near an
+//! obstacle the probes gather where they are needed.
+
+use std::collections::VecDeque;
+
+use super::CollisionChecker;
+use crate::robot::{JointKind, RobotModel};
+
+/// The shortest sub-interval that may be certified, metres of sphere travel: an edge that
+/// passes closer than about this to an obstacle counts as blocked.
+pub const MIN_STEP_M: f64 = 1e-5;
+
+/// Clearances are measured up to this, m: more would only let longer free edges certify in one
+/// step, at the cost of measuring more obstacles per probe.
+const CAP_M: f64 = 0.1;
+
+/// Checks edges of one model.
+#[derive(Debug, Clone)]
+pub struct EdgeChecker {
+    /// Per sphere and joint, metres of sphere travel per unit of joint motion.
+    rho: Vec<Vec<f64>>,
+    /// Per sphere and joint for the current edge: `R_sj` of the module docs.
+    drift: Vec<f64>,
+    dq: Vec<f64>,
+    scratch: Vec<f64>,
+    /// Clearances of the probed configurations of the current edge, one row per probe.
+    rows: Vec<f32>,
+    /// Lever arms of the probed configurations, one row of spheres x joints per probe.
+    lever_rows: Vec<f64>,
+    queue: VecDeque<(f64, f64, usize, usize)>,
+}
+
+impl EdgeChecker {
+    pub fn new(model: &RobotModel) -> Self {
+        let rho = travel_bounds(model);
+        let dof = model.dof();
+        Self { drift: vec![0.0; rho.len() * dof], dq: vec![0.0; dof], rho, scratch: vec![0.0; dof], rows: Vec::new(), lever_rows: Vec::new(), queue: VecDeque::new() }
+    }
+
+    /// Upper bound on the travel of any sphere centre along the edge `a`-`b`, metres.
+    pub fn travel_m(&self, a: &[f64], b: &[f64]) -> f64 {
+        self.rho.iter().map(|r| sphere_travel(r, a, b)).fold(0.0, f64::max)
+    }
+
+    /// Whether the whole edge `a`-`b` is collision-free (see the module docs); `dynamic`
+    /// includes the human.
+    pub fn is_free(&mut self, checker: &mut CollisionChecker, a: &[f64], b: &[f64], dynamic: bool) -> bool {
+        let dof = a.len();
+        for ((d, x), y) in self.dq.iter_mut().zip(a).zip(b) {
+            *d = (y - x).abs();
+        }
+        for (s, rho) in self.rho.iter().enumerate() {
+            let mut after = 0.0;
+            for j in (0..dof).rev() {
+                self.drift[s * dof + j] = after;
+                after += self.dq[j] * rho[j];
+            }
+        }
+        let longest = self.travel_m(a, b);
+        let cap = (longest / 2.0).min(CAP_M);
+        let n = checker.sphere_count();
+        self.rows.clear();
+        self.lever_rows.clear();
+        self.queue.clear();
+        let mut q = std::mem::take(&mut self.scratch);
+        let mut free = true;
+        for t in [0.0, 1.0] {
+            lerp_into(&mut q, a, b, t);
+            free = free && checker.probe_spheres(&q, dynamic, cap);
+            self.rows.extend_from_slice(checker.sphere_clearances());
+            self.lever_rows.extend_from_slice(checker.sphere_levers());
+        }
+        if free {
+            self.queue.push_back((0.0, 1.0, 0, 1));
+        }
+        while let Some((t0, t1, r0, r1)) = self.queue.pop_front() {
+            let len = t1 - t0;
+            if self.covered(len, r0, r1, n, dof) {
+                continue;
+            }
+            if longest * len < MIN_STEP_M {
+                free = false;
+                break;
+            }
+            let tm = 0.5 * (t0 + t1);
+            lerp_into(&mut q, a, b, tm);
+            if !checker.probe_spheres(&q, dynamic, cap) {
+                free = false;
+                break;
+            }
+            let rm = self.rows.len() / n;
+            self.rows.extend_from_slice(checker.sphere_clearances());
+            self.lever_rows.extend_from_slice(checker.sphere_levers());
+            self.queue.push_back((t0, tm, r0, rm));
+            self.queue.push_back((tm, t1, rm, r1));
+        }
+        self.scratch = q;
+        free
+    }
+
+    /// Whether the clearances of probes `r0` and `r1` cover every sphere's travel over a
+    /// sub-interval of length `len` between them.
+    fn covered(&self, len: f64, r0: usize, r1: usize, n: usize, dof: usize) -> bool {
+        let (c0, c1) = (&self.rows[r0 * n..(r0 + 1) * n], &self.rows[r1 * n..(r1 + 1) * n]);
+        let (l0, l1) = (&self.lever_rows[r0 * n * dof..(r0 + 1) * n * dof], &self.lever_rows[r1 * n * dof..(r1 + 1) * n * dof]);
+        (0..n).all(|s| {
+            let row = s * dof..(s + 1) * dof;
+            let travel: f64 = self.dq.iter().zip(&self.rho[s]).zip(l0[row.clone()].iter().zip(&l1[row.clone()])).zip(&self.drift[row]).map(|(((dq, rho), (d0, d1)), drift)| dq * rho.min(0.5 * (d0 + d1 + len * drift))).sum();
+            travel * len <= f64::from(c0[s] + c1[s])
+        })
+    }
+
+    /// Plain sampling: whether every configuration of `a`-`b` at most `resolution_m` of sphere
+    /// travel apart is free, `b` included. No certification; for re-checking a path
+    /// independently of [`is_free`](Self::is_free).
+    pub fn samples_free(&mut self, checker: &mut CollisionChecker, a: &[f64], b: &[f64], dynamic: bool, resolution_m: f64) -> bool {
+        let n = ((self.travel_m(a, b) / resolution_m).ceil() as usize).max(1);
+        let mut q = std::mem::take(&mut self.scratch);
+        let free = coarse_to_fine(n, |i| {
+            lerp_into(&mut q, a, b, i as f64 / n as f64);
+            checker.is_free(&q, dynamic)
+        });
+        self.scratch = q;
+        free
+    }
+}
+
+fn sphere_travel(rho: &[f64], a: &[f64], b: &[f64]) -> f64 {
+    rho.iter().zip(a.iter().zip(b)).map(|(r, (x, y))| (y - x).abs() * r).sum()
+}
+
+fn lerp_into(out: &mut [f64], a: &[f64], b: &[f64], t: f64) {
+    for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+        *o = x + t * (y - x);
+    }
+}
+
+/// Visits `n`, then `1..n` coarse to fine, until `visit` returns false; returns whether all
+/// visits returned true. Every `i` in `1..n` is an odd multiple of exactly one power of two, so
+/// walking the odd multiples of each stride, largest first, visits each once.
+fn coarse_to_fine(n: usize, mut visit: impl FnMut(usize) -> bool) -> bool {
+    if !visit(n) {
+        return false;
+    }
+    let mut stride = if n > 1 { 1usize << (usize::BITS - 1 - (n - 1).leading_zeros()) } else { 0 };
+    while stride > 0 {
+        let mut i = stride;
+        while i < n {
+            if !visit(i) {
+                return false;
+            }
+            i += 2 * stride;
+        }
+        stride /= 2;
+    }
+    true
+}
+
+/// `rho_sj` of the module docs, for every sphere (in [`RobotModel::spheres`] order) and joint.
+fn travel_bounds(model: &RobotModel) -> Vec<Vec<f64>> {
+    let dof = model.dof();
+    // reach[link][j]: bound on the distance from joint j's axis origin to the link's frame
+    // origin, for the joints that move the link.
+    let mut reach: Vec<Vec<f64>> = Vec::with_capacity(model.links.len());
+    let mut rho = Vec::new();
+    for (i, link) in model.links.iter().enumerate() {
+        let mut r = link.parent.map_or_else(|| vec![0.0; dof], |p| reach[p].clone());
+        let travel = link.joint.map_or(0.0, |j| {
+            let l = &model.joints[j].limits;
+            if model.joints[j].kind == JointKind::Prismatic { l.lower.abs().max(l.upper.abs()) } else { 0.0 }
+        });
+        let pre = link.pre.translation.vector.norm();
+        let post = link.post.translation.vector.norm();
+        for v in r.iter_mut() {
+            *v += pre + travel + post;
+        }
+        if let Some(j) = link.joint {
+            r[j] = travel + post;
+        }
+        let moved = model.moved_by(i);
+        for s in &link.spheres {
+            let c = s.centre_m.coords.norm();
+            rho.push(
+                (0..dof)
+                    .map(|j| match (j < moved, model.joints[j].kind) {
+                        (false, _) => 0.0,
+                        (true, JointKind::Prismatic) => 1.0,
+                        (true, JointKind::Revolute) => r[j] + c,
+                    })
+                    .collect(),
+            );
+        }
+        reach.push(r);
+    }
+    rho
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+
+    use super::*;
+    use crate::robot::{Kinematics, UrModel};
+
+    #[test]
+    fn the_travel_bound_holds_on_random_edges() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5/ur5_spherized.urdf");
+        let urdf = crate::robot::load_urdf(&dir, &Default::default()).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for model in [UrModel::Ur10e.model(), UrModel::Ur3e.model(), urdf] {
+            let edges = EdgeChecker::new(&model);
+            let mut k = Kinematics::new(&model);
+            let centres = |k: &mut Kinematics, q: &[f64]| -> Vec<nalgebra::Point3<f64>> {
+                k.update(&model, q);
+                model.spheres().map(|(l, s)| k.pose(l) * s.centre_m).collect()
+            };
+            for _ in 0..300 {
+                let a: Vec<f64> = (0..model.dof()).map(|_| rng.random_range(-3.0..3.0)).collect();
+                let b: Vec<f64> = a.iter().map(|x| x + rng.random_range(-0.3..0.3)).collect();
+                let bounds: Vec<f64> = edges.rho.iter().map(|r| sphere_travel(r, &a, &b)).collect();
+                assert_eq!(edges.travel_m(&a, &b), bounds.iter().cloned().fold(0.0, f64::max));
+                // Path length of every sphere centre, integrated finely.
+                let mut prev = centres(&mut k, &a);
+                let mut length = vec![0.0; prev.len()];
+                for i in 1..=200 {
+                    let t = i as f64 / 200.0;
+                    let q: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + t * (y - x)).collect();
+                    let now = centres(&mut k, &q);
+                    for ((l, p), n) in length.iter_mut().zip(&prev).zip(&now) {
+                        *l += (n - p).norm();
+                    }
+                    prev = now;
+                }
+                for (s, (l, g)) in length.iter().zip(&bounds).enumerate() {
+                    assert!(*l <= g + 1e-9, "{}: sphere {s} travels {l} > bound {g}", model.name);
+                }
+            }
+        }
+    }
+
+    /// A random scene of boxes, plates and balls around a UR10e.
+    fn random_scene(rng: &mut rand_chacha::ChaCha8Rng) -> crate::plan::Scene {
+        use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+        let mut scene = crate::plan::Scene::default();
+        for k in 0..rng.random_range(1..6) {
+            let at = Translation3::new(rng.random_range(-1.2..1.2), rng.random_range(-1.2..1.2), rng.random_range(-0.3..1.5));
+            let rot = UnitQuaternion::from_euler_angles(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+            // Some plates only 2 mm thick, which coarse sampling steps over.
+            let thin = if rng.random_bool(0.5) { 0.002 } else { rng.random_range(0.05..0.4) };
+            scene.push_box(format!("box{k}"), [rng.random_range(0.1..0.8), rng.random_range(0.1..0.8), thin], &Isometry3::from_parts(at, rot));
+        }
+        scene
+    }
+
+    #[test]
+    fn accepted_edges_are_free_when_sampled_a_hundred_times_finer() {
+        let model = UrModel::Ur10e.model();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut accepted, mut coarse_misses) = (0, 0);
+        for _ in 0..400 {
+            let mut checker = CollisionChecker::new(model.clone(), random_scene(&mut rng), None);
+            let a: Vec<f64> = (0..6).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let b: Vec<f64> = a.iter().map(|x| x + rng.random_range(-1.5..1.5)).collect();
+            if !checker.is_free(&a, false) {
+                continue;
+            }
+            let mut edges = EdgeChecker::new(&model);
+            let certified = edges.is_free(&mut checker, &a, &b, false);
+            let truly = edges.samples_free(&mut checker, &a, &b, false, 0.001);
+            if certified {
+                accepted += 1;
+                assert!(truly, "a certified edge collides: {a:?} -> {b:?}");
+            }
+            // Sampling at 50 cm, more than a sphere's diameter, steps over the plates.
+            coarse_misses += usize::from(!truly && edges.samples_free(&mut checker, &a, &b, false, 0.5));
+        }
+        assert!(accepted > 50, "{accepted} edges accepted");
+        assert!(coarse_misses > 0, "the scenes should defeat plain coarse sampling sometimes");
+    }
+
+    #[test]
+    fn strides_visit_every_step_once() {
+        for n in 1..70usize {
+            let mut seen = vec![0; n + 1];
+            let mut order = Vec::new();
+            assert!(coarse_to_fine(n, |i| {
+                seen[i] += 1;
+                order.push(i);
+                true
+            }));
+            assert_eq!(order[0], n);
+            if n >= 4 {
+                assert_eq!(order[1], 1 << (usize::BITS - 1 - (n - 1).leading_zeros()), "the midpoint stride comes next");
+            }
+            assert!(!coarse_to_fine(n, |i| i != n), "stops at the first blocked step");
+            assert!(seen[1..].iter().all(|&c| c == 1), "n = {n}: {seen:?}");
+        }
+    }
+}

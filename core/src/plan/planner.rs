@@ -1,0 +1,81 @@
+//! One planning query end to end: endpoint checks, RRT-Connect, shortcutting, with the time of
+//! each phase.
+
+use std::time::Instant;
+
+use super::{CollisionChecker, EdgeChecker, PlanError, RrtConfig, RrtConnect, RrtOutcome};
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerConfig {
+    pub rrt: RrtConfig,
+    /// Random shortcut attempts after planning.
+    pub shortcut_attempts: usize,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self { rrt: RrtConfig::default(), shortcut_attempts: 20 }
+    }
+}
+
+/// The result of a query that had valid endpoints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Planned {
+    /// The shortcut path, or `None` when none was found within the limits.
+    pub path: Option<Vec<Vec<f64>>>,
+    /// Waypoints RRT-Connect returned, before shortcutting.
+    pub raw_waypoints: usize,
+    pub samples: usize,
+    pub timed_out: bool,
+    pub planning_us: f64,
+    pub simplify_us: f64,
+}
+
+/// A checker, an edge checker and the RRT-Connect buffers for one robot and scene.
+#[derive(Debug, Clone)]
+pub struct Planner {
+    pub checker: CollisionChecker,
+    pub edges: EdgeChecker,
+    pub config: PlannerConfig,
+    rrt: RrtConnect,
+}
+
+impl Planner {
+    pub fn new(checker: CollisionChecker, config: PlannerConfig) -> Self {
+        let edges = EdgeChecker::new(checker.model());
+        Self { checker, edges, config, rrt: RrtConnect::new() }
+    }
+
+    /// Refuses a configuration outside the joint limits or in collision, naming what it hits.
+    pub fn check_endpoint(&mut self, which: &'static str, q: &[f64], dynamic: bool) -> Result<(), PlanError> {
+        self.checker.model().check_q(q).map_err(|e| PlanError::BadConfiguration { which, message: e.to_string() })?;
+        match self.checker.contact(q, dynamic) {
+            Some(contact) => Err(PlanError::InCollision { which, contact: contact.to_string() }),
+            None => Ok(()),
+        }
+    }
+
+    /// Plans from `start` to `goal` on the static scene, or with the human too (`dynamic`).
+    pub fn plan(&mut self, start: &[f64], goal: &[f64], dynamic: bool) -> Result<Planned, PlanError> {
+        self.check_endpoint("goal", goal, dynamic)?;
+        self.check_endpoint("start", start, dynamic)?;
+        let began = Instant::now();
+        let outcome = self.rrt.plan(&self.config.rrt, &mut self.checker, &mut self.edges, start, goal, dynamic);
+        let planning_us = began.elapsed().as_secs_f64() * 1e6;
+        Ok(match outcome {
+            RrtOutcome::Failed { samples, timed_out } => Planned { path: None, raw_waypoints: 0, samples, timed_out, planning_us, simplify_us: 0.0 },
+            RrtOutcome::Solved { path, samples } => {
+                let began = Instant::now();
+                let raw_waypoints = path.len();
+                let short = super::shortcut(&path, &mut self.checker, &mut self.edges, dynamic, self.config.shortcut_attempts, self.config.rrt.seed);
+                Planned { path: Some(short), raw_waypoints, samples, timed_out: false, planning_us, simplify_us: began.elapsed().as_secs_f64() * 1e6 }
+            }
+        })
+    }
+
+    /// Whether every edge of `path` is free when sampled at `resolution_m`, without
+    /// certification: an independent re-check of a planned path.
+    pub fn path_is_free(&mut self, path: &[Vec<f64>], resolution_m: f64, dynamic: bool) -> bool {
+        path.first().is_some_and(|q| self.checker.is_free(q, dynamic)) && path.windows(2).all(|w| self.edges.samples_free(&mut self.checker, &w[0], &w[1], dynamic, resolution_m))
+    }
+}

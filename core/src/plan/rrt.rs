@@ -1,0 +1,187 @@
+//! RRT-Connect (Kuffner & LaValle 2000) in joint space: two trees, one from the start and one
+//! from the goal, grown alternately towards uniform samples of the joint box; each new node of
+//! one tree pulls the other tree towards it in steps of `range` until it reaches it (a path) or
+//! is blocked.
+//!
+//! Deterministic: samples come from a ChaCha8 generator seeded by [`RrtConfig::seed`], and the
+//! nearest-neighbour search breaks ties by insertion order. Only the wall-clock limit can make
+//! two runs differ, and only in whether a run that hits it has finished.
+
+use std::time::Instant;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::{CollisionChecker, EdgeChecker};
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RrtConfig {
+    /// Longest edge a tree grows by, joint-space Euclidean norm, rad.
+    pub range: f64,
+    /// Give up after this long, s.
+    pub time_limit_s: f64,
+    /// Give up after this many samples (a limit that does not depend on the machine).
+    pub max_samples: usize,
+    pub seed: u64,
+}
+
+impl Default for RrtConfig {
+    fn default() -> Self {
+        Self { range: 1.0, time_limit_s: 1.0, max_samples: usize::MAX, seed: 0 }
+    }
+}
+
+/// What a run gave.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RrtOutcome {
+    /// Waypoints from start to goal; consecutive waypoints are joined by free edges.
+    Solved { path: Vec<Vec<f64>>, samples: usize },
+    /// No path within the limits.
+    Failed { samples: usize, timed_out: bool },
+}
+
+#[derive(Debug, Clone, Default)]
+struct Tree {
+    dof: usize,
+    q: Vec<f64>,
+    parent: Vec<u32>,
+}
+
+impl Tree {
+    fn reset(&mut self, dof: usize, root: &[f64]) {
+        self.dof = dof;
+        self.q.clear();
+        self.q.extend_from_slice(root);
+        self.parent.clear();
+        self.parent.push(u32::MAX);
+    }
+
+    fn len(&self) -> usize {
+        self.parent.len()
+    }
+
+    fn node(&self, i: usize) -> &[f64] {
+        &self.q[i * self.dof..(i + 1) * self.dof]
+    }
+
+    fn push(&mut self, q: &[f64], parent: usize) -> usize {
+        self.q.extend_from_slice(q);
+        self.parent.push(parent as u32);
+        self.len() - 1
+    }
+
+    fn nearest(&self, q: &[f64]) -> usize {
+        let mut best = (f64::INFINITY, 0);
+        for (i, node) in self.q.chunks_exact(self.dof).enumerate() {
+            let d: f64 = node.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        best.1
+    }
+
+    /// Root first.
+    fn branch(&self, mut i: usize) -> Vec<Vec<f64>> {
+        let mut out = Vec::new();
+        loop {
+            out.push(self.node(i).to_vec());
+            if self.parent[i] == u32::MAX {
+                break;
+            }
+            i = self.parent[i] as usize;
+        }
+        out.reverse();
+        out
+    }
+}
+
+/// The planner with its trees, reused across queries so that a query allocates little.
+#[derive(Debug, Clone, Default)]
+pub struct RrtConnect {
+    trees: [Tree; 2],
+}
+
+enum Grow {
+    Reached(usize),
+    Advanced(usize),
+    Trapped,
+}
+
+impl RrtConnect {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Plans from `start` to `goal`, both within the joint limits and free (the caller checks:
+    /// a colliding start or goal is a usage problem, not a planning failure). `dynamic` includes
+    /// the human of the checker.
+    pub fn plan(&mut self, config: &RrtConfig, checker: &mut CollisionChecker, edges: &mut EdgeChecker, start: &[f64], goal: &[f64], dynamic: bool) -> RrtOutcome {
+        let began = Instant::now();
+        if edges.is_free(checker, start, goal, dynamic) {
+            return RrtOutcome::Solved { path: vec![start.to_vec(), goal.to_vec()], samples: 0 };
+        }
+        let dof = start.len();
+        let limits: Vec<(f64, f64)> = checker.model().joints.iter().map(|j| (j.limits.lower, j.limits.upper)).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        self.trees[0].reset(dof, start);
+        self.trees[1].reset(dof, goal);
+        let mut sample = vec![0.0; dof];
+        let mut scratch = vec![0.0; dof];
+        let mut from_start = true;
+        for samples in 1..=config.max_samples {
+            if began.elapsed().as_secs_f64() > config.time_limit_s {
+                return RrtOutcome::Failed { samples, timed_out: true };
+            }
+            for (s, (lo, hi)) in sample.iter_mut().zip(&limits) {
+                *s = rng.random_range(*lo..=*hi);
+            }
+            let [a, b] = &mut self.trees;
+            let (grow, other) = if from_start { (a, b) } else { (b, a) };
+            let near = grow.nearest(&sample);
+            let new = match step(grow, near, &sample, config.range, checker, edges, dynamic, &mut scratch) {
+                Grow::Trapped => {
+                    from_start = !from_start;
+                    continue;
+                }
+                Grow::Reached(i) | Grow::Advanced(i) => i,
+            };
+            let target = grow.node(new).to_vec();
+            let mut at = other.nearest(&target);
+            loop {
+                match step(other, at, &target, config.range, checker, edges, dynamic, &mut scratch) {
+                    Grow::Reached(i) => {
+                        let (s_tree, s_node, g_tree, g_node) = if from_start { (&*grow, new, &*other, i) } else { (&*other, i, &*grow, new) };
+                        let mut path = s_tree.branch(s_node);
+                        let mut back = g_tree.branch(g_node);
+                        back.reverse();
+                        // The meeting node is in both branches: keep one.
+                        path.extend(back.into_iter().skip(1));
+                        return RrtOutcome::Solved { path, samples };
+                    }
+                    Grow::Advanced(i) => at = i,
+                    Grow::Trapped => break,
+                }
+            }
+            from_start = !from_start;
+        }
+        RrtOutcome::Failed { samples: config.max_samples, timed_out: false }
+    }
+}
+
+/// Grows `tree` from node `from` towards `target` by at most `range`.
+#[allow(clippy::too_many_arguments)]
+fn step(tree: &mut Tree, from: usize, target: &[f64], range: f64, checker: &mut CollisionChecker, edges: &mut EdgeChecker, dynamic: bool, scratch: &mut [f64]) -> Grow {
+    let base = tree.node(from).to_vec();
+    let d = base.iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    let reached = d <= range;
+    let t = if reached { 1.0 } else { range / d };
+    for ((o, a), b) in scratch.iter_mut().zip(&base).zip(target) {
+        *o = a + t * (b - a);
+    }
+    if !edges.is_free(checker, &base, scratch, dynamic) {
+        return Grow::Trapped;
+    }
+    let i = tree.push(scratch, from);
+    if reached { Grow::Reached(i) } else { Grow::Advanced(i) }
+}
