@@ -2,6 +2,7 @@
 //! one place the stack reads it), reported as distributions.
 
 mod planner;
+mod replan;
 
 use std::time::Instant;
 
@@ -36,6 +37,7 @@ impl Percentiles {
 }
 
 pub use planner::{FamilyBench, PlannerBench, planner_mbm};
+pub use replan::{ReplanBench, ReplanSetup, replan, replan_cell};
 
 /// What `hrc bench scaler` reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]

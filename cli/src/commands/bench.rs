@@ -1,6 +1,7 @@
 //! `hrc bench`: the speed targets, measured on seeded workloads, with JSON output.
 
 mod planner;
+mod replan;
 
 use std::io::Write;
 
@@ -27,6 +28,7 @@ enum BenchCommand {
     Schedule(ScheduleArgs),
     Read(ReadArgs),
     Planner(planner::Args),
+    Replan(replan::Args),
 }
 
 /// The trajectory scaler's tick (Alg. 3): FK, the modified Jacobians of every speed point, the
@@ -58,6 +60,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         BenchCommand::Schedule(a) => schedule(a),
         BenchCommand::Read(a) => read(a),
         BenchCommand::Planner(a) => planner::run(a),
+        BenchCommand::Replan(a) => replan::run(a),
     }
 }
 

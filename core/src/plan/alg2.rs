@@ -327,3 +327,198 @@ impl TrajectoryPlanner {
         self.version += 1;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Isometry3, Point3, Translation3};
+
+    use super::*;
+    use crate::plan::{CollisionChecker, PlannerConfig, RrtConfig, Scene};
+    use crate::robot::{Kinematics, UrModel};
+
+    const START: [f64; 6] = [-1.2, -1.6, 1.4, -1.4, -1.5, 0.0];
+    const GOAL: [f64; 6] = [1.2, -1.6, 1.4, -1.4, -1.5, 0.0];
+
+    fn planner(scene: Scene, max_samples: usize) -> Planner {
+        let checker = CollisionChecker::new(UrModel::Ur10e.model(), scene, None);
+        Planner::new(checker, PlannerConfig { rrt: RrtConfig { seed: 5, max_samples, time_limit_s: 5.0, ..RrtConfig::default() }, ..PlannerConfig::default() })
+    }
+
+    /// A block of human cells (5 cm) around `centre`, `half_m` on each side, `d_adm` 0.1 m.
+    fn human_at(centre: Point3<f64>, half_m: f64) -> HumanObstacles {
+        let mut cells = Vec::new();
+        let n = (half_m / 0.05).round() as i32;
+        for i in -n..=n {
+            for j in -n..=n {
+                for k in -n..=n {
+                    cells.push(centre + nalgebra::Vector3::new(f64::from(i), f64::from(j), f64::from(k)) * 0.05);
+                }
+            }
+        }
+        HumanObstacles::from_centres(&cells, 0.05, 0.1)
+    }
+
+    fn tool_at(q: &[f64]) -> Point3<f64> {
+        let model = UrModel::Ur10e.model();
+        let mut k = Kinematics::new(&model);
+        k.update(&model, q);
+        Point3::from(k.pose(model.tip).translation.vector)
+    }
+
+    fn eval(t: &JointTrajectory, s: f64) -> [Vec<f64>; 3] {
+        let (mut q, mut v, mut a) = (vec![0.0; 6], vec![0.0; 6], vec![0.0; 6]);
+        t.eval(s, &mut q, &mut v, &mut a);
+        [q, v, a]
+    }
+
+    fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn a_human_on_the_path_is_avoided_and_the_merge_is_c2() {
+        let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+        assert_eq!(alg.phase(), Phase::Executing, "admissible on the static map");
+        let old = alg.trajectory().unwrap().clone();
+        // The robot is moving when the human steps onto the middle of its path, 1 s ahead.
+        let s_now = 0.4;
+        let mid = eval(&old, old.end_s() / 2.0)[0].clone();
+        assert!(matches!(alg.update(0.0, s_now, HumanObstacles::empty()), Alg2Event::Clear));
+        let event = alg.update(0.5, s_now, human_at(tool_at(&mid), 0.15));
+        let Alg2Event::Replanned { s_free, .. } = event else { panic!("{event:?}") };
+        assert!(s_free > s_now, "{s_free}");
+        let new = alg.trajectory().unwrap().clone();
+        // Unchanged up to now, and continuous in position, velocity and acceleration after.
+        for i in 0..=40 {
+            let s = s_now * f64::from(i) / 40.0;
+            let (o, n) = (eval(&old, s), eval(&new, s));
+            for k in 0..3 {
+                assert!(max_diff(&o[k], &n[k]) < 1e-9, "derivative {k} differs at s = {s}");
+            }
+        }
+        let jump = alg.stats().junction_jump;
+        assert!(jump.iter().all(|j| *j < 1e-9), "{jump:?}");
+        let h = 1e-7;
+        let mut s = s_now;
+        while s < new.end_s() {
+            let (l, r) = (eval(&new, s - h), eval(&new, s + h));
+            assert!(max_diff(&l[0], &r[0]) < 1e-5 && max_diff(&l[1], &r[1]) < 1e-4 && max_diff(&l[2], &r[2]) < 1e-2, "a jump at s = {s}");
+            s += 1e-3;
+        }
+        // The new trajectory keeps d_adm from the human wherever it goes, and ends at the goal.
+        let end = eval(&new, new.end_s())[0].clone();
+        assert!(max_diff(&end, &GOAL) < 1e-12);
+        let checker = &mut alg.planner_mut().checker;
+        let mut s = s_now;
+        while s <= new.end_s() {
+            assert!(checker.is_free(&eval(&new, s)[0], true), "collides with the human at s = {s}");
+            s += 0.005;
+        }
+        // Run it out: the goal is reached.
+        assert!(matches!(alg.update(1.0, new.end_s(), human_at(tool_at(&mid), 0.15)), Alg2Event::Finished));
+        assert_eq!(alg.outcome(), Some((true, false)));
+    }
+
+    #[test]
+    fn a_human_at_the_goal_is_a_tmp_fail_until_they_leave() {
+        let config = Alg2Config { retry_after_s: 1.0, ..Alg2Config::default() };
+        let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
+        let at_goal = human_at(tool_at(&GOAL), 0.1);
+        let end = alg.trajectory().unwrap().end_s();
+        // Close enough to the end that the horizon reaches the goal.
+        let s_now = end - 0.5;
+        let event = alg.update(10.0, s_now, at_goal.clone());
+        assert!(matches!(event, Alg2Event::TmpFail { .. }), "{event:?}");
+        assert!(matches!(alg.phase(), Phase::TmpFail { since_s } if since_s == 10.0));
+        assert_eq!(alg.outcome(), None, "a temporary failure does not end the task");
+        // The trajectory now stops short of the goal, at rest.
+        let t = alg.trajectory().unwrap().clone();
+        let [q, v, a] = eval(&t, t.end_s());
+        assert!(max_diff(&q, &GOAL) > 0.01 && v.iter().chain(&a).all(|x| x.abs() < 1e-12));
+        // Before T nothing is tried; after T with the human still there, the retry fails.
+        assert!(matches!(alg.update(10.5, t.end_s(), at_goal.clone()), Alg2Event::Clear));
+        assert!(matches!(alg.update(11.0, t.end_s(), at_goal), Alg2Event::Retried { solved: false, .. }));
+        // The human leaves: the next retry after T plans on to the goal.
+        assert!(matches!(alg.update(11.5, t.end_s(), HumanObstacles::empty()), Alg2Event::Clear));
+        assert!(matches!(alg.update(12.0, t.end_s(), HumanObstacles::empty()), Alg2Event::Retried { solved: true, .. }));
+        assert_eq!(alg.phase(), Phase::Executing);
+        let t2 = alg.trajectory().unwrap().clone();
+        assert!(max_diff(&eval(&t2, t2.end_s())[0], &GOAL) < 1e-12);
+        assert!(max_diff(&eval(&t2, s_now)[0], &eval(&t, s_now)[0]) < 1e-12, "the past is kept");
+        assert!(matches!(alg.update(13.0, t2.end_s(), HumanObstacles::empty()), Alg2Event::Finished));
+        assert_eq!(alg.stats().tmp_fails, 1);
+        assert_eq!(alg.stats().retries, 2);
+    }
+
+    #[test]
+    fn a_goal_walled_off_on_the_static_map_fails_the_task() {
+        // Two walls along +x and -x through the base axis, floor to ceiling, leave only a
+        // cylinder of 0.12 m around the axis, which the wrist's offset cannot pass.
+        let mut scene = Scene::default();
+        for x in [1.31, -1.31] {
+            scene.push_box(format!("wall{x}"), [2.38, 0.02, 6.0], &Isometry3::from_parts(Translation3::new(x, 0.0, 0.5), Default::default()));
+        }
+        let start = [std::f64::consts::FRAC_PI_2, -1.6, 1.4, -1.4, -1.5, 0.0];
+        let goal = [-std::f64::consts::FRAC_PI_2, -1.6, 1.4, -1.4, -1.5, 0.0];
+        let alg = TrajectoryPlanner::start(planner(scene.clone(), 300), Alg2Config::default(), &start, &goal).unwrap();
+        assert_eq!(alg.phase(), Phase::Failed);
+        assert_eq!(alg.outcome(), Some((false, true)), "End_R = false, Fail = true");
+        assert!(alg.trajectory().is_none());
+        // A goal inside an obstacle is not a planning failure but an error that names it.
+        let mut blocked = scene;
+        blocked.push_box("crate", [0.6, 0.6, 0.6], &Isometry3::from_parts(Translation3::from(tool_at(&goal).coords), Default::default()));
+        let e = TrajectoryPlanner::start(planner(blocked, 300), Alg2Config::default(), &start, &goal).unwrap_err();
+        assert!(e.to_string().contains("goal configuration is in collision") && e.to_string().contains("\"crate\""), "{e}");
+    }
+
+    #[test]
+    fn the_scaler_does_not_notice_a_replan() {
+        use crate::robot::{SimConfig, SimulatedArm};
+        use crate::scale::{Eq17Solver, PathVelocity, SafetyInput, Scaler, ScalerConfig};
+        let model = UrModel::Ur10e.model();
+        let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+        let old = alg.trajectory().unwrap().clone();
+        let human = human_at(tool_at(&eval(&old, old.end_s() / 2.0)[0]), 0.15);
+        let mut scaler = Scaler::new(&model, PathVelocity::new(old), ScalerConfig::default(), Eq17Solver::Fast);
+        let mut arm = SimulatedArm::new(&model, &START, SimConfig::default());
+        let free = SafetyInput { v_max_mps: f64::INFINITY, n_rh: nalgebra::Vector3::zeros(), stop: false };
+        let (mut replanned, mut prev_cmd) = (false, START.map(|_| 0.0).to_vec());
+        let mut worst_step: f64 = 0.0;
+        for tick in 0..5000 {
+            // A map every 33 ticks (15 Hz); the human appears at the fifth.
+            if tick % 33 == 0 && tick >= 132 {
+                if let Alg2Event::Replanned { .. } = alg.update(tick as f64 * 0.002, scaler.s(), human.clone()) {
+                    scaler.replace_path(PathVelocity::new(alg.trajectory().unwrap().clone()));
+                    replanned = true;
+                }
+            }
+            let r = scaler.tick(&free, arm.q(), arm.q_dot());
+            assert_eq!(r.alpha, 1.0, "tick {tick}: the scaler had to slow down");
+            assert!(!r.accel_relaxed, "tick {tick}");
+            let cmd = scaler.q_dot_cmd().to_vec();
+            worst_step = worst_step.max(max_diff(&cmd, &prev_cmd));
+            prev_cmd = cmd;
+            arm.step(scaler.q_dot_cmd());
+            if r.done {
+                break;
+            }
+        }
+        assert!(replanned);
+        assert_eq!(alg.stats().hard_brakes, 0);
+        // The commanded speed never changes by more than the acceleration limit allows in a tick.
+        assert!(worst_step <= 5.0 * 0.002 * (1.0 + 1e-6), "{worst_step}");
+        assert!(max_diff(arm.q(), &GOAL) < 1e-3, "{:?}", arm.q());
+    }
+
+    #[test]
+    fn seeded_runs_are_reproducible() {
+        let run = || {
+            let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+            let mid = eval(alg.trajectory().unwrap(), 1.0)[0].clone();
+            alg.update(0.0, 0.2, human_at(tool_at(&mid), 0.15));
+            let t = alg.trajectory().unwrap().clone();
+            (0..200).map(|i| eval(&t, t.end_s() * f64::from(i) / 199.0)[0].clone()).collect::<Vec<_>>()
+        };
+        assert_eq!(run(), run());
+    }
+}

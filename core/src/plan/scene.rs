@@ -124,7 +124,7 @@ impl PoseMsg {
         let [x, y, z, w] = self.orientation;
         let q = Quaternion::new(w, x, y, z);
         let n = q.norm();
-        if !(n > 1e-9) || self.position.iter().any(|v| !v.is_finite()) {
+        if !n.is_finite() || n <= 1e-9 || self.position.iter().any(|v| !v.is_finite()) {
             return None;
         }
         let [px, py, pz] = self.position;

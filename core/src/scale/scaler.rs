@@ -142,6 +142,14 @@ impl Scaler {
         &self.path
     }
 
+    /// Takes a new path and keeps `s`: how the trajectory planner's replans (Alg. 2) reach the
+    /// scaler. Alg. 2 merges so that the new path equals the old one up to the current `s` and
+    /// is C2 after it, so nothing here needs to know a replan happened.
+    pub fn replace_path(&mut self, path: PathVelocity) {
+        assert_eq!(path.trajectory().dof(), self.model.dof(), "path and model must have the same joints");
+        self.path = path;
+    }
+
     pub fn stats(&self) -> ScalerStats {
         self.stats
     }

@@ -28,6 +28,9 @@ pub struct Args {
     /// Only this family (e.g. bookshelf_small).
     #[arg(long)]
     family: Option<String>,
+    /// Only the first N problems of each family (a quick look).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    first: Option<u64>,
     /// Time limit per problem, s.
     #[arg(long, default_value_t = 1.0, value_parser = crate::commands::positive)]
     time_limit_s: f64,
@@ -63,7 +66,15 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let model = load_urdf(&args.mbm.join("ur5_spherized.urdf"), &Default::default())?;
     let allowed = AllowedPairs::load(&args.mbm.join("ur5.srdf"))?;
     eprintln!("hrc: bench planner: loading problems from {}", args.mbm.display());
-    let problems = mbm::load_problems(&args.mbm, &model, args.family.as_deref())?;
+    let mut problems = mbm::load_problems(&args.mbm, &model, args.family.as_deref())?;
+    if let Some(n) = args.first {
+        let mut seen: std::collections::BTreeMap<String, u64> = Default::default();
+        problems.retain(|p| {
+            let k = seen.entry(p.family.clone()).or_default();
+            *k += 1;
+            *k <= n
+        });
+    }
     let checker = CollisionChecker::new(model, Scene::default(), Some(&allowed));
     let config = PlannerConfig {
         rrt: RrtConfig { range: args.range, time_limit_s: args.time_limit_s, seed: args.seed, ..RrtConfig::default() },

@@ -1,0 +1,88 @@
+//! `hrc plan`, `hrc bench planner` and `hrc bench replan` end to end.
+
+use hrc_tests::{json, run, stderr, workspace_root};
+
+fn mbm(rel: &str) -> String {
+    workspace_root().join("../shared/benchmarks/mbm-ur5").join(rel).to_string_lossy().into_owned()
+}
+
+const START: &str = "1.57,-1.5707,0,-1.5707,-1.57,3.14";
+const GOAL: &str = "-0.5967475061264721,-0.7665678720674942,1.373208815745217,-2.184912337240673,-1.563569777871108,0.1145459363691259";
+
+fn plan(extra: &[&str]) -> std::process::Output {
+    let (urdf, srdf, scene) = (mbm("ur5_spherized.urdf"), mbm("ur5.srdf"), mbm("problems/box_ur5/scene0001.yaml"));
+    let mut args = vec!["plan", "--robot", &urdf, "--srdf", &srdf, "--scene", &scene];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+#[test]
+fn plan_json_has_the_documented_keys_and_is_reproducible() {
+    let o = plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["solved"], true);
+    for key in ["planning_us", "simplify_us", "duration_s"] {
+        assert!(v[key].as_f64().is_some_and(|x| x >= 0.0), "{key}: {v}");
+    }
+    let w = v["waypoints"].as_array().unwrap();
+    assert!(w.len() >= 2 && w.iter().all(|q| q.as_array().unwrap().len() == 6));
+    assert!(v["duration_s"].as_f64().unwrap() > 0.0);
+    let again = json(&plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--json"]));
+    assert_eq!(again["waypoints"], v["waypoints"], "same seed, same path");
+}
+
+#[test]
+fn plan_refuses_bad_starts_goals_and_scenes() {
+    let o = plan(&["--start", START, "--goal", "0,0,0,0,0,4"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--goal") && stderr(&o).contains("outside"), "{}", stderr(&o));
+
+    // A crate around the UR10e's flange at q = 0, (-1.184, -0.291, 0.061) m.
+    let dir = hrc_tests::temp_dir("plan-scene");
+    let crate_yaml = dir.join("crate.yaml");
+    std::fs::write(&crate_yaml, "world:\n  collision_objects:\n    - id: crate\n      primitives: [{type: box, dimensions: [0.3, 0.3, 0.3]}]\n      primitive_poses: [{position: [-1.184, -0.291, 0.061], orientation: [0, 0, 0, 1]}]\n").unwrap();
+    let o = run(&["plan", "--robot", "ur10e", "--scene", crate_yaml.to_str().unwrap(), "--start", "0,0,0,0,0,0", "--goal", "1,0,0,0,0,0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("start configuration is in collision") && stderr(&o).contains("scene object \"crate\""), "{}", stderr(&o));
+
+    let bad = dir.join("bad.yaml");
+    std::fs::write(&bad, "world:\n  collision_objects:\n    - id: blob\n      primitives: [{type: mesh_thing, dimensions: [1]}]\n      primitive_poses: [{position: [0, 0, 0], orientation: [0, 0, 0, 1]}]\n").unwrap();
+    let o = run(&["plan", "--robot", "ur10e", "--scene", bad.to_str().unwrap(), "--start", "0,0,0,0,0,0", "--goal", "0,0,0,0,0,1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("bad.yaml") && stderr(&o).contains("\"blob\"") && stderr(&o).contains("mesh_thing"), "{}", stderr(&o));
+}
+
+#[test]
+fn bench_planner_json_has_the_documented_keys() {
+    let o = run(&["bench", "planner", "--mbm", &mbm(""), "--family", "table_pick", "--first", "3", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["problems"], 3);
+    for key in ["valid", "solved", "invalid_paths"] {
+        assert!(v[key].as_u64().is_some(), "{key}");
+    }
+    assert_eq!(v["invalid_paths"], 0);
+    for key in ["planning_us", "simplify_us"] {
+        for p in ["median", "p95", "max"] {
+            assert!(v[key][p].as_f64().is_some(), "{key}.{p}");
+        }
+    }
+    assert_eq!(v["families"][0]["family"], "table_pick");
+    let o = run(&["bench", "planner", "--mbm", &mbm(""), "--family", "kitchen"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no family \"kitchen\"") && stderr(&o).contains("table_pick"), "{}", stderr(&o));
+}
+
+#[test]
+fn bench_replan_json_reports_replans_and_continuity() {
+    let o = run(&["bench", "replan", "--sim-s", "10", "--seed", "4", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    for key in ["median_us", "p95_us", "max_us"] {
+        assert!(v["replan_us"][key].as_f64().is_some(), "{key}");
+    }
+    assert!(v["replans"].as_u64().is_some() && v["tmp_fails"].as_u64().is_some());
+    assert_eq!(v["continuous"], true);
+    assert_eq!(v["maps"], 150, "15 Hz for 10 s");
+}
