@@ -86,3 +86,12 @@ fn bench_replan_json_reports_replans_and_continuity() {
     assert_eq!(v["continuous"], true);
     assert_eq!(v["maps"], 150, "15 Hz for 10 s");
 }
+
+#[test]
+fn the_readme_example_plans_in_the_bundled_cell() {
+    let scene = workspace_root().join("datasets/scenes/ur10e-cell.yaml");
+    let o = run(&["plan", "--robot", "ur10e", "--scene", scene.to_str().unwrap(), "--start=-2.478,-0.144,-0.344,1.441,0.982,1.399", "--goal=-0.607,2.579,2.056,2.347,-0.626,2.112"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("solved in "));
+    assert!(stderr(&o).contains("self-collision is not checked"), "the missing SRDF is said");
+}

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use nalgebra::{Isometry3, Point3, Translation3};
+use nalgebra::Point3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -68,14 +68,12 @@ pub struct ReplanBench {
     pub map_us: Percentiles,
 }
 
-/// The cell: the robot's base at the origin, a table in front, a machine to the right.
+/// The cell: the robot's base at the origin, a table in front, a machine to the right, the
+/// floor (`datasets/scenes/ur10e-cell.yaml`).
 pub fn replan_cell() -> Scene {
-    let mut scene = Scene::default();
-    let at = |x, y, z| Isometry3::from_parts(Translation3::new(x, y, z), Default::default());
-    scene.push_box("table", [0.8, 0.8, 0.9], &at(0.75, 0.6, -0.5));
-    scene.push_box("machine", [0.6, 0.5, 1.4], &at(0.6, -1.0, 0.0));
-    scene.push_box("floor", [4.0, 4.0, 0.1], &at(0.0, 0.0, -1.0));
-    scene
+    const CELL: &str = include_str!("../../../datasets/scenes/ur10e-cell.yaml");
+    // The bundled file is checked by the tests: it parses.
+    Scene::parse(CELL, "datasets/scenes/ur10e-cell.yaml").unwrap_or_else(|e| unreachable!("{e}"))
 }
 
 /// A free configuration whose tool lies in the box `lo`-`hi`, by seeded rejection sampling.
@@ -114,7 +112,7 @@ impl Walker {
         if len <= step {
             self.at = self.to;
             // Along the gap between table and machine, which the robot's path crosses.
-            self.to = [rng.random_range(0.7..1.5), rng.random_range(-0.15..0.1)];
+            self.to = [rng.random_range(0.65..1.3), rng.random_range(-0.1..0.05)];
             self.speed_mps = rng.random_range(0.3..max_speed);
             self.wait_s = if rng.random_bool(0.3) { rng.random_range(0.0..2.0) } else { 0.0 };
         } else {

@@ -486,11 +486,9 @@ mod tests {
         let mut worst_step: f64 = 0.0;
         for tick in 0..5000 {
             // A map every 33 ticks (15 Hz); the human appears at the fifth.
-            if tick % 33 == 0 && tick >= 132 {
-                if let Alg2Event::Replanned { .. } = alg.update(tick as f64 * 0.002, scaler.s(), human.clone()) {
-                    scaler.replace_path(PathVelocity::new(alg.trajectory().unwrap().clone()));
-                    replanned = true;
-                }
+            if tick % 33 == 0 && tick >= 132 && matches!(alg.update(tick as f64 * 0.002, scaler.s(), human.clone()), Alg2Event::Replanned { .. }) {
+                scaler.replace_path(PathVelocity::new(alg.trajectory().unwrap().clone()));
+                replanned = true;
             }
             let r = scaler.tick(&free, arm.q(), arm.q_dot());
             assert_eq!(r.alpha, 1.0, "tick {tick}: the scaler had to slow down");
