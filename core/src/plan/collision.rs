@@ -64,6 +64,8 @@ pub struct CollisionChecker {
     bound_world: Vec<Vector>,
     /// Per bound, the largest clearance of its spheres in the current probe.
     bound_slack: Vec<f32>,
+    /// Obstacles near the link being probed.
+    candidates: Vec<u32>,
     /// Per sphere, the clearance of the last probe.
     clearances: Vec<f32>,
     /// Per sphere and joint, the lever arm (speed per unit joint speed) of the last probe
@@ -194,6 +196,7 @@ impl CollisionChecker {
             world: vec![Vector::ZERO; spheres.len()],
             bound_world: vec![Vector::ZERO; bounds.len()],
             bound_slack: vec![0.0; bounds.len()],
+            candidates: Vec::new(),
             clearances: vec![0.0; spheres.len()],
             levers: vec![0.0; spheres.len() * model.dof()],
             jacobian: vec![nalgebra::Vector3::zeros(); model.dof()],
@@ -257,7 +260,7 @@ impl CollisionChecker {
         let hit = self.probe(q, dynamic, 0.0).err()?;
         let link = |s: usize| self.model.links[self.spheres[s].link].name.clone();
         Some(match hit {
-            Hit::Scene { sphere, obstacle } => Contact::Scene { link: link(sphere), object: self.scene.obstacles[obstacle].id.clone() },
+            Hit::Scene { sphere, obstacle } => Contact::Scene { link: link(sphere), object: self.scene.obstacles()[obstacle].id.clone() },
             Hit::SelfCollision { a, b } => Contact::SelfCollision { link_a: link(a), link_b: link(b) },
             Hit::Human { sphere, cell } => Contact::Human { link: link(sphere), cell_m: [f64::from(cell.x), f64::from(cell.y), f64::from(cell.z)] },
         })
@@ -307,15 +310,21 @@ impl CollisionChecker {
         for (s, w) in self.spheres.iter().zip(self.world.iter_mut()) {
             *w = to_parry_point(&(self.kinematics.pose(s.link) * s.centre_m));
         }
-        for (i, (s, w)) in self.spheres.iter().zip(&self.world).enumerate() {
-            self.clearances[i] = self.scene.sphere_clearance(*w, s.radius_m, cap_m).map_err(|obstacle| Hit::Scene { sphere: i, obstacle })?;
+        for (b, w) in self.bounds.iter().zip(self.bound_world.iter_mut()) {
+            *w = to_parry_point(&(self.kinematics.pose(b.link) * b.centre_m));
+        }
+        // Obstacles near each link's bounding sphere first: its spheres test only those.
+        for (b, w) in self.bounds.iter().zip(&self.bound_world) {
+            self.candidates.clear();
+            self.scene.near(*w, b.radius_m + cap_m, &mut self.candidates);
+            for i in b.first as usize..b.end as usize {
+                let s = &self.spheres[i];
+                self.clearances[i] = self.scene.sphere_clearance(self.world[i], s.radius_m, cap_m, &self.candidates).map_err(|obstacle| Hit::Scene { sphere: i, obstacle })?;
+            }
         }
         if !self.link_pairs.is_empty() {
             // A pair can only lower a sphere's clearance below what the obstacles left it if
             // they are within twice that clearance of each other.
-            for (b, w) in self.bounds.iter().zip(self.bound_world.iter_mut()) {
-                *w = to_parry_point(&(self.kinematics.pose(b.link) * b.centre_m));
-            }
             for (b, m) in self.bounds.iter().zip(self.bound_slack.iter_mut()) {
                 *m = self.clearances[b.first as usize..b.end as usize].iter().copied().fold(0.0, f32::max);
             }

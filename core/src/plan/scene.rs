@@ -62,20 +62,21 @@ impl Primitive {
     }
 }
 
-/// One primitive placed in the scene, with its bounding box for a cheap first test.
+/// One primitive placed in the scene.
 #[derive(Debug, Clone)]
 pub struct Obstacle {
     /// The collision object's id; `id[k]` for the k-th primitive of an object with several.
     pub id: String,
     pub primitive: Primitive,
     pub pose: Pose,
-    aabb: Aabb,
 }
 
-/// The static scene: a flat list of primitives, base frame.
+/// The static scene: a flat list of primitives, base frame, with their bounding boxes kept
+/// apart in one compact array for the first, cheap test.
 #[derive(Debug, Clone, Default)]
 pub struct Scene {
-    pub obstacles: Vec<Obstacle>,
+    obstacles: Vec<Obstacle>,
+    boxes: Vec<Aabb>,
 }
 
 #[derive(Deserialize)]
@@ -175,8 +176,8 @@ impl Scene {
             _ => *pose,
         };
         let pose = to_parry_pose(&pose);
-        let aabb = primitive.shape().compute_aabb(&pose);
-        self.obstacles.push(Obstacle { id: id.into(), primitive, pose, aabb });
+        self.boxes.push(primitive.shape().compute_aabb(&pose));
+        self.obstacles.push(Obstacle { id: id.into(), primitive, pose });
     }
 
     /// Adds a box of full side lengths `size_m` at `pose`.
@@ -185,17 +186,34 @@ impl Scene {
         self.push(id, Primitive::Box(Cuboid::new(half)), pose);
     }
 
-    /// The clearance of a sphere (centre, radius, base frame): its distance to the nearest
-    /// obstacle, capped at `cap_m` (obstacles farther than that are not measured), or the first
-    /// obstacle it penetrates. Touching (clearance 0) is not a collision.
-    pub fn sphere_clearance(&self, centre: Vector, radius_m: f32, cap_m: f32) -> Result<f32, usize> {
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// Appends to `out` the obstacles whose bounding box is nearer than `reach_m` to `centre`:
+    /// the candidates for every sphere within a ball around it.
+    pub fn near(&self, centre: Vector, reach_m: f32, out: &mut Vec<u32>) {
+        let r2 = reach_m * reach_m;
+        for (i, b) in self.boxes.iter().enumerate() {
+            if box_distance2(b, centre) < r2 {
+                out.push(i as u32);
+            }
+        }
+    }
+
+    /// The clearance of a sphere (centre, radius, base frame) among the `candidates`
+    /// obstacles: its distance to the nearest, capped at `cap_m` (obstacles farther than that
+    /// are not measured), or the first it penetrates. Touching (clearance 0) is not a
+    /// collision.
+    pub fn sphere_clearance(&self, centre: Vector, radius_m: f32, cap_m: f32, candidates: &[u32]) -> Result<f32, usize> {
         let reach = radius_m + cap_m;
         let mut best = cap_m;
-        for (i, o) in self.obstacles.iter().enumerate() {
-            let d = (o.aabb.mins - centre).max(centre - o.aabb.maxs).max(Vector::ZERO);
-            if d.length_squared() >= reach * reach {
+        for &i in candidates {
+            let i = i as usize;
+            if box_distance2(&self.boxes[i], centre) >= reach * reach {
                 continue;
             }
+            let o = &self.obstacles[i];
             let c = o.primitive.distance_to_point(&o.pose, centre) - radius_m;
             if c < 0.0 {
                 return Err(i);
@@ -204,6 +222,15 @@ impl Scene {
         }
         Ok(best)
     }
+
+    /// All obstacles, as candidates.
+    pub fn all(&self) -> Vec<u32> {
+        (0..self.obstacles.len() as u32).collect()
+    }
+}
+
+fn box_distance2(b: &Aabb, p: Vector) -> f32 {
+    (b.mins - p).max(p - b.maxs).max(Vector::ZERO).length_squared()
 }
 
 fn primitive(p: &PrimitiveMsg) -> Result<Primitive, String> {
@@ -250,8 +277,9 @@ mod tests {
              \x20   - id: s\n      primitives: [{type: sphere, dimensions: [0.3]}]\n      primitive_poses: [{position: [0, 0, 3], orientation: [0, 0, 0, 1]}]\n",
         )
         .unwrap();
-        assert_eq!(s.obstacles.len(), 3);
-        let hit = |x: f32, y: f32, z: f32, r: f32| s.sphere_clearance(Vector::new(x, y, z), r, 0.0).err().map(|i| s.obstacles[i].id.clone());
+        assert_eq!(s.obstacles().len(), 3);
+        let all = s.all();
+        let hit = |x: f32, y: f32, z: f32, r: f32| s.sphere_clearance(Vector::new(x, y, z), r, 0.0, &all).err().map(|i| s.obstacles[i].id.clone());
         // Box face at x = 0.9: a sphere of 0.1 at x = 0.79 misses, at 0.81 hits.
         assert_eq!(hit(0.79, 0.0, 0.0, 0.1), None);
         assert_eq!(hit(0.81, 0.0, 0.0, 0.1).as_deref(), Some("b"));
@@ -272,12 +300,17 @@ mod tests {
              \x20     primitives: [{type: box, dimensions: [1.0, 0.1, 0.1]}]\n      primitive_poses: [{position: [0.2, 0, 0], orientation: [0, 0, 0, 1]}]\n",
         )
         .unwrap();
-        assert!(s.sphere_clearance(Vector::new(0.0, 1.6, 0.0), 0.01, 0.0).is_err());
-        assert!(s.sphere_clearance(Vector::new(0.3, 1.2, 0.0), 0.01, 0.0).is_ok());
+        let all = s.all();
+        assert!(s.sphere_clearance(Vector::new(0.0, 1.6, 0.0), 0.01, 0.0, &all).is_err());
+        assert!(s.sphere_clearance(Vector::new(0.3, 1.2, 0.0), 0.01, 0.0, &all).is_ok());
         // Clearance: the box's long side runs along y at x = 0 +- 0.05; capped beyond the cap.
-        let c = s.sphere_clearance(Vector::new(0.2, 1.2, 0.0), 0.01, 1.0).unwrap();
+        let c = s.sphere_clearance(Vector::new(0.2, 1.2, 0.0), 0.01, 1.0, &all).unwrap();
         assert!((c - 0.14).abs() < 1e-5, "{c}");
-        assert_eq!(s.sphere_clearance(Vector::new(0.2, 1.2, 0.0), 0.01, 0.1), Ok(0.1));
+        assert_eq!(s.sphere_clearance(Vector::new(0.2, 1.2, 0.0), 0.01, 0.1, &all), Ok(0.1));
+        // Candidates: only the box is within 0.5 m of (0.3, 1.2, 0).
+        let mut near = Vec::new();
+        s.near(Vector::new(0.3, 1.2, 0.0), 0.5, &mut near);
+        assert_eq!(near, [0]);
     }
 
     #[test]
@@ -305,7 +338,7 @@ mod tests {
                 let f = f.unwrap().path();
                 if f.file_name().unwrap().to_string_lossy().starts_with("scene") {
                     let s = Scene::load(&f).unwrap();
-                    assert!(!s.obstacles.is_empty(), "{}", f.display());
+                    assert!(!s.obstacles().is_empty(), "{}", f.display());
                     n += 1;
                 }
             }
