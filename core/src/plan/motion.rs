@@ -28,8 +28,9 @@ use super::CollisionChecker;
 use crate::robot::{JointKind, RobotModel};
 
 /// The shortest sub-interval that may be certified, metres of sphere travel: an edge that
-/// passes closer than about this to an obstacle counts as blocked.
-pub const MIN_STEP_M: f64 = 1e-5;
+/// passes closer than about half of this to an obstacle counts as blocked. It bounds the work
+/// of an edge that slides along a surface (at most one probe per `MIN_STEP_M` of travel).
+pub const MIN_STEP_M: f64 = 1e-3;
 
 /// Clearances are measured up to this, m: more would only let longer free edges certify in one
 /// step, at the cost of measuring more obstacles per probe.

@@ -79,3 +79,43 @@ impl Planner {
         path.first().is_some_and(|q| self.checker.is_free(q, dynamic)) && path.windows(2).all(|w| self.edges.samples_free(&mut self.checker, &w[0], &w[1], dynamic, resolution_m))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+    use rand::{RngExt, SeedableRng};
+
+    use super::*;
+    use crate::plan::Scene;
+    use crate::robot::UrModel;
+
+    #[test]
+    fn planned_paths_are_free_when_sampled_at_one_millimetre() {
+        let model = UrModel::Ur10e.model();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let mut solved = 0;
+        for case in 0..12 {
+            let mut scene = Scene::default();
+            for k in 0..6 {
+                // Thin plates around the robot, none through its fixed base.
+                let (r, phi) = (rng.random_range(0.5..1.1), rng.random_range(-3.1..3.1f64));
+                let at = Translation3::new(r * phi.cos(), r * phi.sin(), rng.random_range(-0.2..1.2));
+                let rot = UnitQuaternion::from_euler_angles(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+                scene.push_box(format!("b{k}"), [rng.random_range(0.05..0.5), rng.random_range(0.05..0.5), 0.01], &Isometry3::from_parts(at, rot));
+            }
+            let mut planner = Planner::new(CollisionChecker::new(model.clone(), scene, None), PlannerConfig { rrt: RrtConfig { seed: case, max_samples: 3000, time_limit_s: 10.0, ..RrtConfig::default() }, ..PlannerConfig::default() });
+            let free_q = |rng: &mut rand_chacha::ChaCha8Rng, planner: &mut Planner| {
+                (0..10_000).map(|_| (0..6).map(|_| rng.random_range(-3.0..3.0)).collect::<Vec<f64>>()).find(|q| planner.checker.is_free(q, false)).expect("a free configuration")
+            };
+            let (a, b) = (free_q(&mut rng, &mut planner), free_q(&mut rng, &mut planner));
+            let planned = planner.plan(&a, &b, false).unwrap();
+            if let Some(path) = planned.path {
+                solved += 1;
+                assert_eq!(path.first(), Some(&a));
+                assert_eq!(path.last(), Some(&b));
+                assert!(planner.path_is_free(&path, 0.001, false), "case {case}");
+            }
+        }
+        assert!(solved >= 8, "{solved} of 12 solved");
+    }
+}

@@ -13,6 +13,21 @@ pub struct Kinematics {
     joint_origin: Vec<Point3<f64>>,
     joint_axis: Vec<Vector3<f64>>,
     joint_kind: Vec<JointKind>,
+    /// Per link, how its pose follows from its parent's, with the identities and the fixed
+    /// joints folded in once: most links then cost one composition instead of three.
+    steps: Vec<Step>,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Step {
+    /// `parent * offset` (a fixed joint: `pre * post`).
+    Fixed(Isometry3<f64>),
+    /// `parent * pre * motion(q) * post`, with `None` for an identity.
+    Moving { joint: usize, pre: Option<Isometry3<f64>>, post: Option<Isometry3<f64>> },
+}
+
+fn unless_identity(iso: &Isometry3<f64>) -> Option<Isometry3<f64>> {
+    (*iso != Isometry3::identity()).then_some(*iso)
 }
 
 impl Kinematics {
@@ -22,6 +37,14 @@ impl Kinematics {
             joint_origin: vec![Point3::origin(); model.dof()],
             joint_axis: vec![Vector3::zeros(); model.dof()],
             joint_kind: model.joints.iter().map(|j| j.kind).collect(),
+            steps: model
+                .links
+                .iter()
+                .map(|l| match l.joint {
+                    None => Step::Fixed(l.pre * l.post),
+                    Some(joint) => Step::Moving { joint, pre: unless_identity(&l.pre), post: unless_identity(&l.post) },
+                })
+                .collect(),
         }
     }
 
@@ -29,22 +52,26 @@ impl Kinematics {
     pub fn update(&mut self, model: &RobotModel, q: &[f64]) {
         debug_assert_eq!(q.len(), model.dof());
         for (i, link) in model.links.iter().enumerate() {
-            let parent = link.parent.map_or(Isometry3::identity(), |p| self.poses[p]);
-            let at_joint = parent * link.pre;
-            let moved = match link.joint {
-                None => at_joint,
-                Some(j) => {
+            let parent = link.parent.map(|p| self.poses[p]);
+            self.poses[i] = match self.steps[i] {
+                Step::Fixed(offset) => parent.map_or(offset, |p| p * offset),
+                Step::Moving { joint: j, pre, post } => {
+                    let at_joint = match (parent, pre) {
+                        (Some(p), Some(pre)) => p * pre,
+                        (Some(p), None) => p,
+                        (None, Some(pre)) => pre,
+                        (None, None) => Isometry3::identity(),
+                    };
                     let joint = &model.joints[j];
                     self.joint_origin[j] = Point3::from(at_joint.translation.vector);
                     self.joint_axis[j] = at_joint.rotation * joint.axis.into_inner();
-                    let motion = match joint.kind {
-                        JointKind::Revolute => Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&joint.axis, q[j])),
-                        JointKind::Prismatic => Isometry3::from_parts(Translation3::from(joint.axis.into_inner() * q[j]), UnitQuaternion::identity()),
+                    let moved = match joint.kind {
+                        JointKind::Revolute => Isometry3::from_parts(at_joint.translation, at_joint.rotation * UnitQuaternion::from_axis_angle(&joint.axis, q[j])),
+                        JointKind::Prismatic => Isometry3::from_parts(Translation3::from(at_joint.translation.vector + self.joint_axis[j] * q[j]), at_joint.rotation),
                     };
-                    at_joint * motion
+                    post.map_or(moved, |post| moved * post)
                 }
             };
-            self.poses[i] = moved * link.post;
         }
     }
 
