@@ -19,8 +19,7 @@ use crate::exit::{Outcome, UsageError};
 /// minimum-jerk moves at the joint speed and acceleration limits. The same seed gives the same
 /// path.
 ///
-///   hrc plan --robot ur5_spherized.urdf --srdf ur5.srdf --scene scene0001.yaml \
-///       --start 1.57,-1.57,0,-1.57,-1.57,3.14 --goal -0.6,-0.77,1.37,-2.18,-1.56,0.11
+///   hrc plan --robot ur10e --scene datasets/scenes/ur10e-cell.yaml --start=-2.478,-0.144,-0.344,1.441,0.982,1.399 --goal=-0.607,2.579,2.056,2.347,-0.626,2.112
 ///
 /// Exit codes: 0 a path was found; 1 no path within the time limit (or a file could not be
 /// read); 2 a start or goal outside the limits or in collision, which it names.
