@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::Percentiles;
-use crate::plan::{Alg2Config, Alg2Event, CollisionChecker, HumanObstacles, Phase, Planner, PlannerConfig, RrtConfig, Scene, TrajectoryPlanner};
+use crate::plan::{Alg2Config, Alg2Event, Blocked, CollisionChecker, HumanObstacles, Phase, Planner, PlannerConfig, RrtConfig, Scene, TrajectoryPlanner};
 use crate::robot::{Kinematics, RobotModel, UrModel};
 use crate::safety::{Cell, CellState, GridGeometry, HumanSide, Label, VoxelGrid};
 
@@ -50,6 +50,11 @@ pub struct ReplanBench {
     pub replans_solved: usize,
     pub replan_solved_us: Percentiles,
     pub tmp_fails: usize,
+    /// Why the failed replans failed: the goal within d_adm of the human, `q_free` within it
+    /// (the human came at the robot faster than the horizon), or no path within the limit.
+    pub blocked_goal: usize,
+    pub blocked_start: usize,
+    pub no_path: usize,
     pub retries: usize,
     pub retries_solved: usize,
     pub hard_brakes: usize,
@@ -180,6 +185,9 @@ pub fn replan(setup: &ReplanSetup) -> ReplanBench {
         replans_solved: 0,
         replan_solved_us: Percentiles::of(&mut []),
         tmp_fails: 0,
+        blocked_goal: 0,
+        blocked_start: 0,
+        no_path: 0,
         retries: 0,
         retries_solved: 0,
         hard_brakes: 0,
@@ -230,9 +238,14 @@ pub fn replan(setup: &ReplanSetup) -> ReplanBench {
                     replan_us.push(planning_us);
                     solved_us.push(planning_us);
                 }
-                Alg2Event::TmpFail { planning_us, .. } => {
+                Alg2Event::TmpFail { planning_us, why, .. } => {
                     out.replans += 1;
                     replan_us.push(planning_us);
+                    *match why {
+                        Blocked::Goal => &mut out.blocked_goal,
+                        Blocked::Start => &mut out.blocked_start,
+                        Blocked::NoPath => &mut out.no_path,
+                    } += 1;
                 }
                 Alg2Event::Retried { solved, .. } => {
                     out.retries += 1;

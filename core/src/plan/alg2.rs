@@ -78,10 +78,21 @@ pub enum Alg2Event {
     /// A collision in the horizon; the trajectory was replanned from `q_free` at `s_free`.
     Replanned { s_free: f64, planning_us: f64 },
     /// A collision in the horizon and no way around it: tmpFail.
-    TmpFail { s_free: f64, planning_us: f64 },
+    TmpFail { s_free: f64, planning_us: f64, why: Blocked },
     /// The full plan after `T` in tmpFail, and whether it found a way.
     Retried { solved: bool, planning_us: f64 },
     Finished,
+}
+
+/// Why a replan found no way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Blocked {
+    /// The goal is within `d_adm` of the human (the human stands where the robot must go).
+    Goal,
+    /// `q_free` itself is within `d_adm` (the human came at the robot faster than the horizon).
+    Start,
+    /// Both ends are free but no path was found within the replan time limit.
+    NoPath,
 }
 
 /// Counters over a run.
@@ -215,15 +226,16 @@ impl TrajectoryPlanner {
         let t_stop = self.brake(s, s_free);
         let q_free = self.knots.last().map(|k| k.q.clone()).unwrap_or_default();
         let began = Instant::now();
-        let solved = self.extend_from_end(t_stop, &q_free);
+        let result = self.extend_from_end(t_stop, &q_free);
         let planning_us = began.elapsed().as_secs_f64() * 1e6;
         self.stats.replan_us.push(planning_us);
-        if solved {
-            Alg2Event::Replanned { s_free, planning_us }
-        } else {
-            self.stats.tmp_fails += 1;
-            self.phase = Phase::TmpFail { since_s: now_s };
-            Alg2Event::TmpFail { s_free, planning_us }
+        match result {
+            Ok(()) => Alg2Event::Replanned { s_free, planning_us },
+            Err(why) => {
+                self.stats.tmp_fails += 1;
+                self.phase = Phase::TmpFail { since_s: now_s };
+                Alg2Event::TmpFail { s_free, planning_us, why }
+            }
         }
     }
 
@@ -233,27 +245,30 @@ impl TrajectoryPlanner {
         self.stats.retries += 1;
         let Some(last) = self.knots.last().cloned() else { return Alg2Event::Clear };
         let began = Instant::now();
-        let solved = self.extend_from_end(last.t_s, &last.q);
+        let solved = self.extend_from_end(last.t_s, &last.q).is_ok();
         let planning_us = began.elapsed().as_secs_f64() * 1e6;
         self.phase = if solved { Phase::Executing } else { Phase::TmpFail { since_s: now_s } };
         Alg2Event::Retried { solved, planning_us }
     }
 
     /// Plans from `q` (the trajectory's last knot, at rest at `t_s`) to the goal on the dynamic
-    /// scene and appends the path; whether a path was found.
-    fn extend_from_end(&mut self, t_s: f64, q: &[f64]) -> bool {
+    /// scene and appends the path, or says why there is none.
+    fn extend_from_end(&mut self, t_s: f64, q: &[f64]) -> Result<(), Blocked> {
         let saved = self.planner.config.rrt.time_limit_s;
         self.planner.config.rrt.time_limit_s = self.config.replan_time_limit_s;
         // The endpoint errors (the human at the goal, or `q_free` already too close) are
         // what makes a failure temporary here.
         let planned = self.planner.plan(q, &self.goal, true);
         self.planner.config.rrt.time_limit_s = saved;
-        let Ok(planned) = planned else { return false };
-        let Some(path) = planned.path else { return false };
+        let planned = planned.map_err(|e| match e {
+            PlanError::InCollision { which: "goal", .. } => Blocked::Goal,
+            _ => Blocked::Start,
+        })?;
+        let path = planned.path.ok_or(Blocked::NoPath)?;
         let more = rest_knots(self.planner.checker.model(), &path, t_s);
         self.knots.extend(more.into_iter().skip(1));
         self.rebuild();
-        true
+        Ok(())
     }
 
     /// Replaces the trajectory after `s` by a brake along it to rest at `q_old(s_free)`; returns
@@ -428,7 +443,7 @@ mod tests {
         // Close enough to the end that the horizon reaches the goal.
         let s_now = end - 0.5;
         let event = alg.update(10.0, s_now, at_goal.clone());
-        assert!(matches!(event, Alg2Event::TmpFail { .. }), "{event:?}");
+        assert!(matches!(event, Alg2Event::TmpFail { why: Blocked::Goal, .. }), "{event:?}");
         assert!(matches!(alg.phase(), Phase::TmpFail { since_s } if since_s == 10.0));
         assert_eq!(alg.outcome(), None, "a temporary failure does not end the task");
         // The trajectory now stops short of the goal, at rest.

@@ -36,7 +36,7 @@ pub mod simplify;
 pub mod srdf;
 pub mod timing;
 
-pub use alg2::{Alg2Config, Alg2Event, Phase, TrajectoryPlanner};
+pub use alg2::{Alg2Config, Alg2Event, Blocked, Phase, TrajectoryPlanner};
 pub use collision::{CollisionChecker, Contact};
 pub use error::PlanError;
 pub use human::HumanObstacles;

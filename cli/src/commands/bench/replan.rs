@@ -50,7 +50,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         let mut out = std::io::stdout().lock();
         writeln!(out, "{} maps, {} motions started, {} completed, {} failed", r.maps, r.motions_started, r.motions_completed, r.motions_failed)?;
         writeln!(out, "replans: {} (median {:.0} us, p95 {:.0} us, max {:.0} us), {} found a way (median {:.0} us, p95 {:.0} us, max {:.0} us)", r.replans, r.replan_us.median, r.replan_us.p95, r.replan_us.max, r.replans_solved, r.replan_solved_us.median, r.replan_solved_us.p95, r.replan_solved_us.max)?;
-        writeln!(out, "tmpFail {}, retries {} ({} solved); {} brakes beyond the acceleration limits", r.tmp_fails, r.retries, r.retries_solved, r.hard_brakes)?;
+        writeln!(out, "tmpFail {} (goal within d_adm of the human {}, q_free within it {}, no path in time {}), retries {} ({} solved); {} brakes beyond the acceleration limits", r.tmp_fails, r.blocked_goal, r.blocked_start, r.no_path, r.retries, r.retries_solved, r.hard_brakes)?;
         writeln!(
             out,
             "merges continuous: {} (largest junction jump {:.1e} rad, {:.1e} rad/s, {:.1e} rad/s^2; largest tick step {:.4} rad, limit {:.4})",
