@@ -98,8 +98,6 @@ pub enum Blocked {
 /// Counters over a run.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Alg2Stats {
-    /// Wall time of each replan (collision found, plan from `q_free`), us, successful or not.
-    pub replan_us: Vec<f64>,
     pub tmp_fails: usize,
     pub retries: usize,
     /// Brakes that had to exceed the joint acceleration limits to stop at `q_free` (the
@@ -120,8 +118,6 @@ pub struct TrajectoryPlanner {
     trajectory: Option<JointTrajectory>,
     phase: Phase,
     stats: Alg2Stats,
-    /// Bumped whenever the trajectory changes, so a consumer knows to take the new one.
-    version: u64,
 }
 
 impl TrajectoryPlanner {
@@ -129,7 +125,7 @@ impl TrajectoryPlanner {
     /// with the static scene is an error; no path is `Phase::Failed`.
     pub fn start(mut planner: Planner, config: Alg2Config, q_i: &[f64], q_f: &[f64]) -> Result<Self, PlanError> {
         let planned = planner.plan(q_i, q_f, false)?;
-        let mut me = Self { planner, config, goal: q_f.to_vec(), knots: Vec::new(), trajectory: None, phase: Phase::Failed, stats: Alg2Stats::default(), version: 0 };
+        let mut me = Self { planner, config, goal: q_f.to_vec(), knots: Vec::new(), trajectory: None, phase: Phase::Failed, stats: Alg2Stats::default() };
         if let Some(path) = planned.path {
             me.knots = rest_knots(me.planner.checker.model(), &path, 0.0);
             me.phase = Phase::Executing;
@@ -154,10 +150,6 @@ impl TrajectoryPlanner {
     /// The current `q_des(s)`, `None` when the task failed before it started.
     pub fn trajectory(&self) -> Option<&JointTrajectory> {
         self.trajectory.as_ref()
-    }
-
-    pub fn version(&self) -> u64 {
-        self.version
     }
 
     pub fn stats(&self) -> &Alg2Stats {
@@ -228,7 +220,6 @@ impl TrajectoryPlanner {
         let began = Instant::now();
         let result = self.extend_from_end(t_stop, &q_free);
         let planning_us = began.elapsed().as_secs_f64() * 1e6;
-        self.stats.replan_us.push(planning_us);
         match result {
             Ok(()) => Alg2Event::Replanned { s_free, planning_us },
             Err(why) => {
@@ -339,7 +330,6 @@ impl TrajectoryPlanner {
             }
             _ => JointTrajectory::new(&self.knots).ok(),
         };
-        self.version += 1;
     }
 }
 

@@ -73,7 +73,6 @@ pub struct CollisionChecker {
     levers: Vec<f64>,
     jacobian: Vec<nalgebra::Vector3<f64>>,
     always_in_contact: Vec<(String, String)>,
-    checks: u64,
 }
 
 /// A sphere that encloses all spheres of one link, link frame.
@@ -208,7 +207,6 @@ impl CollisionChecker {
             link_pairs,
             bounds,
             always_in_contact,
-            checks: 0,
         }
     }
 
@@ -221,10 +219,6 @@ impl CollisionChecker {
         &self.model
     }
 
-    pub fn scene(&self) -> &Scene {
-        &self.scene
-    }
-
     /// Replaces the static scene (the self-collision pairs stay as they were derived).
     pub fn set_scene(&mut self, scene: Scene) {
         self.scene = scene;
@@ -233,20 +227,6 @@ impl CollisionChecker {
     /// Replaces the dynamic obstacles (the human of the latest map).
     pub fn set_human(&mut self, human: HumanObstacles) {
         self.human = human;
-    }
-
-    pub fn human(&self) -> &HumanObstacles {
-        &self.human
-    }
-
-    /// Number of sphere pairs checked for self-collision.
-    pub fn self_pair_count(&self) -> usize {
-        self.self_pairs.len()
-    }
-
-    /// Configurations checked so far.
-    pub fn checks(&self) -> u64 {
-        self.checks
     }
 
     /// Whether `q` is collision-free (scene, self and, if `dynamic`, the human). Touching is
@@ -305,7 +285,6 @@ impl CollisionChecker {
     }
 
     fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<f32, Hit> {
-        self.checks += 1;
         self.kinematics.update(&self.model, q);
         for (s, w) in self.spheres.iter().zip(self.world.iter_mut()) {
             *w = to_parry_point(&(self.kinematics.pose(s.link) * s.centre_m));

@@ -100,10 +100,6 @@ impl HumanObstacles {
         self.centres.len()
     }
 
-    pub fn d_adm_m(&self) -> f64 {
-        f64::from(self.d_adm_m)
-    }
-
     /// The clearance of a sphere: the distance from its surface to the nearest cell cube
     /// minus `d_adm`, capped at `cap_m`, or the centre of a cell closer than `d_adm` (the
     /// sphere violates Eq. 1). A cell exactly at `d_adm` is admissible.

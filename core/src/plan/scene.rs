@@ -224,7 +224,8 @@ impl Scene {
     }
 
     /// All obstacles, as candidates.
-    pub fn all(&self) -> Vec<u32> {
+    #[cfg(test)]
+    fn all(&self) -> Vec<u32> {
         (0..self.obstacles.len() as u32).collect()
     }
 }
