@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::Percentiles;
+use crate::plan::joint_space::max_abs_diff;
 use crate::plan::{Alg2Config, Alg2Event, Blocked, CollisionChecker, HumanObstacles, Phase, Planner, PlannerConfig, RrtConfig, Scene, TrajectoryPlanner};
 use crate::robot::{Kinematics, RobotModel, UrModel};
 use crate::safety::{Cell, CellState, GridGeometry, HumanSide, Label, VoxelGrid};
@@ -264,10 +265,8 @@ pub fn replan(setup: &ReplanSetup) -> ReplanBench {
         *s = (*s + dt).min(traj.end_s());
         traj.eval(*s, &mut qd, &mut vd, &mut ad);
         if let Some((pq, pv)) = &prev {
-            let dq = qd.iter().zip(pq).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            let dv = vd.iter().zip(pv).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            out.max_tick_position_step_rad = out.max_tick_position_step_rad.max(dq);
-            out.max_tick_velocity_step_radps = out.max_tick_velocity_step_radps.max(dv);
+            out.max_tick_position_step_rad = out.max_tick_position_step_rad.max(max_abs_diff(&qd, pq));
+            out.max_tick_velocity_step_radps = out.max_tick_velocity_step_radps.max(max_abs_diff(&vd, pv));
         }
         prev = Some((qd.clone(), vd.clone()));
         q.clone_from(&qd);

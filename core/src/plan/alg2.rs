@@ -32,6 +32,7 @@
 
 use std::time::Instant;
 
+use super::joint_space::max_abs_diff;
 use super::timing::rest_knots;
 use super::{HumanObstacles, PlanError, Planner};
 use crate::scale::{JointTrajectory, Knot};
@@ -311,8 +312,7 @@ impl TrajectoryPlanner {
             let (mut q, mut v, mut a) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
             new.eval(s_a, &mut q, &mut v, &mut a);
             for (slot, (x, y)) in self.stats.junction_jump.iter_mut().zip([&q, &v, &a].into_iter().zip(&before)) {
-                let jump = x.iter().zip(y).map(|(p, r)| (p - r).abs()).fold(0.0, f64::max);
-                *slot = slot.max(jump);
+                *slot = slot.max(max_abs_diff(x, y));
             }
         }
         self.knots.last().map_or(s, |k| k.t_s)
@@ -376,9 +376,7 @@ mod tests {
         [q, v, a]
     }
 
-    fn max_diff(a: &[f64], b: &[f64]) -> f64 {
-        a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
-    }
+    use crate::plan::joint_space::max_abs_diff as max_diff;
 
     #[test]
     fn a_human_on_the_path_is_avoided_and_the_merge_is_c2() {

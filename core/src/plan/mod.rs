@@ -8,6 +8,7 @@
 //! - [`motion`]: certified edge checks: an accepted edge is collision-free along its whole
 //!   length, not only at samples.
 //! - [`planner`]: one query end to end (endpoint checks, planning, shortcutting, timings).
+//! - `joint_space`: distances and interpolation of configurations, shared by the parts below.
 //! - [`rrt`]: RRT-Connect in joint space; [`simplify`]: shortcutting; [`timing`]: the time
 //!   parametrization that gives the `q_des(t)` the scaler consumes.
 //! - [`alg2`]: Alg. 2 itself — plan on the static map, check a horizon of the trajectory
@@ -27,6 +28,7 @@ pub mod alg2;
 pub mod collision;
 mod error;
 pub mod human;
+pub(crate) mod joint_space;
 pub mod mbm;
 pub mod motion;
 pub mod planner;

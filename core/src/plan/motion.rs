@@ -25,6 +25,7 @@
 use std::collections::VecDeque;
 
 use super::CollisionChecker;
+use super::joint_space::lerp_into;
 use crate::robot::{JointKind, RobotModel};
 
 /// The shortest sub-interval that may be certified, metres of sphere travel: an edge that
@@ -149,12 +150,6 @@ impl EdgeChecker {
 
 fn sphere_travel(rho: &[f64], a: &[f64], b: &[f64]) -> f64 {
     rho.iter().zip(a.iter().zip(b)).map(|(r, (x, y))| (y - x).abs() * r).sum()
-}
-
-fn lerp_into(out: &mut [f64], a: &[f64], b: &[f64], t: f64) {
-    for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
-        *o = x + t * (y - x);
-    }
 }
 
 /// Visits `n`, then `1..n` coarse to fine, until `visit` returns false; returns whether all

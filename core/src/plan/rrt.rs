@@ -12,6 +12,7 @@ use std::time::Instant;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::joint_space::{distance, distance_squared, lerp_into};
 use super::{CollisionChecker, EdgeChecker};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -73,7 +74,7 @@ impl Tree {
     fn nearest(&self, q: &[f64]) -> usize {
         let mut best = (f64::INFINITY, 0);
         for (i, node) in self.q.chunks_exact(self.dof).enumerate() {
-            let d: f64 = node.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+            let d = distance_squared(node, q);
             if d < best.0 {
                 best = (d, i);
             }
@@ -173,12 +174,9 @@ impl RrtConnect {
 #[allow(clippy::too_many_arguments)]
 fn step(tree: &mut Tree, from: usize, target: &[f64], range: f64, checker: &mut CollisionChecker, edges: &mut EdgeChecker, dynamic: bool, scratch: &mut [f64]) -> Grow {
     let base = tree.node(from).to_vec();
-    let d = base.iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    let d = distance(&base, target);
     let reached = d <= range;
-    let t = if reached { 1.0 } else { range / d };
-    for ((o, a), b) in scratch.iter_mut().zip(&base).zip(target) {
-        *o = a + t * (b - a);
-    }
+    lerp_into(scratch, &base, target, if reached { 1.0 } else { range / d });
     if !edges.is_free(checker, &base, scratch, dynamic) {
         return Grow::Trapped;
     }

@@ -4,6 +4,7 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::joint_space::{distance, lerp};
 use super::{CollisionChecker, EdgeChecker};
 
 /// Shortens `path` (waypoints joined by free edges): first each waypoint is joined to the
@@ -58,13 +59,4 @@ fn reduce(path: Vec<Vec<f64>>, checker: &mut CollisionChecker, edges: &mut EdgeC
         i = j;
     }
     out
-}
-
-fn lerp(a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
-    a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect()
-}
-
-/// Joint-space Euclidean distance.
-pub fn distance(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
 }
