@@ -203,7 +203,6 @@ pub fn replan(setup: &ReplanSetup) -> ReplanBench {
     let mut prev: Option<(Vec<f64>, Vec<f64>)> = None;
     let fold = |out: &mut ReplanBench, alg: &TrajectoryPlanner| {
         let st = alg.stats();
-        out.tmp_fails += st.tmp_fails;
         out.hard_brakes += st.hard_brakes;
         for (o, j) in out.junction_jump.iter_mut().zip(st.junction_jump) {
             *o = o.max(j);
@@ -234,13 +233,10 @@ pub fn replan(setup: &ReplanSetup) -> ReplanBench {
             out.maps += 1;
             match alg.update(now, *s, human) {
                 Alg2Event::Replanned { planning_us, .. } => {
-                    out.replans += 1;
-                    out.replans_solved += 1;
                     replan_us.push(planning_us);
                     solved_us.push(planning_us);
                 }
                 Alg2Event::TmpFail { planning_us, why, .. } => {
-                    out.replans += 1;
                     replan_us.push(planning_us);
                     *match why {
                         Blocked::Goal => &mut out.blocked_goal,
@@ -275,6 +271,9 @@ pub fn replan(setup: &ReplanSetup) -> ReplanBench {
         fold(&mut out, alg);
     }
     out.continuous = out.junction_jump.iter().all(|j| *j < 1e-9);
+    out.replans = replan_us.len();
+    out.replans_solved = solved_us.len();
+    out.tmp_fails = out.blocked_goal + out.blocked_start + out.no_path;
     out.replan_us = Percentiles::of(&mut replan_us);
     out.replan_solved_us = Percentiles::of(&mut solved_us);
     out.map_us = Percentiles::of(&mut map_us);

@@ -54,6 +54,8 @@ pub struct CollisionChecker {
     scene: Scene,
     human: HumanObstacles,
     spheres: Vec<BodySphere>,
+    /// Sphere centres of the last probe, base frame: `f64` for the lever arms, `f32` for parry.
+    centres_m: Vec<nalgebra::Point3<f64>>,
     world: Vec<Vector>,
     /// Sphere pairs checked for self-collision, grouped by link pair.
     self_pairs: Vec<(u32, u32)>,
@@ -192,6 +194,7 @@ impl CollisionChecker {
         let (bounds, link_pairs) = group_pairs(&spheres, &mut self_pairs);
         Self {
             kinematics,
+            centres_m: vec![nalgebra::Point3::origin(); spheres.len()],
             world: vec![Vector::ZERO; spheres.len()],
             bound_world: vec![Vector::ZERO; bounds.len()],
             bound_slack: vec![0.0; bounds.len()],
@@ -266,9 +269,8 @@ impl CollisionChecker {
         let free = self.probe(q, dynamic, cap_m as f32).is_ok();
         if free {
             let dof = self.model.dof();
-            for (i, s) in self.spheres.iter().enumerate() {
-                let centre = self.kinematics.pose(s.link) * s.centre_m;
-                self.kinematics.point_jacobian(&self.model, s.link, &centre, &mut self.jacobian);
+            for (i, (s, centre)) in self.spheres.iter().zip(&self.centres_m).enumerate() {
+                self.kinematics.point_jacobian(&self.model, s.link, centre, &mut self.jacobian);
                 for (l, c) in self.levers[i * dof..(i + 1) * dof].iter_mut().zip(&self.jacobian) {
                     *l = c.norm();
                 }
@@ -286,8 +288,9 @@ impl CollisionChecker {
 
     fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<f32, Hit> {
         self.kinematics.update(&self.model, q);
-        for (s, w) in self.spheres.iter().zip(self.world.iter_mut()) {
-            *w = to_parry_point(&(self.kinematics.pose(s.link) * s.centre_m));
+        for ((s, c), w) in self.spheres.iter().zip(self.centres_m.iter_mut()).zip(self.world.iter_mut()) {
+            *c = self.kinematics.pose(s.link) * s.centre_m;
+            *w = to_parry_point(c);
         }
         for (b, w) in self.bounds.iter().zip(self.bound_world.iter_mut()) {
             *w = to_parry_point(&(self.kinematics.pose(b.link) * b.centre_m));
