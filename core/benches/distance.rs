@@ -17,7 +17,11 @@ fn empty_cell() -> VoxelGrid {
     let g = GridGeometry { origin_m: Point3::new(-2.0, -2.0, 0.0), resolution_m: 0.02, size: [200, 200, 100] };
     let mut grid = VoxelGrid::filled(0, "cell", g, Cell::FREE).unwrap();
     // A table and a machine: static cells the scan must walk past.
-    grid.fill_box(&Point3::new(-1.0, 0.5, 0.0), &Point3::new(1.0, 1.5, 0.8), Cell::new(CellState::Occupied, Label::Static));
+    grid.fill_box(
+        &Point3::new(-1.0, 0.5, 0.0),
+        &Point3::new(1.0, 1.5, 0.8),
+        Cell::new(CellState::Occupied, Label::Static),
+    );
     grid
 }
 

@@ -12,8 +12,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::robot::{RobotModel, SimConfig, SimulatedArm};
-use crate::schedule::{Backend, Events, Job, Plan, SchedulerKind, execute, random_job};
 use crate::scale::{Eq17Solver, JointTrajectory, PathVelocity, SafetyInput, Scaler, ScalerConfig};
+use crate::schedule::{Backend, Events, Job, Plan, SchedulerKind, execute, random_job};
 
 /// Median, 99th percentile and maximum of a set of durations, ns.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -73,7 +73,8 @@ fn random_path(model: &RobotModel, rng: &mut ChaCha8Rng, from: &[f64]) -> PathVe
 pub fn scaler(model: &RobotModel, ticks: u64, reference_ticks: u64, seed: u64) -> ScalerBench {
     let run = |solver: Eq17Solver, count: u64| {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let q0: Vec<f64> = model.joints.iter().map(|j| rng.random_range(j.limits.lower.max(-2.0)..j.limits.upper.min(2.0))).collect();
+        let q0: Vec<f64> =
+            model.joints.iter().map(|j| rng.random_range(j.limits.lower.max(-2.0)..j.limits.upper.min(2.0))).collect();
         let mut arm = SimulatedArm::new(model, &q0, SimConfig::default());
         let mut sc = Scaler::new(model, random_path(model, &mut rng, &q0), ScalerConfig::default(), solver);
         let mut input = SafetyInput { v_max_mps: 1.0, n_rh: Vector3::x(), stop: false };
@@ -84,7 +85,9 @@ pub fn scaler(model: &RobotModel, ticks: u64, reference_ticks: u64, seed: u64) -
         for _ in 0..count {
             if rng.random_bool(1.0 / 33.0) {
                 input.v_max_mps = if rng.random_bool(0.1) { f64::INFINITY } else { rng.random_range(0.0..1.5) };
-                input.n_rh = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+                input.n_rh =
+                    Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0))
+                        .normalize();
                 input.stop = rng.random_bool(0.02);
             }
             q.copy_from_slice(arm.q());
@@ -103,7 +106,8 @@ pub fn scaler(model: &RobotModel, ticks: u64, reference_ticks: u64, seed: u64) -
     };
     let (mut fast, fast_alpha, relaxed, speed_points) = run(Eq17Solver::Fast, ticks);
     let (mut reference, ref_alpha, _, _) = run(Eq17Solver::Clarabel, reference_ticks);
-    let reference_disagreements = fast_alpha.iter().zip(&ref_alpha).filter(|(a, b)| (*a - *b).abs() > 1e-7).count() as u64;
+    let reference_disagreements =
+        fast_alpha.iter().zip(&ref_alpha).filter(|(a, b)| (*a - *b).abs() > 1e-7).count() as u64;
     ScalerBench {
         robot: model.name.clone(),
         ticks,
@@ -136,7 +140,15 @@ pub struct ScheduleCase {
 /// its reschedule after the T3 failure (from an execution under `t3_events`), and seeded
 /// random jobs of `sizes` tasks. Each case runs `repeat` times (once when a run takes over a
 /// second); `limit_s` bounds every solve. `progress` hears of each case as it starts.
-pub fn schedule(mockup: &Job, t3_events: &Events, sizes: &[usize], repeat: usize, limit_s: f64, seed: u64, mut progress: impl FnMut(&str)) -> Vec<ScheduleCase> {
+pub fn schedule(
+    mockup: &Job,
+    t3_events: &Events,
+    sizes: &[usize],
+    repeat: usize,
+    limit_s: f64,
+    seed: u64,
+    mut progress: impl FnMut(&str),
+) -> Vec<ScheduleCase> {
     let mut cases = Vec::new();
     let models = [SchedulerKind::Levels, SchedulerKind::Baseline];
     let median = |mut v: Vec<f64>| Percentiles::of(&mut v).median;
@@ -148,7 +160,9 @@ pub fn schedule(mockup: &Job, t3_events: &Events, sizes: &[usize], repeat: usize
             let (mut nominal, mut resched) = (Vec::new(), Vec::new());
             let mut figures = (None, None, String::from("optimal"));
             for _ in 0..repeat.max(1) {
-                match Plan::solve(mockup, kind, backend, Some(limit_s)).and_then(|p| execute(mockup, t3_events, kind, backend, p)) {
+                match Plan::solve(mockup, kind, backend, Some(limit_s))
+                    .and_then(|p| execute(mockup, t3_events, kind, backend, p))
+                {
                     Ok(ex) => {
                         nominal.push(ex.plans[0].solve_ms);
                         if let Some(r) = ex.plans.get(1) {
@@ -165,12 +179,32 @@ pub fn schedule(mockup: &Job, t3_events: &Events, sizes: &[usize], repeat: usize
                     break;
                 }
             }
-            let status = |ms: f64, base: &str| if ms >= 0.98 * limit_s * 1e3 { "time_limit".to_owned() } else { base.to_owned() };
+            let status = |ms: f64, base: &str| {
+                if ms >= 0.98 * limit_s * 1e3 { "time_limit".to_owned() } else { base.to_owned() }
+            };
             let n = mockup.tasks.len();
             let nominal_ms = median(nominal.clone());
             let resched_ms = median(resched.clone());
-            cases.push(ScheduleCase { case: "mockup-nominal".into(), tasks: n, model, solver, solve_ms: nominal_ms, runs: nominal.len(), objective: figures.0, status: status(nominal_ms, &figures.2) });
-            cases.push(ScheduleCase { case: "mockup-reschedule".into(), tasks: n + 1 - 10, model, solver, solve_ms: resched_ms, runs: resched.len(), objective: figures.1, status: status(resched_ms, &figures.2) });
+            cases.push(ScheduleCase {
+                case: "mockup-nominal".into(),
+                tasks: n,
+                model,
+                solver,
+                solve_ms: nominal_ms,
+                runs: nominal.len(),
+                objective: figures.0,
+                status: status(nominal_ms, &figures.2),
+            });
+            cases.push(ScheduleCase {
+                case: "mockup-reschedule".into(),
+                tasks: n + 1 - 10,
+                model,
+                solver,
+                solve_ms: resched_ms,
+                runs: resched.len(),
+                objective: figures.1,
+                status: status(resched_ms, &figures.2),
+            });
             for &size in sizes {
                 progress(&format!("random {size} tasks, {model}, {solver}"));
                 let job = random_job(size, seed.wrapping_add(size as u64));
@@ -186,7 +220,11 @@ pub fn schedule(mockup: &Job, t3_events: &Events, sizes: &[usize], repeat: usize
                         Ok(p) => objective = Some(p.figures().0),
                         Err(e) => {
                             let text = e.to_string();
-                            error = Some(if text.contains("ime limit") { "time_limit_no_schedule".to_owned() } else { text });
+                            error = Some(if text.contains("ime limit") {
+                                "time_limit_no_schedule".to_owned()
+                            } else {
+                                text
+                            });
                             break;
                         }
                     }
@@ -196,7 +234,16 @@ pub fn schedule(mockup: &Job, t3_events: &Events, sizes: &[usize], repeat: usize
                 }
                 let ms = median(times.clone());
                 let status = error.unwrap_or_else(|| status(ms, "optimal"));
-                cases.push(ScheduleCase { case: format!("random-{size}"), tasks: size, model, solver, solve_ms: ms, runs: times.len(), objective, status });
+                cases.push(ScheduleCase {
+                    case: format!("random-{size}"),
+                    tasks: size,
+                    model,
+                    solver,
+                    solve_ms: ms,
+                    runs: times.len(),
+                    objective,
+                    status,
+                });
             }
         }
     }
@@ -219,7 +266,9 @@ pub struct ReadBench {
 
 /// Reads the whole log and decodes every message of a known type, timed.
 pub fn read(bag: &crate::bag::Bag) -> ReadBench {
-    use crate::bag::msg::{Float64MultiArray, JointState, PointCloud2, RosMessage, SafetyStateMsg, TaskEventMsg, VoxelGridMsg};
+    use crate::bag::msg::{
+        Float64MultiArray, JointState, PointCloud2, RosMessage, SafetyStateMsg, TaskEventMsg, VoxelGridMsg,
+    };
     let start = Instant::now();
     let (mut messages, mut decoded, mut bytes) = (0u64, 0u64, 0u64);
     let mut stream = bag.messages(crate::bag::Filter::default());

@@ -30,5 +30,5 @@ pub mod plan;
 pub mod replay;
 pub mod robot;
 pub mod safety;
-pub mod schedule;
 pub mod scale;
+pub mod schedule;

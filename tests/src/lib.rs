@@ -22,7 +22,10 @@ pub fn hrc_path() -> &'static Path {
         let bin = profile_dir.join(format!("hrc{}", std::env::consts::EXE_SUFFIX));
         let built = std::fs::metadata(&bin).and_then(|m| m.modified()).ok();
         let root = workspace_root();
-        let newest_source = ["core/src", "cli/src", "reports/src", "datasets/jobs", "reports/scripts"].iter().filter_map(|d| newest(&root.join(d))).max();
+        let newest_source = ["core/src", "cli/src", "reports/src", "datasets/jobs", "reports/scripts"]
+            .iter()
+            .filter_map(|d| newest(&root.join(d)))
+            .max();
         if built.is_none() || newest_source.is_some_and(|s| Some(s) > built) {
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
             let mut build = Command::new(cargo);
@@ -55,11 +58,7 @@ fn newest(dir: &Path) -> Option<std::time::SystemTime> {
 /// Runs `hrc` with `args` in `dir` (the workspace root when `None`).
 pub fn run_in(dir: Option<&Path>, args: &[&str]) -> Output {
     let root = workspace_root();
-    Command::new(hrc_path())
-        .args(args)
-        .current_dir(dir.unwrap_or(&root))
-        .output()
-        .expect("running hrc")
+    Command::new(hrc_path()).args(args).current_dir(dir.unwrap_or(&root)).output().expect("running hrc")
 }
 
 /// Runs `hrc` with `args` from the workspace root.
@@ -95,7 +94,11 @@ pub fn python() -> Option<PathBuf> {
     if py.exists() {
         return Some(py);
     }
-    assert!(std::env::var_os("HRC_REQUIRE_PYTHON").is_none(), "HRC_REQUIRE_PYTHON is set but {} does not exist", py.display());
+    assert!(
+        std::env::var_os("HRC_REQUIRE_PYTHON").is_none(),
+        "HRC_REQUIRE_PYTHON is set but {} does not exist",
+        py.display()
+    );
     eprintln!("skipped: no {} (run .ci/run, or make it with pip install rosbags mcap mcap-ros2-support)", py.display());
     None
 }

@@ -4,7 +4,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use hrc_core::bag::msg::{Float64MultiArray, Header, JointState, MultiArrayDimension, PointCloud2, PointField, SafetyStateMsg, TaskEventMsg, Time, VoxelGridMsg, Xyz};
+use hrc_core::bag::msg::{
+    Float64MultiArray, Header, JointState, MultiArrayDimension, PointCloud2, PointField, SafetyStateMsg, TaskEventMsg,
+    Time, VoxelGridMsg, Xyz,
+};
 use hrc_core::bag::{Bag, BagWriter, Filter, WriteSettings};
 use hrc_core::safety::SsmParams;
 use hrc_tests::{json, python, run, stderr, temp_dir, workspace_root};
@@ -13,23 +16,99 @@ fn header(t_ns: u64, frame: &str) -> Header {
     Header { stamp: Time::from_ns(t_ns as i64), frame_id: frame.into() }
 }
 
-const UR_JOINTS: [&str; 6] = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"];
+const UR_JOINTS: [&str; 6] =
+    ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"];
 
 /// A bag with one message of every type hrc writes, and what each holds.
 fn every_type(path: &Path) {
     let mut w = BagWriter::create(path, WriteSettings { chunk_size: 4096 }).unwrap();
     for k in 0..20u64 {
         let t = 1_000_000_000 + 10_000_000 * k;
-        w.write("/joint_states", t, &JointState { header: header(t, "base"), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: vec![0.1 * k as f64; 6], velocity: vec![-0.5; 6], effort: vec![] }).unwrap();
+        w.write(
+            "/joint_states",
+            t,
+            &JointState {
+                header: header(t, "base"),
+                name: UR_JOINTS.iter().map(|s| s.to_string()).collect(),
+                position: vec![0.1 * k as f64; 6],
+                velocity: vec![-0.5; 6],
+                effort: vec![],
+            },
+        )
+        .unwrap();
     }
     let t = 1_050_000_000;
-    w.write("/rs4/voxels", t, &VoxelGridMsg { header: header(t, "cell"), origin: Xyz { x: -1.0, y: 0.5, z: 0.0 }, resolution: 0.25, size: [2, 3, 1], cells: vec![0, 5, 9, 13, 2, 6] }).unwrap();
-    w.write("/replay/safety", t, &SafetyStateMsg { header: header(t, "cell"), v_max: 0.75, n_rh: Xyz { x: 0.0, y: 1.0, z: 0.0 }, distance: 1.6, stop: true }).unwrap();
-    w.write("/replay/events", t, &TaskEventMsg { header: header(t, ""), task_id: "3".into(), actor: "robot".into(), kind: 2, payload: String::new() }).unwrap();
-    w.write("/replay/scaling", t, &Float64MultiArray { dim: vec![MultiArrayDimension { label: "field".into(), size: 5, stride: 5 }], data_offset: 0, data: vec![0.5, 1.25, 1.0, 0.3, 0.7] }).unwrap();
-    let xyz = |x: f32, y: f32, z: f32, label: u8| [x.to_le_bytes().as_slice(), &y.to_le_bytes(), &z.to_le_bytes(), &[label]].concat();
-    let fields = ["x", "y", "z"].iter().enumerate().map(|(i, n)| PointField { name: n.to_string(), offset: 4 * i as u32, datatype: 7, count: 1 }).chain([PointField { name: "label".into(), offset: 12, datatype: 2, count: 1 }]).collect();
-    w.write("/replay/human_points", t, &PointCloud2 { header: header(t, "cell"), height: 1, width: 2, fields, is_bigendian: false, point_step: 13, row_step: 26, data: [xyz(1.0, 2.0, 0.5, 1), xyz(-1.0, 0.0, 1.5, 1)].concat(), is_dense: true }).unwrap();
+    w.write(
+        "/rs4/voxels",
+        t,
+        &VoxelGridMsg {
+            header: header(t, "cell"),
+            origin: Xyz { x: -1.0, y: 0.5, z: 0.0 },
+            resolution: 0.25,
+            size: [2, 3, 1],
+            cells: vec![0, 5, 9, 13, 2, 6],
+        },
+    )
+    .unwrap();
+    w.write(
+        "/replay/safety",
+        t,
+        &SafetyStateMsg {
+            header: header(t, "cell"),
+            v_max: 0.75,
+            n_rh: Xyz { x: 0.0, y: 1.0, z: 0.0 },
+            distance: 1.6,
+            stop: true,
+        },
+    )
+    .unwrap();
+    w.write(
+        "/replay/events",
+        t,
+        &TaskEventMsg {
+            header: header(t, ""),
+            task_id: "3".into(),
+            actor: "robot".into(),
+            kind: 2,
+            payload: String::new(),
+        },
+    )
+    .unwrap();
+    w.write(
+        "/replay/scaling",
+        t,
+        &Float64MultiArray {
+            dim: vec![MultiArrayDimension { label: "field".into(), size: 5, stride: 5 }],
+            data_offset: 0,
+            data: vec![0.5, 1.25, 1.0, 0.3, 0.7],
+        },
+    )
+    .unwrap();
+    let xyz = |x: f32, y: f32, z: f32, label: u8| {
+        [x.to_le_bytes().as_slice(), &y.to_le_bytes(), &z.to_le_bytes(), &[label]].concat()
+    };
+    let fields = ["x", "y", "z"]
+        .iter()
+        .enumerate()
+        .map(|(i, n)| PointField { name: n.to_string(), offset: 4 * i as u32, datatype: 7, count: 1 })
+        .chain([PointField { name: "label".into(), offset: 12, datatype: 2, count: 1 }])
+        .collect();
+    w.write(
+        "/replay/human_points",
+        t,
+        &PointCloud2 {
+            header: header(t, "cell"),
+            height: 1,
+            width: 2,
+            fields,
+            is_bigendian: false,
+            point_step: 13,
+            row_step: 26,
+            data: [xyz(1.0, 2.0, 0.5, 1), xyz(-1.0, 0.0, 1.5, 1)].concat(),
+            is_dense: true,
+        },
+    )
+    .unwrap();
     w.finish().unwrap();
 }
 
@@ -39,9 +118,11 @@ fn bags_written_by_hrc_decode_in_rosbags_and_mcap() {
     let dir = temp_dir("interop-read");
     let bag = dir.join("every.mcap");
     every_type(&bag);
-    let out = Command::new(&py).arg(workspace_root().join("tests/python/interop.py")).arg("read").arg(&bag).output().unwrap();
+    let out =
+        Command::new(&py).arg(workspace_root().join("tests/python/interop.py")).arg("read").arg(&bag).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let rows: Vec<serde_json::Value> = String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let rows: Vec<serde_json::Value> =
+        String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     for reader in ["rosbags", "mcap"] {
         let of = |topic: &str| rows.iter().filter(|r| r["reader"] == reader && r["topic"] == topic).collect::<Vec<_>>();
         let js = of("/joint_states");
@@ -51,15 +132,27 @@ fn bags_written_by_hrc_decode_in_rosbags_and_mcap() {
         assert!((js[3]["msg"]["position"][0].as_f64().unwrap() - 0.3).abs() < 1e-12, "{reader}: {}", js[3]);
         assert_eq!(js[19]["log_time"], 1_190_000_000u64);
         let v = &of("/rs4/voxels")[0]["msg"];
-        assert_eq!((v["size_x"].as_u64(), v["size_y"].as_u64(), v["size_z"].as_u64()), (Some(2), Some(3), Some(1)), "{reader}: {v}");
+        assert_eq!(
+            (v["size_x"].as_u64(), v["size_y"].as_u64(), v["size_z"].as_u64()),
+            (Some(2), Some(3), Some(1)),
+            "{reader}: {v}"
+        );
         assert_eq!(v["cells"], "0005090d0206", "{reader}");
         assert_eq!(v["resolution"], 0.25);
         assert_eq!(v["origin"]["y"], 0.5);
         let s = &of("/replay/safety")[0]["msg"];
-        assert_eq!((s["v_max"].as_f64(), s["distance"].as_f64(), s["stop"].as_bool()), (Some(0.75), Some(1.6), Some(true)), "{reader}");
+        assert_eq!(
+            (s["v_max"].as_f64(), s["distance"].as_f64(), s["stop"].as_bool()),
+            (Some(0.75), Some(1.6), Some(true)),
+            "{reader}"
+        );
         assert_eq!(s["n_rh"]["y"], 1.0);
         let e = &of("/replay/events")[0]["msg"];
-        assert_eq!((e["task_id"].as_str(), e["actor"].as_str(), e["kind"].as_u64()), (Some("3"), Some("robot"), Some(2)), "{reader}");
+        assert_eq!(
+            (e["task_id"].as_str(), e["actor"].as_str(), e["kind"].as_u64()),
+            (Some("3"), Some("robot"), Some(2)),
+            "{reader}"
+        );
         let f = &of("/replay/scaling")[0]["msg"];
         assert_eq!(f["data"], serde_json::json!([0.5, 1.25, 1.0, 0.3, 0.7]), "{reader}");
         assert_eq!(f["layout"]["dim"][0]["label"], "field");
@@ -75,10 +168,27 @@ fn bags_written_by_hrc_decode_in_rosbags_and_mcap() {
 fn bags_from_other_writers_yield_exactly_the_messages_written() {
     let Some(py) = python() else { return };
     let dir = temp_dir("interop-write");
-    let out = Command::new(&py).arg(workspace_root().join("tests/python/interop.py")).arg("write").arg(&dir).output().unwrap();
+    let out = Command::new(&py)
+        .arg(workspace_root().join("tests/python/interop.py"))
+        .arg("write")
+        .arg(&dir)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
-    let expected: Vec<(String, u64, String)> = manifest["messages"].as_array().unwrap().iter().map(|m| (m["topic"].as_str().unwrap().to_owned(), m["log_time"].as_u64().unwrap(), m["data"].as_str().unwrap().to_owned())).collect();
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+    let expected: Vec<(String, u64, String)> = manifest["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| {
+            (
+                m["topic"].as_str().unwrap().to_owned(),
+                m["log_time"].as_u64().unwrap(),
+                m["data"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect();
     let bags = manifest["bags"].as_array().unwrap();
     assert!(bags.len() >= 20, "every variant: {}", bags.len());
     let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
@@ -86,7 +196,8 @@ fn bags_from_other_writers_yield_exactly_the_messages_written() {
         let path = dir.join(name.as_str().unwrap());
         let bag = Bag::open(&path).unwrap();
         let mut msgs = bag.messages(Filter::default());
-        let got: Vec<(String, u64, String)> = msgs.by_ref().map(|m| (m.channel.topic.clone(), m.log_time_ns, hex(&m.data))).collect();
+        let got: Vec<(String, u64, String)> =
+            msgs.by_ref().map(|m| (m.channel.topic.clone(), m.log_time_ns, hex(&m.data))).collect();
         assert!(msgs.problems().is_empty(), "{name}: {:?}", msgs.problems());
         assert_eq!(got.len(), expected.len(), "{name}");
         assert!(got == expected, "{name}: messages differ");
@@ -132,15 +243,42 @@ fn session(path: &Path, human_cell_x: u32, q_dot: [f64; 6], recorded_v_max: Opti
                     }
                 }
             }
-            w.write("/rs4/voxels", t, &VoxelGridMsg { header: header(t, "cell"), origin, resolution: res, size, cells }).unwrap();
+            w.write(
+                "/rs4/voxels",
+                t,
+                &VoxelGridMsg { header: header(t, "cell"), origin, resolution: res, size, cells },
+            )
+            .unwrap();
             if let Some(v_max) = recorded_v_max {
                 // What a recorded safety layer said, a millisecond after the map.
                 let t = t + 1_000_000;
-                w.write("/rs4/safety", t, &SafetyStateMsg { header: header(t, "cell"), v_max, n_rh: Xyz { x: 1.0, y: 0.0, z: 0.0 }, distance: 1.8, stop: false }).unwrap();
+                w.write(
+                    "/rs4/safety",
+                    t,
+                    &SafetyStateMsg {
+                        header: header(t, "cell"),
+                        v_max,
+                        n_rh: Xyz { x: 1.0, y: 0.0, z: 0.0 },
+                        distance: 1.8,
+                        stop: false,
+                    },
+                )
+                .unwrap();
             }
         }
         let q = [0.0, -1.57, 0.0, -1.57, 0.0, 0.0];
-        w.write("/joint_states", t, &JointState { header: header(t, ""), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: q.to_vec(), velocity: q_dot.to_vec(), effort: vec![] }).unwrap();
+        w.write(
+            "/joint_states",
+            t,
+            &JointState {
+                header: header(t, ""),
+                name: UR_JOINTS.iter().map(|s| s.to_string()).collect(),
+                position: q.to_vec(),
+                velocity: q_dot.to_vec(),
+                effort: vec![],
+            },
+        )
+        .unwrap();
     }
     w.finish().unwrap();
 }
@@ -227,7 +365,18 @@ fn small_session(dir: &Path) -> PathBuf {
     let mut w = BagWriter::create(&bag, WriteSettings { chunk_size: 8192 }).unwrap();
     for k in 0..3000u64 {
         let t = 1_000_000 * k;
-        w.write("/joint_states", t, &JointState { header: header(t, ""), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: vec![k as f64 * 1e-3; 6], velocity: vec![0.0; 6], effort: vec![] }).unwrap();
+        w.write(
+            "/joint_states",
+            t,
+            &JointState {
+                header: header(t, ""),
+                name: UR_JOINTS.iter().map(|s| s.to_string()).collect(),
+                position: vec![k as f64 * 1e-3; 6],
+                velocity: vec![0.0; 6],
+                effort: vec![],
+            },
+        )
+        .unwrap();
     }
     w.finish().unwrap();
     bag
@@ -260,7 +409,11 @@ fn damaged_logs_are_reported_and_read_past() {
     assert_eq!(o.status.code(), Some(3));
     assert!(stderr(&o).contains(&format!("chunk at byte {at}")), "{}", stderr(&o));
     let n = count(&o);
-    assert!(n < 3000 && n > 3000 - 3000 / chunks.len() as u64 * 2, "{n} of 3000 with one of {} chunks lost", chunks.len());
+    assert!(
+        n < 3000 && n > 3000 - 3000 / chunks.len() as u64 * 2,
+        "{n} of 3000 with one of {} chunks lost",
+        chunks.len()
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -271,7 +424,11 @@ fn raw_bag(path: &Path, schema: &str, messages: &[(u64, Vec<u8>)], topic: &str, 
     let s = w.add_schema(type_name, "ros2msg", schema.as_bytes()).unwrap();
     let c = w.add_channel(s, topic, "cdr", &Default::default()).unwrap();
     for (i, (t, data)) in messages.iter().enumerate() {
-        w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: c, sequence: i as u32, log_time: *t, publish_time: *t }, data).unwrap();
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader { channel_id: c, sequence: i as u32, log_time: *t, publish_time: *t },
+            data,
+        )
+        .unwrap();
     }
     w.finish().unwrap();
 }
@@ -281,15 +438,37 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
     use hrc_core::bag::msg::RosMessage;
     let dir = temp_dir("bad-content");
     let def = hrc_core::bag::msg::definition("sensor_msgs/msg/JointState").unwrap();
-    let js = |t: u64| JointState { header: header(t, ""), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: vec![0.0; 6], velocity: vec![0.0; 6], effort: vec![] }.encode();
-    let map = VoxelGridMsg { header: header(5, "cell"), resolution: 0.1, size: [1, 1, 1], cells: vec![0], ..VoxelGridMsg::default() }.encode();
+    let js = |t: u64| {
+        JointState {
+            header: header(t, ""),
+            name: UR_JOINTS.iter().map(|s| s.to_string()).collect(),
+            position: vec![0.0; 6],
+            velocity: vec![0.0; 6],
+            effort: vec![],
+        }
+        .encode()
+    };
+    let map = VoxelGridMsg {
+        header: header(5, "cell"),
+        resolution: 0.1,
+        size: [1, 1, 1],
+        cells: vec![0],
+        ..VoxelGridMsg::default()
+    }
+    .encode();
 
     // Out of order.
     let p = dir.join("disorder.mcap");
     raw_bag(&p, &def, &[(10, js(10)), (30, js(30)), (20, js(20))], "/joint_states", "sensor_msgs/msg/JointState");
     let o = run(&["info", p.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(3));
-    assert!(stderr(&o).contains("disorder.mcap") && stderr(&o).contains("/joint_states") && stderr(&o).contains("out of time order"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("disorder.mcap")
+            && stderr(&o).contains("/joint_states")
+            && stderr(&o).contains("out of time order"),
+        "{}",
+        stderr(&o)
+    );
 
     // A map topic whose schema does not parse, and joint states that do not decode.
     let p = dir.join("badschema.mcap");
@@ -309,7 +488,10 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
     let o = run(&["audit", p.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let e = stderr(&o);
-    assert!(e.contains("badschema.mcap") && e.contains("topic /rs4/voxels: schema hrc_msgs/msg/VoxelGrid does not parse"), "{e}");
+    assert!(
+        e.contains("badschema.mcap") && e.contains("topic /rs4/voxels: schema hrc_msgs/msg/VoxelGrid does not parse"),
+        "{e}"
+    );
     assert!(e.contains("topic /joint_states: message at 20 ns does not decode"), "{e}");
     let v = json(&o);
     assert_eq!(v["joint_states"], 1);
@@ -323,7 +505,9 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
 fn demo_session_audits_to_its_expected_figures() {
     let o = run(&["audit", "datasets/bags/demo.mcap", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let expected: serde_json::Value = serde_json::from_slice(&std::fs::read(workspace_root().join("datasets/bags/demo.audit.json")).unwrap()).unwrap();
+    let expected: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(workspace_root().join("datasets/bags/demo.audit.json")).unwrap())
+            .unwrap();
     assert_eq!(json(&o), expected, "regenerate datasets/bags/demo.audit.json only for an intended change");
 }
 
@@ -344,8 +528,15 @@ fn audit_reads_maps_given_as_points() {
     let dir = temp_dir("points");
     let bag = dir.join("points.mcap");
     let mut w = BagWriter::create(&bag, WriteSettings::default()).unwrap();
-    let fields: Vec<PointField> = ["x", "y", "z"].iter().enumerate().map(|(i, n)| PointField { name: n.to_string(), offset: 4 * i as u32, datatype: 7, count: 1 }).chain([PointField { name: "label".into(), offset: 12, datatype: 2, count: 1 }]).collect();
-    let point = |x: f32, y: f32, z: f32, label: u8| [x.to_le_bytes().as_slice(), &y.to_le_bytes(), &z.to_le_bytes(), &[label]].concat();
+    let fields: Vec<PointField> = ["x", "y", "z"]
+        .iter()
+        .enumerate()
+        .map(|(i, n)| PointField { name: n.to_string(), offset: 4 * i as u32, datatype: 7, count: 1 })
+        .chain([PointField { name: "label".into(), offset: 12, datatype: 2, count: 1 }])
+        .collect();
+    let point = |x: f32, y: f32, z: f32, label: u8| {
+        [x.to_le_bytes().as_slice(), &y.to_le_bytes(), &z.to_le_bytes(), &[label]].concat()
+    };
     for k in 0..300u64 {
         let t = 1_000_000_000 + 2_000_000 * k;
         if k % 33 == 0 {
@@ -356,9 +547,35 @@ fn audit_reads_maps_given_as_points() {
                 data.extend(point(1.825, 0.025, 0.025 + 0.05 * z as f32, 1));
             }
             let n = (data.len() / 13) as u32;
-            w.write("/rs4/points", t, &PointCloud2 { header: header(t, "cell"), height: 1, width: n, fields: fields.clone(), is_bigendian: false, point_step: 13, row_step: 13 * n, data, is_dense: true }).unwrap();
+            w.write(
+                "/rs4/points",
+                t,
+                &PointCloud2 {
+                    header: header(t, "cell"),
+                    height: 1,
+                    width: n,
+                    fields: fields.clone(),
+                    is_bigendian: false,
+                    point_step: 13,
+                    row_step: 13 * n,
+                    data,
+                    is_dense: true,
+                },
+            )
+            .unwrap();
         }
-        w.write("/joint_states", t, &JointState { header: header(t, ""), name: UR_JOINTS.iter().map(|s| s.to_string()).collect(), position: vec![0.0; 6], velocity: vec![0.0; 6], effort: vec![] }).unwrap();
+        w.write(
+            "/joint_states",
+            t,
+            &JointState {
+                header: header(t, ""),
+                name: UR_JOINTS.iter().map(|s| s.to_string()).collect(),
+                position: vec![0.0; 6],
+                velocity: vec![0.0; 6],
+                effort: vec![],
+            },
+        )
+        .unwrap();
     }
     w.finish().unwrap();
     let o = run(&["audit", bag.to_str().unwrap(), "--json"]);

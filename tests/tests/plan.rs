@@ -42,15 +42,43 @@ fn plan_refuses_bad_starts_goals_and_scenes() {
     let dir = hrc_tests::temp_dir("plan-scene");
     let crate_yaml = dir.join("crate.yaml");
     std::fs::write(&crate_yaml, "world:\n  collision_objects:\n    - id: crate\n      primitives: [{type: box, dimensions: [0.3, 0.3, 0.3]}]\n      primitive_poses: [{position: [-1.184, -0.291, 0.061], orientation: [0, 0, 0, 1]}]\n").unwrap();
-    let o = run(&["plan", "--robot", "ur10e", "--scene", crate_yaml.to_str().unwrap(), "--start", "0,0,0,0,0,0", "--goal", "1,0,0,0,0,0"]);
+    let o = run(&[
+        "plan",
+        "--robot",
+        "ur10e",
+        "--scene",
+        crate_yaml.to_str().unwrap(),
+        "--start",
+        "0,0,0,0,0,0",
+        "--goal",
+        "1,0,0,0,0,0",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("start configuration is in collision") && stderr(&o).contains("scene object \"crate\""), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("start configuration is in collision") && stderr(&o).contains("scene object \"crate\""),
+        "{}",
+        stderr(&o)
+    );
 
     let bad = dir.join("bad.yaml");
     std::fs::write(&bad, "world:\n  collision_objects:\n    - id: blob\n      primitives: [{type: mesh_thing, dimensions: [1]}]\n      primitive_poses: [{position: [0, 0, 0], orientation: [0, 0, 0, 1]}]\n").unwrap();
-    let o = run(&["plan", "--robot", "ur10e", "--scene", bad.to_str().unwrap(), "--start", "0,0,0,0,0,0", "--goal", "0,0,0,0,0,1"]);
+    let o = run(&[
+        "plan",
+        "--robot",
+        "ur10e",
+        "--scene",
+        bad.to_str().unwrap(),
+        "--start",
+        "0,0,0,0,0,0",
+        "--goal",
+        "0,0,0,0,0,1",
+    ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("bad.yaml") && stderr(&o).contains("\"blob\"") && stderr(&o).contains("mesh_thing"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("bad.yaml") && stderr(&o).contains("\"blob\"") && stderr(&o).contains("mesh_thing"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -90,7 +118,15 @@ fn bench_replan_json_reports_replans_and_continuity() {
 #[test]
 fn the_readme_example_plans_in_the_bundled_cell() {
     let scene = workspace_root().join("datasets/scenes/ur10e-cell.yaml");
-    let o = run(&["plan", "--robot", "ur10e", "--scene", scene.to_str().unwrap(), "--start=-2.478,-0.144,-0.344,1.441,0.982,1.399", "--goal=-0.607,2.579,2.056,2.347,-0.626,2.112"]);
+    let o = run(&[
+        "plan",
+        "--robot",
+        "ur10e",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--start=-2.478,-0.144,-0.344,1.441,0.982,1.399",
+        "--goal=-0.607,2.579,2.056,2.347,-0.626,2.112",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).starts_with("solved in "));
     assert!(stderr(&o).contains("self-collision is not checked"), "the missing SRDF is said");

@@ -21,7 +21,17 @@ fn fk_json_of_ur10e_at_zero() {
 #[test]
 fn fk_of_the_benchmark_urdf_with_a_tip() {
     let urdf = hrc_tests::workspace_root().join("../shared/benchmarks/mbm-ur5/ur5_spherized.urdf");
-    let o = run(&["robot", "fk", "--robot", urdf.to_str().unwrap(), "--q", "0,-1.57,1.57,0,0,0", "--tip", "tool0", "--json"]);
+    let o = run(&[
+        "robot",
+        "fk",
+        "--robot",
+        urdf.to_str().unwrap(),
+        "--q",
+        "0,-1.57,1.57,0,0,0",
+        "--tip",
+        "tool0",
+        "--json",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
     assert!(v["links"].as_array().unwrap().iter().any(|l| l["name"] == "robotiq_85_base_link"));

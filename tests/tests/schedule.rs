@@ -13,7 +13,8 @@ fn mockup_nominal_levels() {
     assert!((v["makespan_s"].as_f64().unwrap() - 156.0).abs() < 1e-9);
     assert!(v["solve_ms"].as_f64().unwrap() >= 0.0);
     let levels = v["levels"].as_array().unwrap();
-    let ids: usize = levels.iter().map(|l| l["human"].as_array().unwrap().len() + l["robot"].as_array().unwrap().len()).sum();
+    let ids: usize =
+        levels.iter().map(|l| l["human"].as_array().unwrap().len() + l["robot"].as_array().unwrap().len()).sum();
     assert_eq!(ids, 22);
     assert!(v.get("executed_makespan_s").is_none(), "no events, no execution figures");
 }
@@ -21,7 +22,15 @@ fn mockup_nominal_levels() {
 #[test]
 fn mockup_t3_failure_with_both_schedulers() {
     for scheduler in ["levels", "baseline"] {
-        let o = run(&["schedule", "datasets/jobs/mockup.toml", "--scheduler", scheduler, "--events", "datasets/jobs/mockup-t3-fails.toml", "--json"]);
+        let o = run(&[
+            "schedule",
+            "datasets/jobs/mockup.toml",
+            "--scheduler",
+            scheduler,
+            "--events",
+            "datasets/jobs/mockup-t3-fails.toml",
+            "--json",
+        ]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         let v = json(&o);
         assert!((v["objective"].as_f64().unwrap() - 17.6).abs() < 1e-6, "{scheduler}");
@@ -43,7 +52,14 @@ fn gantt_csv_is_complete_and_deterministic() {
     std::fs::create_dir_all(&dir).unwrap();
     let out = |name: &str| {
         let path = dir.join(name);
-        let o = run(&["schedule", "datasets/jobs/mockup.toml", "--events", "datasets/jobs/mockup-t3-fails.toml", "--gantt", path.to_str().unwrap()]);
+        let o = run(&[
+            "schedule",
+            "datasets/jobs/mockup.toml",
+            "--events",
+            "datasets/jobs/mockup-t3-fails.toml",
+            "--gantt",
+            path.to_str().unwrap(),
+        ]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         std::fs::read(&path).unwrap()
     };
@@ -103,6 +119,8 @@ fn bench_schedule_json() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
     let cases = v["cases"].as_array().unwrap();
-    assert!(cases.iter().any(|c| c["case"] == "mockup-reschedule" && c["model"] == "baseline" && (c["objective"].as_f64().unwrap() - 11.2).abs() < 1e-6));
+    assert!(cases.iter().any(|c| c["case"] == "mockup-reschedule"
+        && c["model"] == "baseline"
+        && (c["objective"].as_f64().unwrap() - 11.2).abs() < 1e-6));
     assert!(cases.iter().all(|c| c["solve_ms"].is_number()));
 }

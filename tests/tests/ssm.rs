@@ -11,14 +11,38 @@ fn distance_json_has_the_documented_keys() {
     let expected = 14.500225f64.sqrt() - 0.015 - 2.0;
     assert!((v["v_max_mps"].as_f64().unwrap() - expected).abs() < 1e-12);
     let p = &v["params"];
-    for (k, val) in [("v_human_mps", 2.0), ("a_max_mps2", 7.5), ("t_reaction_s", 0.002), ("c_m", 1.3), ("z_d_m", 0.0), ("z_r_m", 0.0)] {
+    for (k, val) in [
+        ("v_human_mps", 2.0),
+        ("a_max_mps2", 7.5),
+        ("t_reaction_s", 0.002),
+        ("c_m", 1.3),
+        ("z_d_m", 0.0),
+        ("z_r_m", 0.0),
+    ] {
         assert_eq!(p[k], val, "params.{k}");
     }
 }
 
 #[test]
 fn parameters_change_the_bound() {
-    let v = json(&run(&["ssm", "--distance", "2", "--v-human", "1.6", "--a-max", "5", "--t-reaction", "0.1", "--c", "0.85", "--z-d", "0.1", "--z-r", "0.05", "--json"]));
+    let v = json(&run(&[
+        "ssm",
+        "--distance",
+        "2",
+        "--v-human",
+        "1.6",
+        "--a-max",
+        "5",
+        "--t-reaction",
+        "0.1",
+        "--c",
+        "0.85",
+        "--z-d",
+        "0.1",
+        "--z-r",
+        "0.05",
+        "--json",
+    ]));
     assert!((v["v_max_mps"].as_f64().unwrap() - (12.81f64.sqrt() - 2.1)).abs() < 1e-12);
     assert_eq!(v["params"]["c_m"], 0.85);
 }

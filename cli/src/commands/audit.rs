@@ -67,7 +67,11 @@ enum Geometry {
 }
 
 fn parse_base(text: &str) -> anyhow::Result<Isometry3<f64>> {
-    let v: Vec<f64> = text.split(',').map(|s| s.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| UsageError(format!("--base: expected numbers X,Y,Z[,R,P,Y], got {text:?}")))?;
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| UsageError(format!("--base: expected numbers X,Y,Z[,R,P,Y], got {text:?}")))?;
     let (t, r) = match v[..] {
         [x, y, z] => ([x, y, z], [0.0; 3]),
         [x, y, z, r, p, yw] => ([x, y, z], [r, p, yw]),
@@ -95,10 +99,18 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         fusion_tolerance_ns: 5_000_000,
     };
     let bag = Bag::open(&args.bag)?;
-    let mut table = args.csv.as_ref().map(|_| Table::new(["t_s", "distance_m", "v_max_mps", "v_rh_mps", "margin_mps", "stop"]));
+    let mut table =
+        args.csv.as_ref().map(|_| Table::new(["t_s", "distance_m", "v_max_mps", "v_rh_mps", "margin_mps", "stop"]));
     let summary = audit(&bag, &config, |r: &AuditRow| {
         if let Some(t) = table.as_mut() {
-            t.push(vec![r.t_s.into(), r.distance_m.into(), r.v_max_mps.into(), r.v_rh_mps.into(), r.margin_mps.into(), r.stop.into()]);
+            t.push(vec![
+                r.t_s.into(),
+                r.distance_m.into(),
+                r.v_max_mps.into(),
+                r.v_rh_mps.into(),
+                r.margin_mps.into(),
+                r.stop.into(),
+            ]);
         }
     })
     .map_err(|e| anyhow::anyhow!("{}: {e}", args.bag.display()))?;
@@ -125,13 +137,36 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         }))?;
     } else {
         let mut out = std::io::stdout().lock();
-        writeln!(out, "{}: {} maps from {}, {} joint states", args.bag.display(), summary.frames, summary.map_source, summary.joint_states)?;
-        writeln!(out, "  closest approach {:.3} m, smallest margin {:.3} m/s", summary.min_distance_m, summary.min_margin_mps)?;
+        writeln!(
+            out,
+            "{}: {} maps from {}, {} joint states",
+            args.bag.display(),
+            summary.frames,
+            summary.map_source,
+            summary.joint_states
+        )?;
+        writeln!(
+            out,
+            "  closest approach {:.3} m, smallest margin {:.3} m/s",
+            summary.min_distance_m, summary.min_margin_mps
+        )?;
         let v = summary.violations;
-        writeln!(out, "  violations: {} samples, {:.3} s, worst {:.3} m/s below the bound", v.count, v.duration_s, -v.worst_mps)?;
-        writeln!(out, "  stopped {:.3} s; {} gaps in the maps beyond {} s", summary.stop_duration_s, summary.stale_maps, args.max_map_age_s)?;
+        writeln!(
+            out,
+            "  violations: {} samples, {:.3} s, worst {:.3} m/s below the bound",
+            v.count, v.duration_s, -v.worst_mps
+        )?;
+        writeln!(
+            out,
+            "  stopped {:.3} s; {} gaps in the maps beyond {} s",
+            summary.stop_duration_s, summary.stale_maps, args.max_map_age_s
+        )?;
         if let Some(r) = summary.recorded_safety {
-            writeln!(out, "  recorded /rs4/safety: {} messages, v_max differs by up to {:.4} m/s, stop differs {} times", r.messages, r.max_abs_diff_mps, r.stop_disagreements)?;
+            writeln!(
+                out,
+                "  recorded /rs4/safety: {} messages, v_max differs by up to {:.4} m/s, stop differs {} times",
+                r.messages, r.max_abs_diff_mps, r.stop_disagreements
+            )?;
         }
     }
     Ok(report_problems(&summary.problems))

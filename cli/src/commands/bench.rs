@@ -67,7 +67,10 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
 fn scaler(args: &ScalerArgs) -> anyhow::Result<Outcome> {
     let model = load_model(&args.robot, None)?;
     let reference_ticks = args.reference_ticks.unwrap_or((args.ticks / 10).max(1));
-    eprintln!("hrc: bench scaler: {} ticks on {}, then {} with the clarabel reference", args.ticks, model.name, reference_ticks);
+    eprintln!(
+        "hrc: bench scaler: {} ticks on {}, then {} with the clarabel reference",
+        args.ticks, model.name, reference_ticks
+    );
     let r = bench::scaler(&model, args.ticks, reference_ticks, args.seed);
     if args.json {
         print_json(&json!({
@@ -87,8 +90,16 @@ fn scaler(args: &ScalerArgs) -> anyhow::Result<Outcome> {
         }))?;
     } else {
         let mut out = std::io::stdout().lock();
-        writeln!(out, "scaler tick, {} ({} speed points), {} ticks, {} with acceleration limits given up", r.robot, r.speed_points, r.ticks, r.infeasible_ticks)?;
-        writeln!(out, "  fast path: median {:.0} ns, p99 {:.0} ns, max {:.0} ns", r.tick_ns.median, r.tick_ns.p99, r.tick_ns.max)?;
+        writeln!(
+            out,
+            "scaler tick, {} ({} speed points), {} ticks, {} with acceleration limits given up",
+            r.robot, r.speed_points, r.ticks, r.infeasible_ticks
+        )?;
+        writeln!(
+            out,
+            "  fast path: median {:.0} ns, p99 {:.0} ns, max {:.0} ns",
+            r.tick_ns.median, r.tick_ns.p99, r.tick_ns.max
+        )?;
         writeln!(
             out,
             "  clarabel:  median {:.0} ns, p99 {:.0} ns, max {:.0} ns over {} ticks ({:.1}x the fast median); {} disagreements on alpha",
@@ -132,16 +143,29 @@ const MOCKUP_T3: &str = include_str!("../../../datasets/jobs/mockup-t3-fails.tom
 pub fn schedule(args: &ScheduleArgs) -> anyhow::Result<Outcome> {
     let mockup = hrc_core::schedule::Job::parse(MOCKUP, "datasets/jobs/mockup.toml")?;
     let events = hrc_core::schedule::Events::parse(MOCKUP_T3, "datasets/jobs/mockup-t3-fails.toml", &mockup)?;
-    let cases = bench::schedule(&mockup, &events, &args.sizes, args.repeat as usize, args.time_limit_s, args.seed, |what| eprintln!("hrc: bench schedule: {what}"));
+    let cases =
+        bench::schedule(&mockup, &events, &args.sizes, args.repeat as usize, args.time_limit_s, args.seed, |what| {
+            eprintln!("hrc: bench schedule: {what}")
+        });
     if args.json {
         let backends: Vec<&str> = hrc_core::schedule::Backend::available().iter().map(|b| b.name()).collect();
-        print_json(&json!({ "backends": backends, "time_limit_s": args.time_limit_s, "seed": args.seed, "cases": serde_json::to_value(&cases)? }))?;
+        print_json(
+            &json!({ "backends": backends, "time_limit_s": args.time_limit_s, "seed": args.seed, "cases": serde_json::to_value(&cases)? }),
+        )?;
     } else {
         let mut out = std::io::stdout().lock();
-        writeln!(out, "{:<18} {:>5} {:<9} {:<8} {:>12} {:>5} {:>10}  status", "case", "tasks", "model", "solver", "solve_ms", "runs", "objective")?;
+        writeln!(
+            out,
+            "{:<18} {:>5} {:<9} {:<8} {:>12} {:>5} {:>10}  status",
+            "case", "tasks", "model", "solver", "solve_ms", "runs", "objective"
+        )?;
         for c in &cases {
             let obj = c.objective.map_or("-".to_owned(), |o| format!("{o:.4}"));
-            writeln!(out, "{:<18} {:>5} {:<9} {:<8} {:>12.3} {:>5} {:>10}  {}", c.case, c.tasks, c.model, c.solver, c.solve_ms, c.runs, obj, c.status)?;
+            writeln!(
+                out,
+                "{:<18} {:>5} {:<9} {:<8} {:>12.3} {:>5} {:>10}  {}",
+                c.case, c.tasks, c.model, c.solver, c.solve_ms, c.runs, obj, c.status
+            )?;
         }
     }
     Ok(Outcome::Complete)
@@ -180,7 +204,12 @@ fn read(args: &ReadArgs) -> anyhow::Result<Outcome> {
         None => None,
         Some(py) => {
             eprintln!("hrc: bench read: the same log with rosbags ({})", py.display());
-            let out = std::process::Command::new(py).arg("-c").arg(ROSBAGS_SCRIPT).arg(&args.bag).output().with_context(|| format!("running {}", py.display()))?;
+            let out = std::process::Command::new(py)
+                .arg("-c")
+                .arg(ROSBAGS_SCRIPT)
+                .arg(&args.bag)
+                .output()
+                .with_context(|| format!("running {}", py.display()))?;
             // `python -c` takes the script's arguments after it; sys.argv[1] is the bag.
             if !out.status.success() {
                 anyhow::bail!("the rosbags baseline failed: {}", String::from_utf8_lossy(&out.stderr));
@@ -206,9 +235,24 @@ fn read(args: &ReadArgs) -> anyhow::Result<Outcome> {
         }))?;
     } else {
         let mut out = std::io::stdout().lock();
-        writeln!(out, "{}: {} messages ({} decoded), {:.1} MB in {:.3} s: {:.0} msg/s, {:.1} MB/s", args.bag.display(), r.messages, r.decoded, r.bytes as f64 / 1e6, r.seconds, r.messages_per_s, r.mb_per_s)?;
+        writeln!(
+            out,
+            "{}: {} messages ({} decoded), {:.1} MB in {:.3} s: {:.0} msg/s, {:.1} MB/s",
+            args.bag.display(),
+            r.messages,
+            r.decoded,
+            r.bytes as f64 / 1e6,
+            r.seconds,
+            r.messages_per_s,
+            r.mb_per_s
+        )?;
         if let (Some(b), Some(x)) = (&baseline, speedup) {
-            writeln!(out, "rosbags: {} messages in {:.3} s; hrc is {x:.1} times faster", b["messages"], b["seconds"].as_f64().unwrap_or(0.0))?;
+            writeln!(
+                out,
+                "rosbags: {} messages in {:.3} s; hrc is {x:.1} times faster",
+                b["messages"],
+                b["seconds"].as_f64().unwrap_or(0.0)
+            )?;
         }
     }
     Ok(Outcome::Complete)

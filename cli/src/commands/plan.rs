@@ -2,7 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use hrc_core::plan::{AllowedPairs, CollisionChecker, PlanError, Planner, PlannerConfig, RrtConfig, Scene, time_parametrize};
+use hrc_core::plan::{
+    AllowedPairs, CollisionChecker, PlanError, Planner, PlannerConfig, RrtConfig, Scene, time_parametrize,
+};
 use serde_json::json;
 
 use super::print_json;
@@ -57,7 +59,12 @@ pub struct Args {
 }
 
 /// The checker for a model and scene, with the SRDF's pairs if given.
-pub fn load_checker(robot: &str, tip: Option<&str>, srdf: Option<&Path>, scene: Scene) -> anyhow::Result<CollisionChecker> {
+pub fn load_checker(
+    robot: &str,
+    tip: Option<&str>,
+    srdf: Option<&Path>,
+    scene: Scene,
+) -> anyhow::Result<CollisionChecker> {
     let model = load_model(robot, tip)?;
     let allowed = srdf.map(AllowedPairs::load).transpose()?;
     if allowed.is_none() {
@@ -77,7 +84,9 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     };
     let mut planner = Planner::new(checker, config);
     let planned = planner.plan(&start, &goal, false).map_err(|e| match e {
-        PlanError::InCollision { .. } | PlanError::BadConfiguration { .. } => anyhow::Error::new(UsageError(e.to_string())),
+        PlanError::InCollision { .. } | PlanError::BadConfiguration { .. } => {
+            anyhow::Error::new(UsageError(e.to_string()))
+        }
         other => other.into(),
     })?;
     let model = planner.checker.model();
@@ -96,7 +105,14 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "seed": args.seed,
         }))?;
     } else if planned.path.is_some() {
-        println!("solved in {:.0} us (+ {:.0} us shortcutting): {} waypoints (from {}), {:.3} s at the joint limits", planned.planning_us, planned.simplify_us, waypoints.len(), planned.raw_waypoints, duration_s);
+        println!(
+            "solved in {:.0} us (+ {:.0} us shortcutting): {} waypoints (from {}), {:.3} s at the joint limits",
+            planned.planning_us,
+            planned.simplify_us,
+            waypoints.len(),
+            planned.raw_waypoints,
+            duration_s
+        );
         for q in &waypoints {
             println!("  {}", q.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(","));
         }

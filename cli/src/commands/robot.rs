@@ -79,7 +79,12 @@ pub fn parse_q(model: &RobotModel, flag: &str, text: &str) -> anyhow::Result<Vec
         .enumerate()
         .map(|(i, s)| {
             s.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
-                UsageError(format!("{flag}: value {} ({:?}) is not a finite number; expected {} comma-separated joint values", i + 1, s, model.dof()))
+                UsageError(format!(
+                    "{flag}: value {} ({:?}) is not a finite number; expected {} comma-separated joint values",
+                    i + 1,
+                    s,
+                    model.dof()
+                ))
             })
         })
         .collect::<Result<_, _>>()?;
@@ -101,7 +106,11 @@ fn fk(args: &FkArgs) -> anyhow::Result<Outcome> {
     let mut kin = Kinematics::new(&model);
     kin.update(&model, &q);
     if !model.approximations.is_empty() {
-        eprintln!("hrc: note: collision geometry approximated on {} links: {}", model.approximations.len(), model.approximations.join("; "));
+        eprintln!(
+            "hrc: note: collision geometry approximated on {} links: {}",
+            model.approximations.len(),
+            model.approximations.join("; ")
+        );
     }
     if args.json {
         let links: Vec<_> = model
@@ -132,7 +141,11 @@ fn fk(args: &FkArgs) -> anyhow::Result<Outcome> {
     let tool = kin.pose(model.tip);
     let t = tool.translation.vector;
     let (roll, pitch, yaw) = tool.rotation.euler_angles();
-    writeln!(out, "tool ({}): position [{:.5}, {:.5}, {:.5}] m, rpy [{:.5}, {:.5}, {:.5}] rad", model.links[model.tip].name, t.x, t.y, t.z, roll, pitch, yaw)
-        .context("writing the result")?;
+    writeln!(
+        out,
+        "tool ({}): position [{:.5}, {:.5}, {:.5}] m, rpy [{:.5}, {:.5}, {:.5}] rad",
+        model.links[model.tip].name, t.x, t.y, t.z, roll, pitch, yaw
+    )
+    .context("writing the result")?;
     Ok(Outcome::Complete)
 }

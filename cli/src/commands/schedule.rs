@@ -59,7 +59,11 @@ pub fn backend(name: &str) -> anyhow::Result<Backend> {
     let b = Backend::from_name(name).ok_or_else(|| UsageError(format!("--solver: unknown solver {name:?}")))?;
     if !Backend::available().contains(&b) {
         let have: Vec<&str> = Backend::available().iter().map(|b| b.name()).collect();
-        return Err(UsageError(format!("--solver {name}: not built in (this build has {}); rebuild with --features {name}", have.join(", "))).into());
+        return Err(UsageError(format!(
+            "--solver {name}: not built in (this build has {}); rebuild with --features {name}",
+            have.join(", ")
+        ))
+        .into());
     }
     Ok(b)
 }
@@ -103,7 +107,12 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
                 v["levels"] = p.levels.iter().map(|(h, r)| json!({ "human": h.iter().map(|&i| id(i)).collect::<Vec<_>>(), "robot": r.iter().map(|&i| id(i)).collect::<Vec<_>>() })).collect();
             }
             Plan::Sequence(p) => {
-                let seq = |a: Actor| p.sequence(a).iter().map(|s| json!({ "id": id(s.task), "start_s": s.start_s, "end_s": s.end_s })).collect::<Vec<_>>();
+                let seq = |a: Actor| {
+                    p.sequence(a)
+                        .iter()
+                        .map(|s| json!({ "id": id(s.task), "start_s": s.start_s, "end_s": s.end_s }))
+                        .collect::<Vec<_>>()
+                };
                 v["sequence"] = json!({ "human": seq(Actor::Human), "robot": seq(Actor::Robot) });
             }
         }
@@ -118,24 +127,41 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         print_json(&v)?;
     } else {
         let mut out = std::io::stdout().lock();
-        writeln!(out, "{} with {} ({}): objective {objective:.4}, nominal makespan {makespan_s} s, solved in {solve_ms:.1} ms", job.name, kind.name(), backend.name())?;
+        writeln!(
+            out,
+            "{} with {} ({}): objective {objective:.4}, nominal makespan {makespan_s} s, solved in {solve_ms:.1} ms",
+            job.name,
+            kind.name(),
+            backend.name()
+        )?;
         match &plan {
             Plan::Levels(p) => {
                 for (l, (h, r)) in p.levels.iter().enumerate() {
-                    let list = |v: &[usize]| if v.is_empty() { "-".to_owned() } else { v.iter().map(|&i| id(i)).collect::<Vec<_>>().join(" ") };
+                    let list = |v: &[usize]| {
+                        if v.is_empty() {
+                            "-".to_owned()
+                        } else {
+                            v.iter().map(|&i| id(i)).collect::<Vec<_>>().join(" ")
+                        }
+                    };
                     writeln!(out, "  level {:>2}: human [{}]  robot [{}]", l + 1, list(h), list(r))?;
                 }
             }
             Plan::Sequence(p) => {
                 for a in Actor::BOTH {
-                    let s: Vec<String> = p.sequence(a).iter().map(|s| format!("{}@{}", id(s.task), s.start_s)).collect();
+                    let s: Vec<String> =
+                        p.sequence(a).iter().map(|s| format!("{}@{}", id(s.task), s.start_s)).collect();
                     writeln!(out, "  {:<5}: {}", a.name(), s.join(" "))?;
                 }
             }
         }
         if let Some(ex) = with_events {
             for r in &ex.plans[1..] {
-                writeln!(out, "  reschedule at {} s ({}): objective {:.4}, nominal makespan {} s, solved in {:.1} ms", r.at_s, r.cause, r.objective, r.makespan_s, r.solve_ms)?;
+                writeln!(
+                    out,
+                    "  reschedule at {} s ({}): objective {:.4}, nominal makespan {} s, solved in {:.1} ms",
+                    r.at_s, r.cause, r.objective, r.makespan_s, r.solve_ms
+                )?;
             }
             writeln!(out, "  executed makespan {} s", ex.executed_makespan_s)?;
             if !ex.unfinished.is_empty() {

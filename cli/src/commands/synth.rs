@@ -37,7 +37,11 @@ pub struct Args {
 }
 
 fn parse_grid(s: &str) -> Result<[u32; 3], String> {
-    let v: Vec<u32> = s.split(',').map(|x| x.trim().parse::<u32>()).collect::<Result<_, _>>().map_err(|_| format!("expected X,Y,Z cell counts, got {s:?}"))?;
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("expected X,Y,Z cell counts, got {s:?}"))?;
     match v[..] {
         [x, y, z] if x > 0 && y > 0 && z > 0 => Ok([x, y, z]),
         _ => Err(format!("expected three positive cell counts X,Y,Z, got {s:?}")),

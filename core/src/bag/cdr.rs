@@ -99,7 +99,12 @@ impl<'a> CdrReader<'a> {
         let n = self.u32()? as usize;
         let have = self.buf.len() - self.pos;
         if n.saturating_mul(min_size.max(1)) > have {
-            return Err(CdrError::Short { what: "sequence", at: at + 4, need: n.saturating_mul(min_size.max(1)), have });
+            return Err(CdrError::Short {
+                what: "sequence",
+                at: at + 4,
+                need: n.saturating_mul(min_size.max(1)),
+                have,
+            });
         }
         Ok(n)
     }
@@ -225,7 +230,10 @@ mod tests {
         // header, u8, 7 pad, f64, u32 len 3, "ab\0", 1 pad, u32.
         assert_eq!(b.len(), 4 + 1 + 7 + 8 + 4 + 3 + 1 + 4);
         let mut r = CdrReader::new(&b).unwrap();
-        assert_eq!((r.u8().unwrap(), r.f64().unwrap(), r.string().unwrap(), r.u32().unwrap()), (7, 1.5, "ab".into(), 9));
+        assert_eq!(
+            (r.u8().unwrap(), r.f64().unwrap(), r.string().unwrap(), r.u32().unwrap()),
+            (7, 1.5, "ab".into(), 9)
+        );
         assert!(r.u8().is_err());
     }
 

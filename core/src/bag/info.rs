@@ -43,7 +43,9 @@ pub fn info(bag: &Bag) -> BagInfo {
         count += 1;
         start = start.min(m.log_time_ns);
         end = end.max(m.log_time_ns);
-        let e = topics.entry(m.channel.topic.clone()).or_insert_with(|| (m.channel.schema_name.clone(), m.channel.message_encoding.clone(), 0, u64::MAX, 0));
+        let e = topics
+            .entry(m.channel.topic.clone())
+            .or_insert_with(|| (m.channel.schema_name.clone(), m.channel.message_encoding.clone(), 0, u64::MAX, 0));
         e.2 += 1;
         e.3 = e.3.min(m.log_time_ns);
         e.4 = e.4.max(m.log_time_ns);
@@ -52,7 +54,13 @@ pub fn info(bag: &Bag) -> BagInfo {
         .into_iter()
         .map(|(name, (type_name, encoding, count, first, last))| {
             let span = last.saturating_sub(first) as f64 * 1e-9;
-            TopicInfo { name, type_name, encoding, count, hz: if count > 1 && span > 0.0 { (count - 1) as f64 / span } else { 0.0 } }
+            TopicInfo {
+                name,
+                type_name,
+                encoding,
+                count,
+                hz: if count > 1 && span > 0.0 { (count - 1) as f64 / span } else { 0.0 },
+            }
         })
         .collect();
     if count == 0 {

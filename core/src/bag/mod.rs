@@ -30,12 +30,17 @@ pub enum BagError {
 /// name, and (once per channel, by the caller) a schema whose fields are the ones expected.
 pub fn decode<M: msg::RosMessage>(m: &RawMessage) -> Result<M, String> {
     if m.channel.message_encoding != "cdr" {
-        return Err(format!("topic {}: message encoding {:?}, expected cdr", m.channel.topic, m.channel.message_encoding));
+        return Err(format!(
+            "topic {}: message encoding {:?}, expected cdr",
+            m.channel.topic, m.channel.message_encoding
+        ));
     }
     if m.channel.schema_name != M::TYPE {
         return Err(format!("topic {}: type {:?}, expected {}", m.channel.topic, m.channel.schema_name, M::TYPE));
     }
-    M::decode(&m.data).map_err(|e| format!("topic {}: message at {} ns does not decode as {}: {e}", m.channel.topic, m.log_time_ns, M::TYPE))
+    M::decode(&m.data).map_err(|e| {
+        format!("topic {}: message at {} ns does not decode as {}: {e}", m.channel.topic, m.log_time_ns, M::TYPE)
+    })
 }
 
 /// Checks a channel's schema: `ros2msg` text whose main fields are those hrc expects for the
@@ -51,7 +56,9 @@ pub fn check_schema(c: &ChannelInfo) -> Option<String> {
     };
     match msg::parse_fields(text) {
         Err(e) => Some(format!("topic {}: schema {} does not parse: {e}", c.topic, c.schema_name)),
-        Ok(fields) if fields != expected => Some(format!("topic {}: schema {} has fields {fields:?}, expected {expected:?}", c.topic, c.schema_name)),
+        Ok(fields) if fields != expected => {
+            Some(format!("topic {}: schema {} has fields {fields:?}, expected {expected:?}", c.topic, c.schema_name))
+        }
         Ok(_) => None,
     }
 }

@@ -158,7 +158,13 @@ fn write_xyz(w: &mut CdrWriter, v: &Xyz) {
 impl RosMessage for JointState {
     const TYPE: &'static str = "sensor_msgs/msg/JointState";
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        Ok(Self { header: read_header(r)?, name: r.string_seq()?, position: r.f64_seq()?, velocity: r.f64_seq()?, effort: r.f64_seq()? })
+        Ok(Self {
+            header: read_header(r)?,
+            name: r.string_seq()?,
+            position: r.f64_seq()?,
+            velocity: r.f64_seq()?,
+            effort: r.f64_seq()?,
+        })
     }
     fn write(&self, w: &mut CdrWriter) {
         write_header(w, &self.header);
@@ -173,7 +179,9 @@ impl RosMessage for Float64MultiArray {
     const TYPE: &'static str = "std_msgs/msg/Float64MultiArray";
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
         let n = r.seq_len(12)?;
-        let dim = (0..n).map(|_| Ok(MultiArrayDimension { label: r.string()?, size: r.u32()?, stride: r.u32()? })).collect::<Result<_, CdrError>>()?;
+        let dim = (0..n)
+            .map(|_| Ok(MultiArrayDimension { label: r.string()?, size: r.u32()?, stride: r.u32()? }))
+            .collect::<Result<_, CdrError>>()?;
         Ok(Self { dim, data_offset: r.u32()?, data: r.f64_seq()? })
     }
     fn write(&self, w: &mut CdrWriter) {
@@ -194,7 +202,9 @@ impl RosMessage for PointCloud2 {
         let header = read_header(r)?;
         let (height, width) = (r.u32()?, r.u32()?);
         let n = r.seq_len(13)?;
-        let fields = (0..n).map(|_| Ok(PointField { name: r.string()?, offset: r.u32()?, datatype: r.u8()?, count: r.u32()? })).collect::<Result<_, CdrError>>()?;
+        let fields = (0..n)
+            .map(|_| Ok(PointField { name: r.string()?, offset: r.u32()?, datatype: r.u8()?, count: r.u32()? }))
+            .collect::<Result<_, CdrError>>()?;
         Ok(Self {
             header,
             height,
@@ -229,7 +239,13 @@ impl RosMessage for PointCloud2 {
 impl RosMessage for VoxelGridMsg {
     const TYPE: &'static str = "hrc_msgs/msg/VoxelGrid";
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        Ok(Self { header: read_header(r)?, origin: read_xyz(r)?, resolution: r.f32()?, size: [r.u32()?, r.u32()?, r.u32()?], cells: r.bytes()?.to_vec() })
+        Ok(Self {
+            header: read_header(r)?,
+            origin: read_xyz(r)?,
+            resolution: r.f32()?,
+            size: [r.u32()?, r.u32()?, r.u32()?],
+            cells: r.bytes()?.to_vec(),
+        })
     }
     fn write(&self, w: &mut CdrWriter) {
         write_header(w, &self.header);
@@ -259,7 +275,13 @@ impl RosMessage for SafetyStateMsg {
 impl RosMessage for TaskEventMsg {
     const TYPE: &'static str = "hrc_msgs/msg/TaskEvent";
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        Ok(Self { header: read_header(r)?, task_id: r.string()?, actor: r.string()?, kind: r.u8()?, payload: r.string()? })
+        Ok(Self {
+            header: read_header(r)?,
+            task_id: r.string()?,
+            actor: r.string()?,
+            kind: r.u8()?,
+            payload: r.string()?,
+        })
     }
     fn write(&self, w: &mut CdrWriter) {
         write_header(w, &self.header);
@@ -280,10 +302,17 @@ fn own_definition(type_name: &str) -> Option<(&'static str, &'static [&'static s
         "builtin_interfaces/msg/Time" => (TIME, &[]),
         "std_msgs/msg/Header" => (HEADER, &["builtin_interfaces/msg/Time"]),
         "geometry_msgs/msg/Point" | "geometry_msgs/msg/Vector3" => (XYZ, &[]),
-        "sensor_msgs/msg/JointState" => ("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n", &["std_msgs/msg/Header"]),
+        "sensor_msgs/msg/JointState" => (
+            "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n",
+            &["std_msgs/msg/Header"],
+        ),
         "std_msgs/msg/MultiArrayDimension" => ("string label\nuint32 size\nuint32 stride\n", &[]),
-        "std_msgs/msg/MultiArrayLayout" => ("std_msgs/MultiArrayDimension[] dim\nuint32 data_offset\n", &["std_msgs/msg/MultiArrayDimension"]),
-        "std_msgs/msg/Float64MultiArray" => ("std_msgs/MultiArrayLayout layout\nfloat64[] data\n", &["std_msgs/msg/MultiArrayLayout"]),
+        "std_msgs/msg/MultiArrayLayout" => {
+            ("std_msgs/MultiArrayDimension[] dim\nuint32 data_offset\n", &["std_msgs/msg/MultiArrayDimension"])
+        }
+        "std_msgs/msg/Float64MultiArray" => {
+            ("std_msgs/MultiArrayLayout layout\nfloat64[] data\n", &["std_msgs/msg/MultiArrayLayout"])
+        }
         "sensor_msgs/msg/PointField" => (
             "uint8 INT8=1\nuint8 UINT8=2\nuint8 INT16=3\nuint8 UINT16=4\nuint8 INT32=5\nuint8 UINT32=6\nuint8 FLOAT32=7\nuint8 FLOAT64=8\nstring name\nuint32 offset\nuint8 datatype\nuint32 count\n",
             &[],
@@ -370,7 +399,10 @@ pub fn parse_fields(schema: &str) -> Result<Vec<String>, String> {
 /// A field type of the msg format: a primitive, `pkg/Type` or a same-package `Type`, with an
 /// optional array suffix (`[]`, `[N]`, `[<=N]`) and string bound (`string<=N`).
 fn valid_type(ty: &str) -> bool {
-    const PRIMITIVES: [&str; 17] = ["bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring", "time", "duration"];
+    const PRIMITIVES: [&str; 17] = [
+        "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
+        "uint64", "string", "wstring", "time", "duration",
+    ];
     let base = ty.split('[').next().unwrap_or(ty);
     let base = base.split("<=").next().unwrap_or(base);
     let ident = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
@@ -396,7 +428,12 @@ mod tests {
     fn definitions_have_the_rosbag2_layout() {
         let d = definition("sensor_msgs/msg/JointState").unwrap();
         let bar = "=".repeat(80);
-        assert_eq!(d, format!("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n{bar}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n{bar}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"));
+        assert_eq!(
+            d,
+            format!(
+                "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n{bar}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n{bar}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+            )
+        );
         assert!(definition("hrc_msgs/msg/VoxelGrid").unwrap().contains("MSG: geometry_msgs/Point\nfloat64 x"));
         assert_eq!(parse_fields(&d).unwrap(), ["header", "name", "position", "velocity", "effort"]);
         assert!(parse_fields("this is not a schema at all\n").is_err());
@@ -404,17 +441,55 @@ mod tests {
 
     #[test]
     fn round_trips() {
-        let js = JointState { header: Header { stamp: Time::from_ns(1_500_000_001), frame_id: "base".into() }, name: vec!["a".into(), "bb".into()], position: vec![1.0, -2.0], velocity: vec![0.5, 0.25], effort: vec![] };
+        let js = JointState {
+            header: Header { stamp: Time::from_ns(1_500_000_001), frame_id: "base".into() },
+            name: vec!["a".into(), "bb".into()],
+            position: vec![1.0, -2.0],
+            velocity: vec![0.5, 0.25],
+            effort: vec![],
+        };
         assert_eq!(JointState::decode(&js.encode()).unwrap(), js);
-        let v = VoxelGridMsg { header: Header::default(), origin: Xyz { x: 1.0, y: 2.0, z: 3.0 }, resolution: 0.05, size: [2, 1, 1], cells: vec![5, 9] };
+        let v = VoxelGridMsg {
+            header: Header::default(),
+            origin: Xyz { x: 1.0, y: 2.0, z: 3.0 },
+            resolution: 0.05,
+            size: [2, 1, 1],
+            cells: vec![5, 9],
+        };
         assert_eq!(VoxelGridMsg::decode(&v.encode()).unwrap(), v);
-        let s = SafetyStateMsg { header: Header::default(), v_max: 0.7, n_rh: Xyz { x: 1.0, y: 0.0, z: 0.0 }, distance: 1.9, stop: true };
+        let s = SafetyStateMsg {
+            header: Header::default(),
+            v_max: 0.7,
+            n_rh: Xyz { x: 1.0, y: 0.0, z: 0.0 },
+            distance: 1.9,
+            stop: true,
+        };
         assert_eq!(SafetyStateMsg::decode(&s.encode()).unwrap(), s);
-        let t = TaskEventMsg { header: Header::default(), task_id: "3".into(), actor: "robot".into(), kind: 2, payload: String::new() };
+        let t = TaskEventMsg {
+            header: Header::default(),
+            task_id: "3".into(),
+            actor: "robot".into(),
+            kind: 2,
+            payload: String::new(),
+        };
         assert_eq!(TaskEventMsg::decode(&t.encode()).unwrap(), t);
-        let f = Float64MultiArray { dim: vec![MultiArrayDimension { label: "x".into(), size: 5, stride: 5 }], data_offset: 0, data: vec![1.0, 2.0] };
+        let f = Float64MultiArray {
+            dim: vec![MultiArrayDimension { label: "x".into(), size: 5, stride: 5 }],
+            data_offset: 0,
+            data: vec![1.0, 2.0],
+        };
         assert_eq!(Float64MultiArray::decode(&f.encode()).unwrap(), f);
-        let p = PointCloud2 { header: Header::default(), height: 1, width: 1, fields: vec![PointField { name: "x".into(), offset: 0, datatype: 7, count: 1 }], is_bigendian: false, point_step: 4, row_step: 4, data: vec![0, 0, 128, 63], is_dense: true };
+        let p = PointCloud2 {
+            header: Header::default(),
+            height: 1,
+            width: 1,
+            fields: vec![PointField { name: "x".into(), offset: 0, datatype: 7, count: 1 }],
+            is_bigendian: false,
+            point_step: 4,
+            row_step: 4,
+            data: vec![0, 0, 128, 63],
+            is_dense: true,
+        };
         assert_eq!(PointCloud2::decode(&p.encode()).unwrap(), p);
     }
 }

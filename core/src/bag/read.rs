@@ -108,7 +108,9 @@ pub struct Filter {
 
 impl Filter {
     fn keeps(&self, topic: &str, t: u64) -> bool {
-        self.topics.as_ref().is_none_or(|ts| ts.iter().any(|x| x == topic)) && self.start_ns.is_none_or(|s| t >= s) && self.end_ns.is_none_or(|e| t < e)
+        self.topics.as_ref().is_none_or(|ts| ts.iter().any(|x| x == topic))
+            && self.start_ns.is_none_or(|s| t >= s)
+            && self.end_ns.is_none_or(|e| t < e)
     }
 }
 
@@ -131,8 +133,10 @@ impl Bag {
         };
         let mut maps = Vec::with_capacity(files.len());
         for f in &files {
-            let file = File::open(f).map_err(|e| BagError::Io { path: f.display().to_string(), message: e.to_string() })?;
-            let map = map_file(&file).map_err(|e| BagError::Io { path: f.display().to_string(), message: e.to_string() })?;
+            let file =
+                File::open(f).map_err(|e| BagError::Io { path: f.display().to_string(), message: e.to_string() })?;
+            let map =
+                map_file(&file).map_err(|e| BagError::Io { path: f.display().to_string(), message: e.to_string() })?;
             maps.push(map);
         }
         Ok(Bag { storage, files, maps })
@@ -215,7 +219,12 @@ fn rosbag2_files(dir: &Path) -> Result<Vec<PathBuf>, BagError> {
                 in_list = true;
                 let inline = t.trim_start_matches("relative_file_paths:").trim();
                 if let Some(items) = inline.strip_prefix('[').and_then(|s| s.strip_suffix(']')) {
-                    files.extend(items.split(',').map(|s| s.trim().trim_matches(['"', '\'']).to_owned()).filter(|s| !s.is_empty()));
+                    files.extend(
+                        items
+                            .split(',')
+                            .map(|s| s.trim().trim_matches(['"', '\'']).to_owned())
+                            .filter(|s| !s.is_empty()),
+                    );
                     in_list = false;
                 }
                 continue;
@@ -228,8 +237,14 @@ fn rosbag2_files(dir: &Path) -> Result<Vec<PathBuf>, BagError> {
                 }
             }
         }
-        if text.contains("storage_identifier") && !text.contains("storage_identifier: mcap") && !text.contains("storage_identifier: 'mcap'") {
-            return Err(BagError::Unsupported { path: meta.display().to_string(), message: "storage_identifier is not mcap (only the MCAP storage plugin is read)".into() });
+        if text.contains("storage_identifier")
+            && !text.contains("storage_identifier: mcap")
+            && !text.contains("storage_identifier: 'mcap'")
+        {
+            return Err(BagError::Unsupported {
+                path: meta.display().to_string(),
+                message: "storage_identifier is not mcap (only the MCAP storage plugin is read)".into(),
+            });
         }
     }
     if files.is_empty() {
@@ -243,7 +258,10 @@ fn rosbag2_files(dir: &Path) -> Result<Vec<PathBuf>, BagError> {
         files = found;
     }
     if files.is_empty() {
-        return Err(BagError::Unsupported { path: dir.display().to_string(), message: "a directory with no metadata.yaml file list and no .mcap files".into() });
+        return Err(BagError::Unsupported {
+            path: dir.display().to_string(),
+            message: "a directory with no metadata.yaml file list and no .mcap files".into(),
+        });
     }
     Ok(files.into_iter().map(|f| dir.join(f)).collect())
 }
@@ -272,7 +290,9 @@ impl Iterator for Messages<'_> {
             self.started = true;
             self.heads = self.cursors.iter_mut().map(FileCursor::next_message).collect();
         }
-        let best = (0..self.heads.len()).filter(|&i| self.heads[i].is_some()).min_by_key(|&i| self.heads[i].as_ref().map(|m| m.log_time_ns))?;
+        let best = (0..self.heads.len())
+            .filter(|&i| self.heads[i].is_some())
+            .min_by_key(|&i| self.heads[i].as_ref().map(|m| m.log_time_ns))?;
         let next = self.cursors[best].next_message();
         std::mem::replace(&mut self.heads[best], next)
     }
@@ -336,7 +356,10 @@ impl<'a> FileCursor<'a> {
             if let Some((id, m)) = self.pending.pop_front() {
                 let last = &mut self.last_time[usize::from(id)];
                 if m.log_time_ns < *last {
-                    let what = format!("topic {}: message at {} ns after one at {} ns (out of time order)", m.channel.topic, m.log_time_ns, *last);
+                    let what = format!(
+                        "topic {}: message at {} ns after one at {} ns (out of time order)",
+                        m.channel.topic, m.log_time_ns, *last
+                    );
                     self.problem(what, 0);
                 } else {
                     *last = m.log_time_ns;
@@ -372,7 +395,13 @@ impl<'a> FileCursor<'a> {
         let len = u64::from_le_bytes(rest[1..9].try_into().unwrap_or_default());
         let at = self.pos;
         let Some(body) = usize::try_from(len).ok().and_then(|l| rest.get(9..9usize.checked_add(l)?)) else {
-            self.problem(format!("truncated: the record at byte {at} (opcode {op:#04x}) claims {len} bytes, the file has {} left", rest.len() - 9), 0);
+            self.problem(
+                format!(
+                    "truncated: the record at byte {at} (opcode {op:#04x}) claims {len} bytes, the file has {} left",
+                    rest.len() - 9
+                ),
+                0,
+            );
             self.done = true;
             return;
         };
@@ -395,7 +424,10 @@ impl<'a> FileCursor<'a> {
             }
             Ok(Record::DataEnd(_)) => {}
             Ok(r) => self.record(r, at),
-            Err(e) => self.problem(format!("record at byte {at} (opcode {op:#04x}) does not parse: {e}"), u64::from(op == mcap::records::op::MESSAGE)),
+            Err(e) => self.problem(
+                format!("record at byte {at} (opcode {op:#04x}) does not parse: {e}"),
+                u64::from(op == mcap::records::op::MESSAGE),
+            ),
         }
     }
 
@@ -407,14 +439,25 @@ impl<'a> FileCursor<'a> {
         }
         let channel_id = u16::from_le_bytes([body[0], body[1]]);
         let le64 = |i: usize| u64::from_le_bytes(body[i..i + 8].try_into().unwrap_or_default());
-        let (sequence, log_time, publish_time) = (u32::from_le_bytes(body[2..6].try_into().unwrap_or_default()), le64(6), le64(14));
+        let (sequence, log_time, publish_time) =
+            (u32::from_le_bytes(body[2..6].try_into().unwrap_or_default()), le64(6), le64(14));
         let Some(channel) = self.channels.get(usize::from(channel_id)).and_then(Option::clone) else {
             self.unknown_channels += 1;
             return true;
         };
         if self.filter.keeps(&channel.topic, log_time) {
             let data = payload(22..body.len());
-            self.pending.push_back((channel_id, RawMessage { channel, log_time_ns: log_time, publish_time_ns: publish_time, sequence, data, file: self.index }));
+            self.pending.push_back((
+                channel_id,
+                RawMessage {
+                    channel,
+                    log_time_ns: log_time,
+                    publish_time_ns: publish_time,
+                    sequence,
+                    data,
+                    file: self.index,
+                },
+            ));
         }
         true
     }
@@ -431,12 +474,24 @@ impl<'a> FileCursor<'a> {
                     match self.schemas.get(&c.schema_id) {
                         Some(s) => s.clone(),
                         None => {
-                            self.problem(format!("channel {} ({}) at byte {at} names schema {} which is not defined", c.id, c.topic, c.schema_id), 0);
+                            self.problem(
+                                format!(
+                                    "channel {} ({}) at byte {at} names schema {} which is not defined",
+                                    c.id, c.topic, c.schema_id
+                                ),
+                                0,
+                            );
                             (String::new(), String::new(), Vec::new())
                         }
                     }
                 };
-                let info = ChannelInfo { topic: c.topic, schema_name, schema_encoding, schema_data, message_encoding: c.message_encoding };
+                let info = ChannelInfo {
+                    topic: c.topic,
+                    schema_name,
+                    schema_encoding,
+                    schema_data,
+                    message_encoding: c.message_encoding,
+                };
                 let id = usize::from(c.id);
                 if self.channels.len() <= id {
                     self.channels.resize(id + 1, None);
@@ -457,9 +512,19 @@ impl<'a> FileCursor<'a> {
         let span = (header.message_start_time, header.message_end_time);
         // The chunk header says how much to allocate for its contents; a damaged one must not
         // make the reader ask for terabytes.
-        let plausible = if header.compression.is_empty() { header.uncompressed_size == data.len() as u64 } else { header.uncompressed_size <= MAX_CHUNK_BYTES };
+        let plausible = if header.compression.is_empty() {
+            header.uncompressed_size == data.len() as u64
+        } else {
+            header.uncompressed_size <= MAX_CHUNK_BYTES
+        };
         if !plausible {
-            let what = format!("chunk at byte {at} (messages from {} to {} ns) skipped: it claims {} bytes uncompressed from {} stored", span.0, span.1, header.uncompressed_size, data.len());
+            let what = format!(
+                "chunk at byte {at} (messages from {} to {} ns) skipped: it claims {} bytes uncompressed from {} stored",
+                span.0,
+                span.1,
+                header.uncompressed_size,
+                data.len()
+            );
             self.problem(what, 0);
             return;
         }
@@ -477,9 +542,15 @@ impl<'a> FileCursor<'a> {
         let mut pos = 0;
         while pos < content.len() {
             let rest = &content[pos..];
-            let body = (rest.len() >= 9).then(|| u64::from_le_bytes(rest[1..9].try_into().unwrap_or_default())).and_then(|l| usize::try_from(l).ok()).and_then(|l| rest.get(9..9usize.checked_add(l)?));
+            let body = (rest.len() >= 9)
+                .then(|| u64::from_le_bytes(rest[1..9].try_into().unwrap_or_default()))
+                .and_then(|l| usize::try_from(l).ok())
+                .and_then(|l| rest.get(9..9usize.checked_add(l)?));
             let Some(body) = body else {
-                self.problem(format!("chunk at byte {at} skipped: a record at byte {pos} of its contents overruns them"), 0);
+                self.problem(
+                    format!("chunk at byte {at} skipped: a record at byte {pos} of its contents overruns them"),
+                    0,
+                );
                 return;
             };
             if rest[0] == mcap::records::op::MESSAGE {
@@ -494,7 +565,10 @@ impl<'a> FileCursor<'a> {
             match mcap::read::parse_record(rest[0], body) {
                 Ok(r) => records.push(r),
                 Err(e) => {
-                    self.problem(format!("chunk at byte {at} skipped: record at byte {pos} of its contents does not parse: {e}"), 0);
+                    self.problem(
+                        format!("chunk at byte {at} skipped: record at byte {pos} of its contents does not parse: {e}"),
+                        0,
+                    );
                     return;
                 }
             }
@@ -506,13 +580,21 @@ impl<'a> FileCursor<'a> {
         for (k, r) in records.into_iter().enumerate() {
             while let Some((_, body)) = next.next_if(|(before, _)| *before <= k) {
                 let buf = Arc::clone(&content);
-                self.message(&content[body.clone()], |r| Payload { buf, start: body.start + r.start, end: body.start + r.end });
+                self.message(&content[body.clone()], |r| Payload {
+                    buf,
+                    start: body.start + r.start,
+                    end: body.start + r.end,
+                });
             }
             self.record(r, at);
         }
         for (_, body) in next {
             let buf = Arc::clone(&content);
-            self.message(&content[body.clone()], |r| Payload { buf, start: body.start + r.start, end: body.start + r.end });
+            self.message(&content[body.clone()], |r| Payload {
+                buf,
+                start: body.start + r.start,
+                end: body.start + r.end,
+            });
         }
         // A chunk's messages need not be stored in time order; they are read in it, and a
         // disorder within one topic is reported (it usually means a clock went backwards).
@@ -539,7 +621,8 @@ impl<'a> FileCursor<'a> {
 /// lengths inside the decompressed stream: in a damaged chunk those are garbage, and one can ask
 /// for more memory than the machine has.
 fn decompress(header: &mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<u8>, String> {
-    let size = usize::try_from(header.uncompressed_size).map_err(|_| "uncompressed size does not fit in memory".to_owned())?;
+    let size =
+        usize::try_from(header.uncompressed_size).map_err(|_| "uncompressed size does not fit in memory".to_owned())?;
     let content = match header.compression.as_str() {
         "" => data.to_vec(),
         "zstd" => zstd::bulk::decompress(data, size).map_err(|e| format!("zstd: {e}"))?,
@@ -558,7 +641,10 @@ fn decompress(header: &mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<u8
     if header.uncompressed_crc != 0 {
         let crc = crc32fast::hash(&content);
         if crc != header.uncompressed_crc {
-            return Err(format!("CRC {crc:#010x} of its contents differs from the stored {:#010x}", header.uncompressed_crc));
+            return Err(format!(
+                "CRC {crc:#010x} of its contents differs from the stored {:#010x}",
+                header.uncompressed_crc
+            ));
         }
     }
     Ok(content)
@@ -581,10 +667,22 @@ mod tests {
         let mut w = BagWriter::create(&path, WriteSettings { chunk_size: 2048 }).unwrap();
         for k in 0..200u64 {
             let t = 1_000_000 * k;
-            let js = JointState { header: Header { stamp: Time::from_ns(t as i64), frame_id: String::new() }, name: vec!["a".into()], position: vec![k as f64], velocity: vec![1.0], effort: vec![] };
+            let js = JointState {
+                header: Header { stamp: Time::from_ns(t as i64), frame_id: String::new() },
+                name: vec!["a".into()],
+                position: vec![k as f64],
+                velocity: vec![1.0],
+                effort: vec![],
+            };
             w.write("/joint_states", t, &js).unwrap();
             if k % 10 == 0 {
-                let v = VoxelGridMsg { header: Header::default(), size: [2, 2, 2], resolution: 0.1, cells: vec![k as u8 & 3; 8], ..VoxelGridMsg::default() };
+                let v = VoxelGridMsg {
+                    header: Header::default(),
+                    size: [2, 2, 2],
+                    resolution: 0.1,
+                    cells: vec![k as u8 & 3; 8],
+                    ..VoxelGridMsg::default()
+                };
                 w.write("/rs4/voxels", t, &v).unwrap();
             }
         }
@@ -612,7 +710,12 @@ mod tests {
         assert!(msgs.windows(2).all(|w| w[0].log_time_ns <= w[1].log_time_ns));
         let js: Vec<_> = msgs.iter().filter(|m| m.channel.topic == "/joint_states").collect();
         assert_eq!(JointState::decode(&js[7].data).unwrap().position, vec![7.0]);
-        let mut c = FileCursor::new(&bytes, 0, "x".into(), Filter { topics: Some(vec!["/rs4/voxels".into()]), start_ns: Some(50_000_000), end_ns: Some(100_000_000) });
+        let mut c = FileCursor::new(
+            &bytes,
+            0,
+            "x".into(),
+            Filter { topics: Some(vec!["/rs4/voxels".into()]), start_ns: Some(50_000_000), end_ns: Some(100_000_000) },
+        );
         let mut n = 0;
         while let Some(m) = c.next_message() {
             assert_eq!(m.channel.topic, "/rs4/voxels");

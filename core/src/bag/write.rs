@@ -54,7 +54,13 @@ impl BagWriter {
             .chunk_size(Some(settings.chunk_size))
             .create(BufWriter::new(file))
             .map_err(|e| BagError::Write { path: path.display().to_string(), message: e.to_string() })?;
-        Ok(Self { path: path.to_path_buf(), tmp, writer: Some(writer), channels: HashMap::new(), sequence: HashMap::new() })
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            writer: Some(writer),
+            channels: HashMap::new(),
+            sequence: HashMap::new(),
+        })
     }
 
     fn err(&self, e: impl std::fmt::Display) -> BagError {
@@ -66,9 +72,16 @@ impl BagWriter {
             return Ok(id);
         }
         let def = definition(type_name).ok_or_else(|| self.err(format!("no definition for type {type_name}")))?;
-        let w = self.writer.as_mut().ok_or_else(|| BagError::Write { path: String::new(), message: "writer finished".into() })?;
-        let schema = w.add_schema(type_name, "ros2msg", def.as_bytes()).map_err(|e| BagError::Write { path: String::new(), message: e.to_string() })?;
-        let id = w.add_channel(schema, topic, "cdr", &BTreeMap::new()).map_err(|e| BagError::Write { path: String::new(), message: e.to_string() })?;
+        let w = self
+            .writer
+            .as_mut()
+            .ok_or_else(|| BagError::Write { path: String::new(), message: "writer finished".into() })?;
+        let schema = w
+            .add_schema(type_name, "ros2msg", def.as_bytes())
+            .map_err(|e| BagError::Write { path: String::new(), message: e.to_string() })?;
+        let id = w
+            .add_channel(schema, topic, "cdr", &BTreeMap::new())
+            .map_err(|e| BagError::Write { path: String::new(), message: e.to_string() })?;
         self.channels.insert(topic.to_owned(), id);
         Ok(id)
     }

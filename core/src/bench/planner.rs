@@ -65,7 +65,13 @@ impl Tally {
 /// Plans every problem with `checker`'s robot (its scene replaced by each problem's), one
 /// seed for all, and re-checks every solved path by plain sampling, configurations at most
 /// `recheck_m` of sphere travel apart. `progress` is called after each family.
-pub fn planner_mbm(problems: Vec<Problem>, checker: CollisionChecker, config: PlannerConfig, recheck_m: f64, mut progress: impl FnMut(&FamilyBench)) -> PlannerBench {
+pub fn planner_mbm(
+    problems: Vec<Problem>,
+    checker: CollisionChecker,
+    config: PlannerConfig,
+    recheck_m: f64,
+    mut progress: impl FnMut(&FamilyBench),
+) -> PlannerBench {
     let mut planner = Planner::new(checker, config);
     let mut all = Tally::default();
     let mut families = Vec::new();

@@ -10,7 +10,10 @@ use serde::Serialize;
 
 use super::Percentiles;
 use crate::plan::joint_space::max_abs_diff;
-use crate::plan::{Alg2Config, Alg2Event, Blocked, CollisionChecker, HumanObstacles, Phase, Planner, PlannerConfig, RrtConfig, Scene, TrajectoryPlanner};
+use crate::plan::{
+    Alg2Config, Alg2Event, Blocked, CollisionChecker, HumanObstacles, Phase, Planner, PlannerConfig, RrtConfig, Scene,
+    TrajectoryPlanner,
+};
 use crate::robot::{Kinematics, RobotModel, UrModel};
 use crate::safety::{Cell, CellState, GridGeometry, HumanSide, Label, VoxelGrid};
 
@@ -29,7 +32,16 @@ pub struct ReplanSetup {
 
 impl Default for ReplanSetup {
     fn default() -> Self {
-        Self { sim_s: 600.0, map_rate_hz: 15.0, control_rate_hz: 500.0, horizon_steps: 20, step_s: 0.05, d_adm_m: 0.1, human_max_speed_mps: 2.0, seed: 1 }
+        Self {
+            sim_s: 600.0,
+            map_rate_hz: 15.0,
+            control_rate_hz: 500.0,
+            horizon_steps: 20,
+            step_s: 0.05,
+            d_adm_m: 0.1,
+            human_max_speed_mps: 2.0,
+            seed: 1,
+        }
     }
 }
 
@@ -83,15 +95,26 @@ pub fn replan_cell() -> Scene {
 }
 
 /// A free configuration whose tool lies in the box `lo`-`hi`, by seeded rejection sampling.
-fn config_near(checker: &mut CollisionChecker, kin: &mut Kinematics, rng: &mut ChaCha8Rng, lo: [f64; 3], hi: [f64; 3]) -> Vec<f64> {
+fn config_near(
+    checker: &mut CollisionChecker,
+    kin: &mut Kinematics,
+    rng: &mut ChaCha8Rng,
+    lo: [f64; 3],
+    hi: [f64; 3],
+) -> Vec<f64> {
     let model = checker.model().clone();
     loop {
-        let q: Vec<f64> = model.joints.iter().map(|_| rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)).collect();
+        let q: Vec<f64> =
+            model.joints.iter().map(|_| rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)).collect();
         kin.update(&model, &q);
         let p = kin.pose(model.tip).translation.vector;
         let inside = (0..3).all(|i| p[i] >= lo[i] && p[i] <= hi[i]);
         // A clearance of 5 cm keeps the goals away from the table's and machine's surfaces.
-        if inside && checker.is_free(&q, false) && checker.probe_spheres(&q, false, 0.05) && checker.sphere_clearances().iter().all(|c| *c >= 0.05) {
+        if inside
+            && checker.is_free(&q, false)
+            && checker.probe_spheres(&q, false, 0.05)
+            && checker.sphere_clearances().iter().all(|c| *c >= 0.05)
+        {
             return q;
         }
     }
@@ -128,7 +151,8 @@ impl Walker {
 
     fn map(&self, geometry: GridGeometry, stamp_ns: i64) -> VoxelGrid {
         // The geometry is fixed and valid: filling it cannot fail.
-        let mut grid = VoxelGrid::filled(stamp_ns, "base", geometry, Cell::FREE).unwrap_or_else(|e| unreachable!("{e}"));
+        let mut grid =
+            VoxelGrid::filled(stamp_ns, "base", geometry, Cell::FREE).unwrap_or_else(|e| unreachable!("{e}"));
         let human = Cell::new(CellState::Occupied, Label::Human);
         let (r, top) = (0.25, 0.8);
         let lo = Point3::new(self.at[0] - r, self.at[1] - r, geometry.origin_m.z);
@@ -161,7 +185,10 @@ pub fn replan(setup: &ReplanSetup) -> ReplanBench {
     let pick = config_near(&mut checker, &mut kin, &mut rng, [0.55, 0.5, 0.1], [0.95, 0.85, 0.4]);
     let place = config_near(&mut checker, &mut kin, &mut rng, [0.4, -0.7, 0.0], [0.8, -0.55, 0.4]);
     let goals = [pick, place];
-    let config = PlannerConfig { rrt: RrtConfig { seed: setup.seed, time_limit_s: 0.5, ..RrtConfig::default() }, ..PlannerConfig::default() };
+    let config = PlannerConfig {
+        rrt: RrtConfig { seed: setup.seed, time_limit_s: 0.5, ..RrtConfig::default() },
+        ..PlannerConfig::default()
+    };
     let planner = Planner::new(checker, config);
     let alg2 = Alg2Config { horizon_steps: setup.horizon_steps, step_s: setup.step_s, ..Alg2Config::default() };
     let geometry = GridGeometry { origin_m: Point3::new(-2.0, -2.0, -0.95), resolution_m: 0.05, size: [80, 80, 56] };

@@ -77,11 +77,21 @@ pub enum Alg2Event {
     /// The horizon is clear (or nothing is to be checked).
     Clear,
     /// A collision in the horizon; the trajectory was replanned from `q_free` at `s_free`.
-    Replanned { s_free: f64, planning_us: f64 },
+    Replanned {
+        s_free: f64,
+        planning_us: f64,
+    },
     /// A collision in the horizon and no way around it: tmpFail.
-    TmpFail { s_free: f64, planning_us: f64, why: Blocked },
+    TmpFail {
+        s_free: f64,
+        planning_us: f64,
+        why: Blocked,
+    },
     /// The full plan after `T` in tmpFail, and whether it found a way.
-    Retried { solved: bool, planning_us: f64 },
+    Retried {
+        solved: bool,
+        planning_us: f64,
+    },
     Finished,
 }
 
@@ -126,7 +136,15 @@ impl TrajectoryPlanner {
     /// with the static scene is an error; no path is `Phase::Failed`.
     pub fn start(mut planner: Planner, config: Alg2Config, q_i: &[f64], q_f: &[f64]) -> Result<Self, PlanError> {
         let planned = planner.plan(q_i, q_f, false)?;
-        let mut me = Self { planner, config, goal: q_f.to_vec(), knots: Vec::new(), trajectory: None, phase: Phase::Failed, stats: Alg2Stats::default() };
+        let mut me = Self {
+            planner,
+            config,
+            goal: q_f.to_vec(),
+            knots: Vec::new(),
+            trajectory: None,
+            phase: Phase::Failed,
+            stats: Alg2Stats::default(),
+        };
         if let Some(path) = planned.path {
             me.knots = rest_knots(me.planner.checker.model(), &path, 0.0);
             me.phase = Phase::Executing;
@@ -204,7 +222,8 @@ impl TrajectoryPlanner {
             let mut q = vec![0.0; dof];
             traj.eval(next_s, &mut q, &mut [], &mut []);
             chain.push(q.clone());
-            let blocked = chain.windows(2).any(|w| !self.planner.edges.is_free(&mut self.planner.checker, &w[0], &w[1], true));
+            let blocked =
+                chain.windows(2).any(|w| !self.planner.edges.is_free(&mut self.planner.checker, &w[0], &w[1], true));
             if blocked {
                 return Some(prev_s);
             }
@@ -269,7 +288,12 @@ impl TrajectoryPlanner {
         let Some(old) = self.trajectory.take() else { return s };
         let dof = old.dof();
         let is_rest = |k: &Knot| k.q_dot.iter().chain(&k.q_ddot).all(|v| *v == 0.0);
-        let rest_before = self.knots.iter().filter(|k| k.t_s >= s && k.t_s <= s_free && is_rest(k)).map(|k| k.t_s).fold(f64::NEG_INFINITY, f64::max);
+        let rest_before = self
+            .knots
+            .iter()
+            .filter(|k| k.t_s >= s && k.t_s <= s_free && is_rest(k))
+            .map(|k| k.t_s)
+            .fold(f64::NEG_INFINITY, f64::max);
         let s_a = rest_before.max(s);
         let (mut q, mut v, mut a) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
         old.eval(s_a, &mut q, &mut v, &mut a);
@@ -297,9 +321,17 @@ impl TrajectoryPlanner {
                     t_s: s_a + 2.0 * delta * tau,
                     q: qo.clone(),
                     q_dot: if last { vec![0.0; dof] } else { vo.iter().map(|x| x * sd).collect() },
-                    q_ddot: if last { vec![0.0; dof] } else { ao.iter().zip(&vo).map(|(a, v)| a * sd * sd + v * sdd).collect() },
+                    q_ddot: if last {
+                        vec![0.0; dof]
+                    } else {
+                        ao.iter().zip(&vo).map(|(a, v)| a * sd * sd + v * sdd).collect()
+                    },
                 };
-                hard |= knot.q_ddot.iter().zip(&self.planner.checker.model().joints).any(|(x, j)| x.abs() > j.limits.acceleration * (1.0 + 1e-9));
+                hard |= knot
+                    .q_ddot
+                    .iter()
+                    .zip(&self.planner.checker.model().joints)
+                    .any(|(x, j)| x.abs() > j.limits.acceleration * (1.0 + 1e-9));
                 self.knots.push(knot);
             }
             self.stats.hard_brakes += usize::from(hard);
@@ -346,7 +378,13 @@ mod tests {
 
     fn planner(scene: Scene, max_samples: usize) -> Planner {
         let checker = CollisionChecker::new(UrModel::Ur10e.model(), scene, None);
-        Planner::new(checker, PlannerConfig { rrt: RrtConfig { seed: 5, max_samples, time_limit_s: 5.0, ..RrtConfig::default() }, ..PlannerConfig::default() })
+        Planner::new(
+            checker,
+            PlannerConfig {
+                rrt: RrtConfig { seed: 5, max_samples, time_limit_s: 5.0, ..RrtConfig::default() },
+                ..PlannerConfig::default()
+            },
+        )
     }
 
     /// A block of human cells (5 cm) around `centre`, `half_m` on each side, `d_adm` 0.1 m.
@@ -380,7 +418,8 @@ mod tests {
 
     #[test]
     fn a_human_on_the_path_is_avoided_and_the_merge_is_c2() {
-        let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+        let mut alg =
+            TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
         assert_eq!(alg.phase(), Phase::Executing, "admissible on the static map");
         let old = alg.trajectory().unwrap().clone();
         // The robot is moving when the human steps onto the middle of its path, 1 s ahead.
@@ -405,7 +444,10 @@ mod tests {
         let mut s = s_now;
         while s < new.end_s() {
             let (l, r) = (eval(&new, s - h), eval(&new, s + h));
-            assert!(max_diff(&l[0], &r[0]) < 1e-5 && max_diff(&l[1], &r[1]) < 1e-4 && max_diff(&l[2], &r[2]) < 1e-2, "a jump at s = {s}");
+            assert!(
+                max_diff(&l[0], &r[0]) < 1e-5 && max_diff(&l[1], &r[1]) < 1e-4 && max_diff(&l[2], &r[2]) < 1e-2,
+                "a jump at s = {s}"
+            );
             s += 1e-3;
         }
         // The new trajectory keeps d_adm from the human wherever it goes, and ends at the goal.
@@ -443,7 +485,10 @@ mod tests {
         assert!(matches!(alg.update(11.0, t.end_s(), at_goal), Alg2Event::Retried { solved: false, .. }));
         // The human leaves: the next retry after T plans on to the goal.
         assert!(matches!(alg.update(11.5, t.end_s(), HumanObstacles::empty()), Alg2Event::Clear));
-        assert!(matches!(alg.update(12.0, t.end_s(), HumanObstacles::empty()), Alg2Event::Retried { solved: true, .. }));
+        assert!(matches!(
+            alg.update(12.0, t.end_s(), HumanObstacles::empty()),
+            Alg2Event::Retried { solved: true, .. }
+        ));
         assert_eq!(alg.phase(), Phase::Executing);
         let t2 = alg.trajectory().unwrap().clone();
         assert!(max_diff(&eval(&t2, t2.end_s())[0], &GOAL) < 1e-12);
@@ -459,7 +504,11 @@ mod tests {
         // cylinder of 0.12 m around the axis, which the wrist's offset cannot pass.
         let mut scene = Scene::default();
         for x in [1.31, -1.31] {
-            scene.push_box(format!("wall{x}"), [2.38, 0.02, 6.0], &Isometry3::from_parts(Translation3::new(x, 0.0, 0.5), Default::default()));
+            scene.push_box(
+                format!("wall{x}"),
+                [2.38, 0.02, 6.0],
+                &Isometry3::from_parts(Translation3::new(x, 0.0, 0.5), Default::default()),
+            );
         }
         let start = [std::f64::consts::FRAC_PI_2, -1.6, 1.4, -1.4, -1.5, 0.0];
         let goal = [-std::f64::consts::FRAC_PI_2, -1.6, 1.4, -1.4, -1.5, 0.0];
@@ -469,9 +518,16 @@ mod tests {
         assert!(alg.trajectory().is_none());
         // A goal inside an obstacle is not a planning failure but an error that names it.
         let mut blocked = scene;
-        blocked.push_box("crate", [0.6, 0.6, 0.6], &Isometry3::from_parts(Translation3::from(tool_at(&goal).coords), Default::default()));
+        blocked.push_box(
+            "crate",
+            [0.6, 0.6, 0.6],
+            &Isometry3::from_parts(Translation3::from(tool_at(&goal).coords), Default::default()),
+        );
         let e = TrajectoryPlanner::start(planner(blocked, 300), Alg2Config::default(), &start, &goal).unwrap_err();
-        assert!(e.to_string().contains("goal configuration is in collision") && e.to_string().contains("\"crate\""), "{e}");
+        assert!(
+            e.to_string().contains("goal configuration is in collision") && e.to_string().contains("\"crate\""),
+            "{e}"
+        );
     }
 
     #[test]
@@ -479,7 +535,8 @@ mod tests {
         use crate::robot::{SimConfig, SimulatedArm};
         use crate::scale::{Eq17Solver, PathVelocity, SafetyInput, Scaler, ScalerConfig};
         let model = UrModel::Ur10e.model();
-        let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+        let mut alg =
+            TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
         let old = alg.trajectory().unwrap().clone();
         let human = human_at(tool_at(&eval(&old, old.end_s() / 2.0)[0]), 0.15);
         let mut scaler = Scaler::new(&model, PathVelocity::new(old), ScalerConfig::default(), Eq17Solver::Fast);
@@ -489,7 +546,10 @@ mod tests {
         let mut worst_step: f64 = 0.0;
         for tick in 0..5000 {
             // A map every 33 ticks (15 Hz); the human appears at the fifth.
-            if tick % 33 == 0 && tick >= 132 && matches!(alg.update(tick as f64 * 0.002, scaler.s(), human.clone()), Alg2Event::Replanned { .. }) {
+            if tick % 33 == 0
+                && tick >= 132
+                && matches!(alg.update(tick as f64 * 0.002, scaler.s(), human.clone()), Alg2Event::Replanned { .. })
+            {
                 scaler.replace_path(PathVelocity::new(alg.trajectory().unwrap().clone()));
                 replanned = true;
             }
@@ -514,7 +574,9 @@ mod tests {
     #[test]
     fn seeded_runs_are_reproducible() {
         let run = || {
-            let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+            let mut alg =
+                TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL)
+                    .unwrap();
             let mid = eval(alg.trajectory().unwrap(), 1.0)[0].clone();
             alg.update(0.0, 0.2, human_at(tool_at(&mid), 0.15));
             let t = alg.trajectory().unwrap().clone();

@@ -110,10 +110,18 @@ fn group_pairs(spheres: &[BodySphere], pairs: &mut [(u32, u32)]) -> (Vec<Bound>,
         let first = spheres.iter().position(|s| s.link == link).unwrap_or(0);
         let end = first + spheres[first..].iter().take_while(|s| s.link == link).count();
         let own = &spheres[first..end];
-        let centre = nalgebra::Point3::from(own.iter().map(|s| s.centre_m.coords).sum::<nalgebra::Vector3<f64>>() / own.len() as f64);
+        let centre = nalgebra::Point3::from(
+            own.iter().map(|s| s.centre_m.coords).sum::<nalgebra::Vector3<f64>>() / own.len() as f64,
+        );
         let radius = own.iter().map(|s| (s.centre_m - centre).norm() + f64::from(s.radius_m)).fold(0.0, f64::max);
         bound_of.insert(link, bounds.len() as u32);
-        bounds.push(Bound { link, centre_m: centre, radius_m: radius as f32 * (1.0 + 1e-6) + 1e-6, first: first as u32, end: end as u32 });
+        bounds.push(Bound {
+            link,
+            centre_m: centre,
+            radius_m: radius as f32 * (1.0 + 1e-6) + 1e-6,
+            first: first as u32,
+            end: end as u32,
+        });
     }
     let key = |&(a, b): &(u32, u32)| link_pair(spheres[a as usize].link, spheres[b as usize].link);
     pairs.sort_by_key(key);
@@ -134,7 +142,12 @@ fn link_pair(a: usize, b: usize) -> (usize, usize) {
 
 /// Link pairs (among `pairs` of spheres) that overlap in every one of `ALWAYS_SAMPLES` random
 /// configurations drawn uniformly in the joint limits from a fixed seed.
-fn links_always_in_contact(model: &RobotModel, kinematics: &mut Kinematics, spheres: &[BodySphere], pairs: &[(u32, u32)]) -> Vec<(usize, usize)> {
+fn links_always_in_contact(
+    model: &RobotModel,
+    kinematics: &mut Kinematics,
+    spheres: &[BodySphere],
+    pairs: &[(u32, u32)],
+) -> Vec<(usize, usize)> {
     use rand::{RngExt, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5e1f);
     let mut candidates: Option<std::collections::BTreeSet<(usize, usize)>> = None;
@@ -175,7 +188,10 @@ impl CollisionChecker {
     /// self-collision is not checked at all, since a generic model does not say which links may
     /// touch.
     pub fn new(model: RobotModel, scene: Scene, allowed: Option<&AllowedPairs>) -> Self {
-        let spheres: Vec<BodySphere> = model.spheres().map(|(link, s)| BodySphere { link, centre_m: s.centre_m, radius_m: s.radius_m as f32 }).collect();
+        let spheres: Vec<BodySphere> = model
+            .spheres()
+            .map(|(link, s)| BodySphere { link, centre_m: s.centre_m, radius_m: s.radius_m as f32 })
+            .collect();
         let mut kinematics = Kinematics::new(&model);
         let mut self_pairs = Vec::new();
         let mut always = Vec::new();
@@ -188,9 +204,11 @@ impl CollisionChecker {
                 }
             }
             always = links_always_in_contact(&model, &mut kinematics, &spheres, &self_pairs);
-            self_pairs.retain(|&(a, b)| !always.contains(&link_pair(spheres[a as usize].link, spheres[b as usize].link)));
+            self_pairs
+                .retain(|&(a, b)| !always.contains(&link_pair(spheres[a as usize].link, spheres[b as usize].link)));
         }
-        let always_in_contact = always.iter().map(|&(a, b)| (model.links[a].name.clone(), model.links[b].name.clone())).collect();
+        let always_in_contact =
+            always.iter().map(|&(a, b)| (model.links[a].name.clone(), model.links[b].name.clone())).collect();
         let (bounds, link_pairs) = group_pairs(&spheres, &mut self_pairs);
         Self {
             kinematics,
@@ -243,9 +261,13 @@ impl CollisionChecker {
         let hit = self.probe(q, dynamic, 0.0).err()?;
         let link = |s: usize| self.model.links[self.spheres[s].link].name.clone();
         Some(match hit {
-            Hit::Scene { sphere, obstacle } => Contact::Scene { link: link(sphere), object: self.scene.obstacles()[obstacle].id.clone() },
+            Hit::Scene { sphere, obstacle } => {
+                Contact::Scene { link: link(sphere), object: self.scene.obstacles()[obstacle].id.clone() }
+            }
             Hit::SelfCollision { a, b } => Contact::SelfCollision { link_a: link(a), link_b: link(b) },
-            Hit::Human { sphere, cell } => Contact::Human { link: link(sphere), cell_m: [f64::from(cell.x), f64::from(cell.y), f64::from(cell.z)] },
+            Hit::Human { sphere, cell } => {
+                Contact::Human { link: link(sphere), cell_m: [f64::from(cell.x), f64::from(cell.y), f64::from(cell.z)] }
+            }
         })
     }
 
@@ -301,7 +323,10 @@ impl CollisionChecker {
             self.scene.near(*w, b.radius_m + cap_m, &mut self.candidates);
             for i in b.first as usize..b.end as usize {
                 let s = &self.spheres[i];
-                self.clearances[i] = self.scene.sphere_clearance(self.world[i], s.radius_m, cap_m, &self.candidates).map_err(|obstacle| Hit::Scene { sphere: i, obstacle })?;
+                self.clearances[i] = self
+                    .scene
+                    .sphere_clearance(self.world[i], s.radius_m, cap_m, &self.candidates)
+                    .map_err(|obstacle| Hit::Scene { sphere: i, obstacle })?;
             }
         }
         if !self.link_pairs.is_empty() {
@@ -312,7 +337,9 @@ impl CollisionChecker {
             }
             for lp in &self.link_pairs {
                 let (a, b) = (lp.a as usize, lp.b as usize);
-                let reach = self.bounds[a].radius_m + self.bounds[b].radius_m + 2.0 * self.bound_slack[a].max(self.bound_slack[b]);
+                let reach = self.bounds[a].radius_m
+                    + self.bounds[b].radius_m
+                    + 2.0 * self.bound_slack[a].max(self.bound_slack[b]);
                 if self.bound_world[a].distance_squared(self.bound_world[b]) >= reach * reach {
                     continue;
                 }
@@ -325,7 +352,9 @@ impl CollisionChecker {
                     let (a, b) = (a as usize, b as usize);
                     // Sphere a against link b's bounding sphere first: one test for all of b.
                     let ca = self.clearances[a];
-                    let reach_b = self.spheres[a].radius_m + bound_b.radius_m + 2.0 * if ca > self.bound_slack[lp.b as usize] { ca } else { self.bound_slack[lp.b as usize] };
+                    let reach_b = self.spheres[a].radius_m
+                        + bound_b.radius_m
+                        + 2.0 * if ca > self.bound_slack[lp.b as usize] { ca } else { self.bound_slack[lp.b as usize] };
                     if self.world[a].distance_squared(self.bound_world[lp.b as usize]) >= reach_b * reach_b {
                         skip_a = a as u32;
                         continue;
@@ -351,7 +380,10 @@ impl CollisionChecker {
         }
         if dynamic && !self.human.is_empty() {
             for (i, (s, w)) in self.spheres.iter().zip(&self.world).enumerate() {
-                let c = self.human.sphere_clearance(*w, s.radius_m, self.clearances[i]).map_err(|cell| Hit::Human { sphere: i, cell })?;
+                let c = self
+                    .human
+                    .sphere_clearance(*w, s.radius_m, self.clearances[i])
+                    .map_err(|cell| Hit::Human { sphere: i, cell })?;
                 self.clearances[i] = self.clearances[i].min(c);
             }
         }
@@ -383,7 +415,11 @@ pub(crate) mod tests {
         let face_x = c.x + r;
         let place = |gap: f64| {
             let mut scene = Scene::default();
-            scene.push_box("wall", [0.2, 0.01, 0.01], &Isometry3::from_parts(Translation3::new(face_x + gap + 0.1, c.y, c.z), Default::default()));
+            scene.push_box(
+                "wall",
+                [0.2, 0.01, 0.01],
+                &Isometry3::from_parts(Translation3::new(face_x + gap + 0.1, c.y, c.z), Default::default()),
+            );
             CollisionChecker::new(model.clone(), scene, None)
         };
         assert!(place(0.001).is_free(&q, false), "1 mm gap");
@@ -431,6 +467,10 @@ pub(crate) mod tests {
         assert!(found.contains(&("base_link".to_owned(), "shoulder_link".to_owned())) && found.len() > 3, "{found:?}");
         // Folding the elbow fully brings the forearm into the upper arm.
         let folded = [0.0, -1.57, 3.1, 0.0, 0.0, 0.0];
-        assert!(matches!(with.contact(&folded, false), Some(Contact::SelfCollision { .. })), "{:?}", with.contact(&folded, false));
+        assert!(
+            matches!(with.contact(&folded, false), Some(Contact::SelfCollision { .. })),
+            "{:?}",
+            with.contact(&folded, false)
+        );
     }
 }

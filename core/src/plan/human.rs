@@ -73,7 +73,13 @@ impl HumanObstacles {
     fn from_keyed(keyed: &mut [(u64, Vector)], resolution_m: f64, d_adm_m: f64) -> Self {
         keyed.sort_unstable_by_key(|&(k, _)| k);
         let half = resolution_m as f32 / 2.0;
-        let mut out = Self { half_cell_m: half, d_adm_m: d_adm_m as f32, mins: Vector::splat(f32::INFINITY), maxs: Vector::splat(f32::NEG_INFINITY), ..Self::default() };
+        let mut out = Self {
+            half_cell_m: half,
+            d_adm_m: d_adm_m as f32,
+            mins: Vector::splat(f32::INFINITY),
+            maxs: Vector::splat(f32::NEG_INFINITY),
+            ..Self::default()
+        };
         out.centres = keyed.iter().map(|&(_, c)| c).collect();
         let mut start = 0;
         while start < keyed.len() {
@@ -160,13 +166,19 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for _ in 0..50 {
             let cells: Vec<Point3<f64>> = (0..rng.random_range(1..300))
-                .map(|_| Point3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..2.0)))
+                .map(|_| {
+                    Point3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..2.0))
+                })
                 .collect();
             let h = HumanObstacles::from_centres(&cells, 0.05, 0.1);
             for _ in 0..200 {
-                let p = Point3::new(rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5), rng.random_range(-0.5..2.5));
+                let p =
+                    Point3::new(rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5), rng.random_range(-0.5..2.5));
                 let r = rng.random_range(0.01..0.2);
-                let nearest = cells.iter().map(|c| (c - p).map(|v| (v.abs() - 0.025).max(0.0)).norm()).fold(f64::INFINITY, f64::min);
+                let nearest = cells
+                    .iter()
+                    .map(|c| (c - p).map(|v| (v.abs() - 0.025).max(0.0)).norm())
+                    .fold(f64::INFINITY, f64::min);
                 match h.sphere_clearance(to_parry_point(&p), r as f32, 0.3) {
                     Err(_) => assert!(nearest < r + 0.1),
                     Ok(c) => assert!((f64::from(c) - (nearest - r - 0.1).min(0.3)).abs() < 1e-5, "{c} vs {nearest}"),

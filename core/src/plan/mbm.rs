@@ -65,7 +65,10 @@ pub fn load_problems(dir: &Path, model: &RobotModel, family: Option<&str>) -> Re
     if let Some(want) = family {
         if !families.iter().any(|(f, _)| f == want) {
             let known: Vec<&str> = families.iter().map(|(f, _)| f.as_str()).collect();
-            return Err(PlanError::Request { file: root.display().to_string(), message: format!("no family {want:?}; expected one of {}", known.join(", ")) });
+            return Err(PlanError::Request {
+                file: root.display().to_string(),
+                message: format!("no family {want:?}; expected one of {}", known.join(", ")),
+            });
         }
         families.retain(|(f, _)| f == want);
     }
@@ -97,17 +100,31 @@ pub fn load_request(path: &Path, model: &RobotModel) -> Result<(Vec<f64>, Vec<f6
     let r: Request = serde_norway::from_str(&text).map_err(|e| err(format!("not a motion-plan request: {e}")))?;
     let js = &r.start_state.joint_state;
     if js.name.len() != js.position.len() {
-        return Err(err(format!("start_state.joint_state: {} names but {} positions", js.name.len(), js.position.len())));
+        return Err(err(format!(
+            "start_state.joint_state: {} names but {} positions",
+            js.name.len(),
+            js.position.len()
+        )));
     }
-    let start_by_name: HashMap<&str, f64> = js.name.iter().map(String::as_str).zip(js.position.iter().copied()).collect();
+    let start_by_name: HashMap<&str, f64> =
+        js.name.iter().map(String::as_str).zip(js.position.iter().copied()).collect();
     let goal = r.goal_constraints.first().ok_or_else(|| err("goal_constraints is empty".into()))?;
-    let goal_by_name: HashMap<&str, f64> = goal.joint_constraints.iter().map(|c| (c.joint_name.as_str(), c.position)).collect();
+    let goal_by_name: HashMap<&str, f64> =
+        goal.joint_constraints.iter().map(|c| (c.joint_name.as_str(), c.position)).collect();
     let pick = |by_name: &HashMap<&str, f64>, field: &str| -> Result<Vec<f64>, PlanError> {
         model
             .joints
             .iter()
-            .map(|j| by_name.get(j.name.as_str()).copied().ok_or_else(|| err(format!("{field}: no value for joint {}", j.name))))
+            .map(|j| {
+                by_name
+                    .get(j.name.as_str())
+                    .copied()
+                    .ok_or_else(|| err(format!("{field}: no value for joint {}", j.name)))
+            })
             .collect()
     };
-    Ok((pick(&start_by_name, "start_state.joint_state")?, pick(&goal_by_name, "goal_constraints[0].joint_constraints")?))
+    Ok((
+        pick(&start_by_name, "start_state.joint_state")?,
+        pick(&goal_by_name, "goal_constraints[0].joint_constraints")?,
+    ))
 }

@@ -57,7 +57,15 @@ impl EdgeChecker {
     pub fn new(model: &RobotModel) -> Self {
         let rho = travel_bounds(model);
         let dof = model.dof();
-        Self { drift: vec![0.0; rho.len() * dof], dq: vec![0.0; dof], rho, scratch: vec![0.0; dof], rows: Vec::new(), lever_rows: Vec::new(), queue: VecDeque::new() }
+        Self {
+            drift: vec![0.0; rho.len() * dof],
+            dq: vec![0.0; dof],
+            rho,
+            scratch: vec![0.0; dof],
+            rows: Vec::new(),
+            lever_rows: Vec::new(),
+            queue: VecDeque::new(),
+        }
     }
 
     /// Upper bound on the travel of any sphere centre along the edge `a`-`b`, metres.
@@ -125,10 +133,18 @@ impl EdgeChecker {
     /// sub-interval of length `len` between them.
     fn covered(&self, len: f64, r0: usize, r1: usize, n: usize, dof: usize) -> bool {
         let (c0, c1) = (&self.rows[r0 * n..(r0 + 1) * n], &self.rows[r1 * n..(r1 + 1) * n]);
-        let (l0, l1) = (&self.lever_rows[r0 * n * dof..(r0 + 1) * n * dof], &self.lever_rows[r1 * n * dof..(r1 + 1) * n * dof]);
+        let (l0, l1) =
+            (&self.lever_rows[r0 * n * dof..(r0 + 1) * n * dof], &self.lever_rows[r1 * n * dof..(r1 + 1) * n * dof]);
         (0..n).all(|s| {
             let row = s * dof..(s + 1) * dof;
-            let travel: f64 = self.dq.iter().zip(&self.rho[s]).zip(l0[row.clone()].iter().zip(&l1[row.clone()])).zip(&self.drift[row]).map(|(((dq, rho), (d0, d1)), drift)| dq * rho.min(0.5 * (d0 + d1 + len * drift))).sum();
+            let travel: f64 = self
+                .dq
+                .iter()
+                .zip(&self.rho[s])
+                .zip(l0[row.clone()].iter().zip(&l1[row.clone()]))
+                .zip(&self.drift[row])
+                .map(|(((dq, rho), (d0, d1)), drift)| dq * rho.min(0.5 * (d0 + d1 + len * drift)))
+                .sum();
             travel * len <= f64::from(c0[s] + c1[s])
         })
     }
@@ -136,7 +152,14 @@ impl EdgeChecker {
     /// Plain sampling: whether every configuration of `a`-`b` at most `resolution_m` of sphere
     /// travel apart is free, `b` included. No certification; for re-checking a path
     /// independently of [`is_free`](Self::is_free).
-    pub fn samples_free(&mut self, checker: &mut CollisionChecker, a: &[f64], b: &[f64], dynamic: bool, resolution_m: f64) -> bool {
+    pub fn samples_free(
+        &mut self,
+        checker: &mut CollisionChecker,
+        a: &[f64],
+        b: &[f64],
+        dynamic: bool,
+        resolution_m: f64,
+    ) -> bool {
         let n = ((self.travel_m(a, b) / resolution_m).ceil() as usize).max(1);
         let mut q = std::mem::take(&mut self.scratch);
         let free = coarse_to_fine(n, |i| {
@@ -221,7 +244,8 @@ mod tests {
 
     #[test]
     fn the_travel_bound_holds_on_random_edges() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5/ur5_spherized.urdf");
+        let dir =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5/ur5_spherized.urdf");
         let urdf = crate::robot::load_urdf(&dir, &Default::default()).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for model in [UrModel::Ur10e.model(), UrModel::Ur3e.model(), urdf] {
@@ -260,11 +284,23 @@ mod tests {
         use nalgebra::{Isometry3, Translation3, UnitQuaternion};
         let mut scene = crate::plan::Scene::default();
         for k in 0..rng.random_range(1..6) {
-            let at = Translation3::new(rng.random_range(-1.2..1.2), rng.random_range(-1.2..1.2), rng.random_range(-0.3..1.5));
-            let rot = UnitQuaternion::from_euler_angles(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+            let at = Translation3::new(
+                rng.random_range(-1.2..1.2),
+                rng.random_range(-1.2..1.2),
+                rng.random_range(-0.3..1.5),
+            );
+            let rot = UnitQuaternion::from_euler_angles(
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-3.0..3.0),
+            );
             // Some plates only 2 mm thick, which coarse sampling steps over.
             let thin = if rng.random_bool(0.5) { 0.002 } else { rng.random_range(0.05..0.4) };
-            scene.push_box(format!("box{k}"), [rng.random_range(0.1..0.8), rng.random_range(0.1..0.8), thin], &Isometry3::from_parts(at, rot));
+            scene.push_box(
+                format!("box{k}"),
+                [rng.random_range(0.1..0.8), rng.random_range(0.1..0.8), thin],
+                &Isometry3::from_parts(at, rot),
+            );
         }
         scene
     }
@@ -307,7 +343,11 @@ mod tests {
             }));
             assert_eq!(order[0], n);
             if n >= 4 {
-                assert_eq!(order[1], 1 << (usize::BITS - 1 - (n - 1).leading_zeros()), "the midpoint stride comes next");
+                assert_eq!(
+                    order[1],
+                    1 << (usize::BITS - 1 - (n - 1).leading_zeros()),
+                    "the midpoint stride comes next"
+                );
             }
             assert!(!coarse_to_fine(n, |i| i != n), "stops at the first blocked step");
             assert!(seen[1..].iter().all(|&c| c == 1), "n = {n}: {seen:?}");

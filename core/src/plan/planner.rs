@@ -63,12 +63,28 @@ impl Planner {
         let outcome = self.rrt.plan(&self.config.rrt, &mut self.checker, &mut self.edges, start, goal, dynamic);
         let planning_us = began.elapsed().as_secs_f64() * 1e6;
         Ok(match outcome {
-            RrtOutcome::Failed { samples, timed_out } => Planned { path: None, raw_waypoints: 0, samples, timed_out, planning_us, simplify_us: 0.0 },
+            RrtOutcome::Failed { samples, timed_out } => {
+                Planned { path: None, raw_waypoints: 0, samples, timed_out, planning_us, simplify_us: 0.0 }
+            }
             RrtOutcome::Solved { path, samples } => {
                 let began = Instant::now();
                 let raw_waypoints = path.len();
-                let short = super::shortcut(&path, &mut self.checker, &mut self.edges, dynamic, self.config.shortcut_attempts, self.config.rrt.seed);
-                Planned { path: Some(short), raw_waypoints, samples, timed_out: false, planning_us, simplify_us: began.elapsed().as_secs_f64() * 1e6 }
+                let short = super::shortcut(
+                    &path,
+                    &mut self.checker,
+                    &mut self.edges,
+                    dynamic,
+                    self.config.shortcut_attempts,
+                    self.config.rrt.seed,
+                );
+                Planned {
+                    path: Some(short),
+                    raw_waypoints,
+                    samples,
+                    timed_out: false,
+                    planning_us,
+                    simplify_us: began.elapsed().as_secs_f64() * 1e6,
+                }
             }
         })
     }
@@ -76,7 +92,8 @@ impl Planner {
     /// Whether every edge of `path` is free when sampled at `resolution_m`, without
     /// certification: an independent re-check of a planned path.
     pub fn path_is_free(&mut self, path: &[Vec<f64>], resolution_m: f64, dynamic: bool) -> bool {
-        path.first().is_some_and(|q| self.checker.is_free(q, dynamic)) && path.windows(2).all(|w| self.edges.samples_free(&mut self.checker, &w[0], &w[1], dynamic, resolution_m))
+        path.first().is_some_and(|q| self.checker.is_free(q, dynamic))
+            && path.windows(2).all(|w| self.edges.samples_free(&mut self.checker, &w[0], &w[1], dynamic, resolution_m))
     }
 }
 
@@ -100,12 +117,29 @@ mod tests {
                 // Thin plates around the robot, none through its fixed base.
                 let (r, phi) = (rng.random_range(0.5..1.1), rng.random_range(-3.1..3.1f64));
                 let at = Translation3::new(r * phi.cos(), r * phi.sin(), rng.random_range(-0.2..1.2));
-                let rot = UnitQuaternion::from_euler_angles(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
-                scene.push_box(format!("b{k}"), [rng.random_range(0.05..0.5), rng.random_range(0.05..0.5), 0.01], &Isometry3::from_parts(at, rot));
+                let rot = UnitQuaternion::from_euler_angles(
+                    rng.random_range(-3.0..3.0),
+                    rng.random_range(-3.0..3.0),
+                    rng.random_range(-3.0..3.0),
+                );
+                scene.push_box(
+                    format!("b{k}"),
+                    [rng.random_range(0.05..0.5), rng.random_range(0.05..0.5), 0.01],
+                    &Isometry3::from_parts(at, rot),
+                );
             }
-            let mut planner = Planner::new(CollisionChecker::new(model.clone(), scene, None), PlannerConfig { rrt: RrtConfig { seed: case, max_samples: 3000, time_limit_s: 10.0, ..RrtConfig::default() }, ..PlannerConfig::default() });
+            let mut planner = Planner::new(
+                CollisionChecker::new(model.clone(), scene, None),
+                PlannerConfig {
+                    rrt: RrtConfig { seed: case, max_samples: 3000, time_limit_s: 10.0, ..RrtConfig::default() },
+                    ..PlannerConfig::default()
+                },
+            );
             let free_q = |rng: &mut rand_chacha::ChaCha8Rng, planner: &mut Planner| {
-                (0..10_000).map(|_| (0..6).map(|_| rng.random_range(-3.0..3.0)).collect::<Vec<f64>>()).find(|q| planner.checker.is_free(q, false)).expect("a free configuration")
+                (0..10_000)
+                    .map(|_| (0..6).map(|_| rng.random_range(-3.0..3.0)).collect::<Vec<f64>>())
+                    .find(|q| planner.checker.is_free(q, false))
+                    .expect("a free configuration")
             };
             let (a, b) = (free_q(&mut rng, &mut planner), free_q(&mut rng, &mut planner));
             let planned = planner.plan(&a, &b, false).unwrap();

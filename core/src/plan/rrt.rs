@@ -117,7 +117,15 @@ impl RrtConnect {
     /// Plans from `start` to `goal`, both within the joint limits and free (the caller checks:
     /// a colliding start or goal is a usage problem, not a planning failure). `dynamic` includes
     /// the human of the checker.
-    pub fn plan(&mut self, config: &RrtConfig, checker: &mut CollisionChecker, edges: &mut EdgeChecker, start: &[f64], goal: &[f64], dynamic: bool) -> RrtOutcome {
+    pub fn plan(
+        &mut self,
+        config: &RrtConfig,
+        checker: &mut CollisionChecker,
+        edges: &mut EdgeChecker,
+        start: &[f64],
+        goal: &[f64],
+        dynamic: bool,
+    ) -> RrtOutcome {
         let began = Instant::now();
         if edges.is_free(checker, start, goal, dynamic) {
             return RrtOutcome::Solved { path: vec![start.to_vec(), goal.to_vec()], samples: 0 };
@@ -152,7 +160,8 @@ impl RrtConnect {
             loop {
                 match step(other, at, &target, config.range, checker, edges, dynamic, &mut scratch) {
                     Grow::Reached(i) => {
-                        let (s_tree, s_node, g_tree, g_node) = if from_start { (&*grow, new, &*other, i) } else { (&*other, i, &*grow, new) };
+                        let (s_tree, s_node, g_tree, g_node) =
+                            if from_start { (&*grow, new, &*other, i) } else { (&*other, i, &*grow, new) };
                         let mut path = s_tree.branch(s_node);
                         let mut back = g_tree.branch(g_node);
                         back.reverse();
@@ -172,7 +181,16 @@ impl RrtConnect {
 
 /// Grows `tree` from node `from` towards `target` by at most `range`.
 #[allow(clippy::too_many_arguments)]
-fn step(tree: &mut Tree, from: usize, target: &[f64], range: f64, checker: &mut CollisionChecker, edges: &mut EdgeChecker, dynamic: bool, scratch: &mut [f64]) -> Grow {
+fn step(
+    tree: &mut Tree,
+    from: usize,
+    target: &[f64],
+    range: f64,
+    checker: &mut CollisionChecker,
+    edges: &mut EdgeChecker,
+    dynamic: bool,
+    scratch: &mut [f64],
+) -> Grow {
     let base = tree.node(from).to_vec();
     let d = distance(&base, target);
     let reached = d <= range;

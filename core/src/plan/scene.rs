@@ -137,7 +137,8 @@ impl Scene {
     /// Reads a MoveIt planning-scene YAML file.
     pub fn load(path: &Path) -> Result<Self, PlanError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| PlanError::Scene { file: file.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| PlanError::Scene { file: file.clone(), message: e.to_string() })?;
         Self::parse(&text, &file)
     }
 
@@ -147,21 +148,33 @@ impl Scene {
         let parsed: SceneFile = serde_norway::from_str(text).map_err(|e| err(format!("not a planning scene: {e}")))?;
         let mut scene = Scene::default();
         for (index, object) in parsed.world.map(|w| w.collision_objects).unwrap_or_default().into_iter().enumerate() {
-            let name = if object.id.is_empty() { format!("collision object {index}") } else { format!("object {:?}", object.id) };
+            let name = if object.id.is_empty() {
+                format!("collision object {index}")
+            } else {
+                format!("object {:?}", object.id)
+            };
             if !object.meshes.is_empty() || !object.planes.is_empty() {
                 return Err(err(format!("{name}: meshes and planes are not supported (box, cylinder, sphere)")));
             }
             if object.primitives.len() != object.primitive_poses.len() {
-                return Err(err(format!("{name}: {} primitives but {} primitive_poses", object.primitives.len(), object.primitive_poses.len())));
+                return Err(err(format!(
+                    "{name}: {} primitives but {} primitive_poses",
+                    object.primitives.len(),
+                    object.primitive_poses.len()
+                )));
             }
             let base = match &object.pose {
                 None => Isometry3::identity(),
-                Some(p) => p.isometry().ok_or_else(|| err(format!("{name}: pose: expected a finite position and a non-zero quaternion")))?,
+                Some(p) => p.isometry().ok_or_else(|| {
+                    err(format!("{name}: pose: expected a finite position and a non-zero quaternion"))
+                })?,
             };
             let several = object.primitives.len() > 1;
             for (k, (prim, pose)) in object.primitives.iter().zip(&object.primitive_poses).enumerate() {
                 let id = if several { format!("{}[{k}]", object.id) } else { object.id.clone() };
-                let local = pose.isometry().ok_or_else(|| err(format!("{name}: primitive_poses[{k}]: expected a finite position and a non-zero quaternion")))?;
+                let local = pose.isometry().ok_or_else(|| {
+                    err(format!("{name}: primitive_poses[{k}]: expected a finite position and a non-zero quaternion"))
+                })?;
                 let primitive = primitive(prim).map_err(|m| err(format!("{name}: primitives[{k}]: {m}")))?;
                 scene.push(id, primitive, &(base * local));
             }
@@ -172,7 +185,9 @@ impl Scene {
     /// Adds a primitive at `pose` (base frame). A cylinder's axis is the pose's z axis.
     pub fn push(&mut self, id: impl Into<String>, primitive: Primitive, pose: &Isometry3<f64>) {
         let pose = match primitive {
-            Primitive::Cylinder(_) => pose * UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+            Primitive::Cylinder(_) => {
+                pose * UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), std::f64::consts::FRAC_PI_2)
+            }
             _ => *pose,
         };
         let pose = to_parry_pose(&pose);
@@ -205,7 +220,13 @@ impl Scene {
     /// obstacles: its distance to the nearest, capped at `cap_m` (obstacles farther than that
     /// are not measured), or the first it penetrates. Touching (clearance 0) is not a
     /// collision.
-    pub fn sphere_clearance(&self, centre: Vector, radius_m: f32, cap_m: f32, candidates: &[u32]) -> Result<f32, usize> {
+    pub fn sphere_clearance(
+        &self,
+        centre: Vector,
+        radius_m: f32,
+        cap_m: f32,
+        candidates: &[u32],
+    ) -> Result<f32, usize> {
         let reach = radius_m + cap_m;
         let mut best = cap_m;
         for &i in candidates {
@@ -280,7 +301,9 @@ mod tests {
         .unwrap();
         assert_eq!(s.obstacles().len(), 3);
         let all = s.all();
-        let hit = |x: f32, y: f32, z: f32, r: f32| s.sphere_clearance(Vector::new(x, y, z), r, 0.0, &all).err().map(|i| s.obstacles[i].id.clone());
+        let hit = |x: f32, y: f32, z: f32, r: f32| {
+            s.sphere_clearance(Vector::new(x, y, z), r, 0.0, &all).err().map(|i| s.obstacles[i].id.clone())
+        };
         // Box face at x = 0.9: a sphere of 0.1 at x = 0.79 misses, at 0.81 hits.
         assert_eq!(hit(0.79, 0.0, 0.0, 0.1), None);
         assert_eq!(hit(0.81, 0.0, 0.0, 0.1).as_deref(), Some("b"));
@@ -318,10 +341,15 @@ mod tests {
     fn bad_scenes_name_the_file_and_the_object() {
         let e = scene("    - id: cone1\n      primitives: [{type: cone, dimensions: [1, 1]}]\n      primitive_poses: [{position: [0, 0, 0], orientation: [0, 0, 0, 1]}]\n").unwrap_err();
         let m = e.to_string();
-        assert!(m.contains("test.yaml") && m.contains("\"cone1\"") && m.contains("unknown primitive type \"cone\""), "{m}");
+        assert!(
+            m.contains("test.yaml") && m.contains("\"cone1\"") && m.contains("unknown primitive type \"cone\""),
+            "{m}"
+        );
         let e = scene("    - id: b\n      primitives: [{type: box, dimensions: [1, 1]}]\n      primitive_poses: [{position: [0, 0, 0], orientation: [0, 0, 0, 1]}]\n").unwrap_err();
         assert!(e.to_string().contains("needs 3 dimensions"), "{e}");
-        let e = scene("    - id: b\n      primitives: [{type: box, dimensions: [1, 1, 1]}]\n      primitive_poses: []\n").unwrap_err();
+        let e =
+            scene("    - id: b\n      primitives: [{type: box, dimensions: [1, 1, 1]}]\n      primitive_poses: []\n")
+                .unwrap_err();
         assert!(e.to_string().contains("1 primitives but 0 primitive_poses"), "{e}");
         let e = scene("    - id: b\n      primitives: [{type: box, dimensions: [1, 1, 1]}]\n      primitive_poses: [{position: [0, 0, 0], orientation: [0, 0, 0, 0]}]\n").unwrap_err();
         assert!(e.to_string().contains("non-zero quaternion"), "{e}");

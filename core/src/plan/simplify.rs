@@ -11,7 +11,14 @@ use super::{CollisionChecker, EdgeChecker};
 /// farthest later one it sees directly, then `attempts` random shortcuts between two points
 /// anywhere on the path (seeded by `seed`) replace what lies between them when the straight
 /// edge is free and shorter, and a last pass drops waypoints again.
-pub fn shortcut(path: &[Vec<f64>], checker: &mut CollisionChecker, edges: &mut EdgeChecker, dynamic: bool, attempts: usize, seed: u64) -> Vec<Vec<f64>> {
+pub fn shortcut(
+    path: &[Vec<f64>],
+    checker: &mut CollisionChecker,
+    edges: &mut EdgeChecker,
+    dynamic: bool,
+    attempts: usize,
+    seed: u64,
+) -> Vec<Vec<f64>> {
     let mut path = reduce(path.to_vec(), checker, edges, dynamic);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for _ in 0..attempts {
@@ -29,7 +36,9 @@ pub fn shortcut(path: &[Vec<f64>], checker: &mut CollisionChecker, edges: &mut E
         let (ti, tj): (f64, f64) = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
         let a = lerp(&path[i], &path[i + 1], ti);
         let b = lerp(&path[j], &path[j + 1], tj);
-        let old: f64 = distance(&a, &path[i + 1]) + path[i + 1..=j].windows(2).map(|w| distance(&w[0], &w[1])).sum::<f64>() + distance(&path[j], &b);
+        let old: f64 = distance(&a, &path[i + 1])
+            + path[i + 1..=j].windows(2).map(|w| distance(&w[0], &w[1])).sum::<f64>()
+            + distance(&path[j], &b);
         if distance(&a, &b) >= old - 1e-9 || !edges.is_free(checker, &a, &b, dynamic) {
             continue;
         }
@@ -44,7 +53,12 @@ pub fn shortcut(path: &[Vec<f64>], checker: &mut CollisionChecker, edges: &mut E
 }
 
 /// Greedy: from each kept waypoint, the farthest later waypoint joined by a free edge.
-fn reduce(path: Vec<Vec<f64>>, checker: &mut CollisionChecker, edges: &mut EdgeChecker, dynamic: bool) -> Vec<Vec<f64>> {
+fn reduce(
+    path: Vec<Vec<f64>>,
+    checker: &mut CollisionChecker,
+    edges: &mut EdgeChecker,
+    dynamic: bool,
+) -> Vec<Vec<f64>> {
     if path.len() < 3 {
         return path;
     }

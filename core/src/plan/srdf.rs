@@ -16,7 +16,8 @@ pub struct AllowedPairs {
 impl AllowedPairs {
     pub fn load(path: &Path) -> Result<Self, PlanError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| PlanError::Srdf { file: file.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| PlanError::Srdf { file: file.clone(), message: e.to_string() })?;
         Self::parse(&text, &file)
     }
 
@@ -27,7 +28,9 @@ impl AllowedPairs {
         let mut out = Self::default();
         for node in doc.descendants().filter(|n| n.has_tag_name("disable_collisions")) {
             let line = doc.text_pos_at(node.range().start).row;
-            let attr = |name: &str| node.attribute(name).ok_or_else(|| err(format!("line {line}: disable_collisions without {name}")));
+            let attr = |name: &str| {
+                node.attribute(name).ok_or_else(|| err(format!("line {line}: disable_collisions without {name}")))
+            };
             out.insert(attr("link1")?, attr("link2")?);
         }
         Ok(out)
@@ -60,7 +63,11 @@ mod tests {
 
     #[test]
     fn pairs_are_unordered_and_errors_name_the_line() {
-        let p = AllowedPairs::parse(r#"<robot><disable_collisions link1="a" link2="b" reason="Adjacent"/></robot>"#, "r.srdf").unwrap();
+        let p = AllowedPairs::parse(
+            r#"<robot><disable_collisions link1="a" link2="b" reason="Adjacent"/></robot>"#,
+            "r.srdf",
+        )
+        .unwrap();
         assert!(p.contains("b", "a") && p.contains("a", "b") && !p.contains("a", "c"));
         let e = AllowedPairs::parse("<robot>\n<disable_collisions link1=\"a\"/></robot>", "r.srdf").unwrap_err();
         assert_eq!(e.to_string(), "r.srdf: line 2: disable_collisions without link2");
@@ -69,7 +76,9 @@ mod tests {
 
     #[test]
     fn the_benchmark_srdf_loads() {
-        let p = AllowedPairs::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5/ur5.srdf")).unwrap();
+        let p =
+            AllowedPairs::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5/ur5.srdf"))
+                .unwrap();
         assert!(p.contains("shoulder_link", "upper_arm_link"));
         assert!(p.len() > 20);
     }

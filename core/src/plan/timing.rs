@@ -61,7 +61,12 @@ mod tests {
     #[test]
     fn limits_hold_and_the_path_is_followed() {
         let model = UrModel::Ur10e.model();
-        let path = vec![vec![0.0; 6], vec![1.0, -0.5, 0.3, 0.0, 0.2, -2.0], vec![1.0, -0.5, 0.3, 0.0, 0.2, -2.0], vec![-0.5, 0.5, 0.0, 1.0, 0.0, 0.0]];
+        let path = vec![
+            vec![0.0; 6],
+            vec![1.0, -0.5, 0.3, 0.0, 0.2, -2.0],
+            vec![1.0, -0.5, 0.3, 0.0, 0.2, -2.0],
+            vec![-0.5, 0.5, 0.0, 1.0, 0.0, 0.0],
+        ];
         let traj = time_parametrize(&model, &path).unwrap();
         let knots = rest_knots(&model, &path, 0.0);
         assert_eq!(knots.len(), 3, "the repeated waypoint is merged");

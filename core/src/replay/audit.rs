@@ -7,7 +7,9 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use crate::bag::msg::{JointState, PointCloud2, SafetyStateMsg, VoxelGridMsg};
 use crate::bag::{Bag, Filter, Problem, RawMessage, check_schema, decode};
 use crate::robot::{Kinematics, RobotModel};
-use crate::safety::{Capsule, Cell, GridGeometry, RobotSide, SafetyConfig, SafetyMonitor, SafetyState, VoxelGrid, fuse};
+use crate::safety::{
+    Capsule, Cell, GridGeometry, RobotSide, SafetyConfig, SafetyMonitor, SafetyState, VoxelGrid, fuse,
+};
 
 /// Where the robot side of the distance comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -91,39 +93,59 @@ fn stamp_ns(stamp: i64, m: &RawMessage) -> i64 {
 }
 
 fn grid_of(msg: VoxelGridMsg, m: &RawMessage) -> Result<VoxelGrid, String> {
-    let geometry = GridGeometry { origin_m: Point3::new(msg.origin.x, msg.origin.y, msg.origin.z), resolution_m: f64::from(msg.resolution), size: msg.size };
-    VoxelGrid::new(stamp_ns(msg.header.stamp.to_ns(), m), msg.header.frame_id, geometry, msg.cells).map_err(|e| format!("topic {}: map at {} ns: {e}", m.channel.topic, m.log_time_ns))
+    let geometry = GridGeometry {
+        origin_m: Point3::new(msg.origin.x, msg.origin.y, msg.origin.z),
+        resolution_m: f64::from(msg.resolution),
+        size: msg.size,
+    };
+    VoxelGrid::new(stamp_ns(msg.header.stamp.to_ns(), m), msg.header.frame_id, geometry, msg.cells)
+        .map_err(|e| format!("topic {}: map at {} ns: {e}", m.channel.topic, m.log_time_ns))
 }
 
 /// The grid of a `/rs4/points` cloud: float32 `x`, `y`, `z` and uint8 `label` (and
 /// optionally uint8 `state`, else occupied) per cell centre, the codes of VoxelGrid.
 fn grid_of_points(msg: PointCloud2, m: &RawMessage) -> Result<VoxelGrid, String> {
     let what = |e: String| format!("topic {}: cloud at {} ns: {e}", m.channel.topic, m.log_time_ns);
-    let field = |name: &str, datatype: u8| msg.fields.iter().find(|f| f.name == name && f.datatype == datatype).map(|f| f.offset as usize);
-    let (Some(x), Some(y), Some(z), Some(label)) = (field("x", 7), field("y", 7), field("z", 7), field("label", 2)) else {
+    let field = |name: &str, datatype: u8| {
+        msg.fields.iter().find(|f| f.name == name && f.datatype == datatype).map(|f| f.offset as usize)
+    };
+    let (Some(x), Some(y), Some(z), Some(label)) = (field("x", 7), field("y", 7), field("z", 7), field("label", 2))
+    else {
         return Err(what("needs float32 fields x, y, z and a uint8 field label".into()));
     };
     let state = field("state", 2);
     let step = msg.point_step as usize;
     let n = (msg.width as usize).saturating_mul(msg.height as usize);
-    if step == 0 || msg.is_bigendian || n.saturating_mul(step) > msg.data.len() || [x, y, z].iter().any(|&o| o + 4 > step) || label >= step || state.is_some_and(|s| s >= step) {
-        return Err(what(format!("{n} points of {step} bytes do not fit its {} bytes of little-endian data", msg.data.len())));
+    if step == 0
+        || msg.is_bigendian
+        || n.saturating_mul(step) > msg.data.len()
+        || [x, y, z].iter().any(|&o| o + 4 > step)
+        || label >= step
+        || state.is_some_and(|s| s >= step)
+    {
+        return Err(what(format!(
+            "{n} points of {step} bytes do not fit its {} bytes of little-endian data",
+            msg.data.len()
+        )));
     }
     if n == 0 {
         // Nothing occupied anywhere: a map with no human (as an all-free grid would be).
         let g = GridGeometry { origin_m: Point3::origin(), resolution_m: 0.05, size: [1, 1, 1] };
-        return VoxelGrid::filled(stamp_ns(msg.header.stamp.to_ns(), m), msg.header.frame_id, g, Cell::FREE).map_err(|e| what(e.to_string()));
+        return VoxelGrid::filled(stamp_ns(msg.header.stamp.to_ns(), m), msg.header.frame_id, g, Cell::FREE)
+            .map_err(|e| what(e.to_string()));
     }
     let f32_at = |p: &[u8], o: usize| f64::from(f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]));
     let mut cells = Vec::with_capacity(n);
     for p in msg.data.chunks_exact(step).take(n) {
         let byte = state.map_or(1, |s| p[s]) | (p[label] << 2);
-        let cell = Cell::from_byte(byte).ok_or_else(|| what(format!("state/label byte {byte:#04x} is not a VoxelGrid cell code")))?;
+        let cell = Cell::from_byte(byte)
+            .ok_or_else(|| what(format!("state/label byte {byte:#04x} is not a VoxelGrid cell code")))?;
         // float32 centres: round to the micrometre so that the lattice is found.
         let c = [f32_at(p, x), f32_at(p, y), f32_at(p, z)].map(|v| (v * 1e6).round() / 1e6);
         cells.push((Point3::new(c[0], c[1], c[2]), cell));
     }
-    VoxelGrid::from_cell_centres(stamp_ns(msg.header.stamp.to_ns(), m), msg.header.frame_id, &cells, 0.05, 64_000_000).map_err(|e| what(e.to_string()))
+    VoxelGrid::from_cell_centres(stamp_ns(msg.header.stamp.to_ns(), m), msg.header.frame_id, &cells, 0.05, 64_000_000)
+        .map_err(|e| what(e.to_string()))
 }
 
 /// Runs the audit over the whole log, calling `row` for every joint state in time order.
@@ -140,7 +162,9 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
     } else if topics.contains(POINTS) {
         POINTS.to_owned()
     } else {
-        return Err(format!("no {FUSED} (nor /rs4/sensor_<k>/voxels to fuse, nor {POINTS}) in the log: the audit needs the voxel maps"));
+        return Err(format!(
+            "no {FUSED} (nor /rs4/sensor_<k>/voxels to fuse, nor {POINTS}) in the log: the audit needs the voxel maps"
+        ));
     };
     if !topics.contains(JOINTS) {
         return Err(format!("no {JOINTS} in the log: the audit needs the recorded robot"));
@@ -176,7 +200,11 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
         if !checked.contains(topic) {
             checked.insert(topic.to_owned());
             if let Some(p) = check_schema(&m.channel) {
-                problems.push(Problem { file: bag.files[m.file].display().to_string(), what: format!("{p}; its messages are skipped"), lost: 0 });
+                problems.push(Problem {
+                    file: bag.files[m.file].display().to_string(),
+                    what: format!("{p}; its messages are skipped"),
+                    lost: 0,
+                });
                 bad_channels.insert(topic.to_owned());
             }
         }
@@ -194,7 +222,18 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
             };
             let map = joint_map.get_or_insert_with(|| map_joints(model, &js.name));
             let (Some(q), Some(qd)) = (pick(&js.position, map), pick(&js.velocity, map)) else {
-                problems.push(Problem { file: file(), what: format!("{JOINTS} at {} ns: expected positions and velocities of {} joints ({}), got {} and {}", m.log_time_ns, model.dof(), model.joint_names().collect::<Vec<_>>().join(", "), js.position.len(), js.velocity.len()), lost: 1 });
+                problems.push(Problem {
+                    file: file(),
+                    what: format!(
+                        "{JOINTS} at {} ns: expected positions and velocities of {} joints ({}), got {} and {}",
+                        m.log_time_ns,
+                        model.dof(),
+                        model.joint_names().collect::<Vec<_>>().join(", "),
+                        js.position.len(),
+                        js.velocity.len()
+                    ),
+                    lost: 1,
+                });
                 continue;
             };
             joint_states += 1;
@@ -219,7 +258,14 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
                     })
                     .fold(0.0, f64::max)
             };
-            let r = AuditRow { t_s: t as f64 * 1e-9, distance_m: state.distance_m, v_max_mps: state.v_max_mps, v_rh_mps: v_rh, margin_mps: state.v_max_mps - v_rh, stop: state.stop };
+            let r = AuditRow {
+                t_s: t as f64 * 1e-9,
+                distance_m: state.distance_m,
+                v_max_mps: state.v_max_mps,
+                v_rh_mps: v_rh,
+                margin_mps: state.v_max_mps - v_rh,
+                stop: state.stop,
+            };
             if let Some(p) = prev_row.take() {
                 last_dt = (r.t_s - p.t_s).max(0.0);
                 summary.account(&p, last_dt);
@@ -243,7 +289,11 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
             }
             r.stop_disagreements += u64::from(s.stop != ours.stop);
         } else {
-            let decoded = if topic == POINTS { decode::<PointCloud2>(&m).and_then(|p| grid_of_points(p, &m)) } else { decode::<VoxelGridMsg>(&m).and_then(|g| grid_of(g, &m)) };
+            let decoded = if topic == POINTS {
+                decode::<PointCloud2>(&m).and_then(|p| grid_of_points(p, &m))
+            } else {
+                decode::<VoxelGridMsg>(&m).and_then(|g| grid_of(g, &m))
+            };
             let grid = match decoded {
                 Ok(g) => g,
                 Err(e) => {
@@ -254,7 +304,9 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
             };
             let grid = if use_sensors {
                 // A new stamp closes the previous set of sensor maps: fuse it.
-                let closes = pending_sensors.first().is_some_and(|g| (grid.stamp_ns() - g.stamp_ns()).abs() > config.fusion_tolerance_ns);
+                let closes = pending_sensors
+                    .first()
+                    .is_some_and(|g| (grid.stamp_ns() - g.stamp_ns()).abs() > config.fusion_tolerance_ns);
                 let ready = if closes { Some(std::mem::take(&mut pending_sensors)) } else { None };
                 pending_sensors.push(grid);
                 match ready {
@@ -262,7 +314,14 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
                         Ok(g) => g,
                         Err(e) => {
                             monitor.observe_malformed(set[0].stamp_ns(), e.to_string());
-                            problems.push(Problem { file: file(), what: format!("sensor maps at {} ns not fused: {e}; counted as a stop", set[0].stamp_ns()), lost: set.len() as u64 });
+                            problems.push(Problem {
+                                file: file(),
+                                what: format!(
+                                    "sensor maps at {} ns not fused: {e}; counted as a stop",
+                                    set[0].stamp_ns()
+                                ),
+                                lost: set.len() as u64,
+                            });
                             continue;
                         }
                     },
@@ -308,7 +367,13 @@ struct Summary {
 
 impl Default for Summary {
     fn default() -> Self {
-        Self { min_distance: f64::INFINITY, min_margin: f64::INFINITY, violations: Violations::default(), stop_s: 0.0, stale: 0 }
+        Self {
+            min_distance: f64::INFINITY,
+            min_margin: f64::INFINITY,
+            violations: Violations::default(),
+            stop_s: 0.0,
+            stale: 0,
+        }
     }
 }
 
@@ -327,14 +392,26 @@ impl Summary {
     }
 }
 
-fn observe(monitor: &mut SafetyMonitor, grid: &VoxelGrid, config: &AuditConfig, model: &RobotModel, kin: &mut Kinematics, q: Option<&[f64]>, capsules: &mut Vec<Capsule>) -> SafetyState {
+fn observe(
+    monitor: &mut SafetyMonitor,
+    grid: &VoxelGrid,
+    config: &AuditConfig,
+    model: &RobotModel,
+    kin: &mut Kinematics,
+    q: Option<&[f64]>,
+    capsules: &mut Vec<Capsule>,
+) -> SafetyState {
     match config.geometry {
         RobotGeometry::Cells => monitor.observe(grid, RobotSide::Cells),
         RobotGeometry::Model => {
             capsules.clear();
             if let Some(q) = q {
                 kin.update(model, q);
-                capsules.extend(model.spheres().map(|(link, s)| Capsule::sphere(config.base_in_cell * (kin.pose(link) * s.centre_m), s.radius_m)));
+                capsules.extend(
+                    model.spheres().map(|(link, s)| {
+                        Capsule::sphere(config.base_in_cell * (kin.pose(link) * s.centre_m), s.radius_m)
+                    }),
+                );
             }
             // No joint state yet: no robot to measure from, which the monitor turns into a stop.
             monitor.observe(grid, RobotSide::Geometry(capsules))

@@ -61,7 +61,8 @@ const Q0: [f64; 6] = [0.0, -1.3, 1.2, -1.4, -1.57, 0.0];
 /// The arm's configuration and joint speeds at `t` s: a slow wave of every joint.
 pub fn arm_at(config: &SynthConfig, dof: usize, t: f64) -> (Vec<f64>, Vec<f64>) {
     let w = 2.0 * std::f64::consts::PI / 6.0;
-    let q = (0..dof).map(|j| Q0.get(j).copied().unwrap_or(0.0) + config.amplitude_rad * (w * t + j as f64).sin()).collect();
+    let q =
+        (0..dof).map(|j| Q0.get(j).copied().unwrap_or(0.0) + config.amplitude_rad * (w * t + j as f64).sin()).collect();
     let qd = (0..dof).map(|j| config.amplitude_rad * w * (w * t + j as f64).cos()).collect();
     (q, qd)
 }
@@ -76,7 +77,8 @@ pub fn human_x_at(config: &SynthConfig, t: f64) -> f64 {
 /// Writes a synthetic session to `path`.
 pub fn write_session(path: &Path, model: &RobotModel, config: &SynthConfig) -> Result<SynthReport, BagError> {
     let mut w = BagWriter::create(path, WriteSettings::default())?;
-    let geometry = GridGeometry { origin_m: Point3::from(config.origin_m), resolution_m: config.resolution_m, size: config.size };
+    let geometry =
+        GridGeometry { origin_m: Point3::from(config.origin_m), resolution_m: config.resolution_m, size: config.size };
     let base = Isometry3::translation(config.base_m[0], config.base_m[1], config.base_m[2]);
     let mut kin = Kinematics::new(model);
     let names: Vec<String> = model.joint_names().map(str::to_owned).collect();
@@ -91,7 +93,8 @@ pub fn write_session(path: &Path, model: &RobotModel, config: &SynthConfig) -> R
         let t_ns = (t * 1e9).round() as i64;
         let (q, qd) = arm_at(config, model.dof(), t);
         if k % map_every == 0 {
-            let mut grid = VoxelGrid::filled(t_ns, "cell", geometry, Cell::FREE).map_err(|e| BagError::Write { path: path.display().to_string(), message: e.to_string() })?;
+            let mut grid = VoxelGrid::filled(t_ns, "cell", geometry, Cell::FREE)
+                .map_err(|e| BagError::Write { path: path.display().to_string(), message: e.to_string() })?;
             // The floor.
             grid.fill_box(&Point3::new(-10.0, -10.0, -1.0), &Point3::new(10.0, 10.0, 0.05), static_cell);
             let hx = config.base_m[0] + human_x_at(config, t);
@@ -122,7 +125,13 @@ pub fn write_session(path: &Path, model: &RobotModel, config: &SynthConfig) -> R
             w.write("/rs4/voxels", t_ns as u64, &msg)?;
             maps += 1;
         }
-        let js = JointState { header: Header { stamp: Time::from_ns(t_ns), frame_id: String::new() }, name: names.clone(), position: q, velocity: qd, effort: Vec::new() };
+        let js = JointState {
+            header: Header { stamp: Time::from_ns(t_ns), frame_id: String::new() },
+            name: names.clone(),
+            position: q,
+            velocity: qd,
+            effort: Vec::new(),
+        };
         w.write("/joint_states", t_ns as u64, &js)?;
         joints += 1;
     }

@@ -66,8 +66,14 @@ impl Kinematics {
                     self.joint_origin[j] = Point3::from(at_joint.translation.vector);
                     self.joint_axis[j] = at_joint.rotation * joint.axis.into_inner();
                     let moved = match joint.kind {
-                        JointKind::Revolute => Isometry3::from_parts(at_joint.translation, at_joint.rotation * UnitQuaternion::from_axis_angle(&joint.axis, q[j])),
-                        JointKind::Prismatic => Isometry3::from_parts(Translation3::from(at_joint.translation.vector + self.joint_axis[j] * q[j]), at_joint.rotation),
+                        JointKind::Revolute => Isometry3::from_parts(
+                            at_joint.translation,
+                            at_joint.rotation * UnitQuaternion::from_axis_angle(&joint.axis, q[j]),
+                        ),
+                        JointKind::Prismatic => Isometry3::from_parts(
+                            Translation3::from(at_joint.translation.vector + self.joint_axis[j] * q[j]),
+                            at_joint.rotation,
+                        ),
                     };
                     post.map_or(moved, |post| moved * post)
                 }
@@ -102,7 +108,15 @@ impl Kinematics {
     /// `n_cross_axis[j] = n x axis_j` from [`directed_axes`](Self::directed_axes).
     /// Since `n . (z x r) = r . (n x z)`, one dot product per joint.
     #[inline]
-    pub fn directed_row(&self, model: &RobotModel, link: usize, p_m: &Point3<f64>, n: &Vector3<f64>, n_cross_axis: &[Vector3<f64>], out: &mut [f64]) {
+    pub fn directed_row(
+        &self,
+        model: &RobotModel,
+        link: usize,
+        p_m: &Point3<f64>,
+        n: &Vector3<f64>,
+        n_cross_axis: &[Vector3<f64>],
+        out: &mut [f64],
+    ) {
         let moved = model.moved_by(link);
         for (j, o) in out.iter_mut().enumerate() {
             *o = if j >= moved {
@@ -169,7 +183,12 @@ mod tests {
                         assert!((fd - jac[j]).norm() < 1e-7, "{} link {link} joint {j}: {fd} vs {}", ur.name(), jac[j]);
                     }
                     // The directed row is n^T J.
-                    let n = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+                    let n = Vector3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    )
+                    .normalize();
                     let mut nz = vec![Vector3::zeros(); m.dof()];
                     let mut row = vec![0.0; m.dof()];
                     k.directed_axes(&n, &mut nz);

@@ -13,7 +13,7 @@ mod urdf;
 
 pub use error::RobotError;
 pub use kinematics::Kinematics;
-pub use model::{Joint, JointKind, JointLimits, Link, RobotModel, Sphere, DEFAULT_ACCELERATION_RADPS2};
+pub use model::{DEFAULT_ACCELERATION_RADPS2, Joint, JointKind, JointLimits, Link, RobotModel, Sphere};
 pub use sim::{SimConfig, SimulatedArm};
 pub use ur::UrModel;
 pub use urdf::{UrdfOptions, load_urdf, parse_urdf};

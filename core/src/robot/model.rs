@@ -72,7 +72,13 @@ pub struct RobotModel {
 
 impl RobotModel {
     /// Assembles a model and derives which joints move which link.
-    pub(super) fn new(name: String, links: Vec<Link>, joints: Vec<Joint>, tip: usize, approximations: Vec<String>) -> Self {
+    pub(super) fn new(
+        name: String,
+        links: Vec<Link>,
+        joints: Vec<Joint>,
+        tip: usize,
+        approximations: Vec<String>,
+    ) -> Self {
         let mut moved_by = vec![0usize; links.len()];
         for (i, l) in links.iter().enumerate() {
             let from_parent = l.parent.map_or(0, |p| moved_by[p]);
@@ -109,7 +115,12 @@ impl RobotModel {
         }
         for (j, &v) in self.joints.iter().zip(q) {
             if !(v >= j.limits.lower && v <= j.limits.upper) {
-                return Err(RobotError::OutOfLimits { name: j.name.clone(), value: v, lower: j.limits.lower, upper: j.limits.upper });
+                return Err(RobotError::OutOfLimits {
+                    name: j.name.clone(),
+                    value: v,
+                    lower: j.limits.lower,
+                    upper: j.limits.upper,
+                });
             }
         }
         Ok(())
@@ -120,7 +131,6 @@ impl RobotModel {
     pub fn spheres(&self) -> impl Iterator<Item = (usize, &Sphere)> {
         self.links.iter().enumerate().flat_map(|(i, l)| l.spheres.iter().map(move |s| (i, s)))
     }
-
 }
 
 /// Spheres that cover the capsule of radius `cover_m` around the segment `a`-`b`: centres

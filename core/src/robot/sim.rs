@@ -37,7 +37,11 @@ impl SimulatedArm {
             config,
             q: q0.to_vec(),
             q_dot: vec![0.0; q0.len()],
-            limits: model.joints.iter().map(|j| (j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.acceleration)).collect(),
+            limits: model
+                .joints
+                .iter()
+                .map(|j| (j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.acceleration))
+                .collect(),
             time_s: 0.0,
         }
     }

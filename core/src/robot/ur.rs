@@ -29,13 +29,51 @@ struct Table {
     cover_m: [f64; 4],
 }
 
-const UR3E: Table = Table { d1: 0.15185, a2: -0.24355, a3: -0.2132, d4: 0.13105, d5: 0.08535, d6: 0.0921, speed_degps: [180.0, 180.0, 180.0, 360.0, 360.0, 360.0], cover_m: [0.065, 0.055, 0.05, 0.045] };
-const UR5E: Table = Table { d1: 0.1625, a2: -0.425, a3: -0.3922, d4: 0.1333, d5: 0.0997, d6: 0.0996, speed_degps: [180.0; 6], cover_m: [0.08, 0.065, 0.055, 0.05] };
-const UR10E: Table = Table { d1: 0.1807, a2: -0.6127, a3: -0.57155, d4: 0.17415, d5: 0.11985, d6: 0.11655, speed_degps: [120.0, 120.0, 180.0, 180.0, 180.0, 180.0], cover_m: [0.1, 0.08, 0.065, 0.06] };
-const UR16E: Table = Table { d1: 0.1807, a2: -0.4784, a3: -0.36, d4: 0.17415, d5: 0.11985, d6: 0.11655, speed_degps: [120.0, 120.0, 180.0, 180.0, 180.0, 180.0], cover_m: [0.1, 0.085, 0.07, 0.06] };
+const UR3E: Table = Table {
+    d1: 0.15185,
+    a2: -0.24355,
+    a3: -0.2132,
+    d4: 0.13105,
+    d5: 0.08535,
+    d6: 0.0921,
+    speed_degps: [180.0, 180.0, 180.0, 360.0, 360.0, 360.0],
+    cover_m: [0.065, 0.055, 0.05, 0.045],
+};
+const UR5E: Table = Table {
+    d1: 0.1625,
+    a2: -0.425,
+    a3: -0.3922,
+    d4: 0.1333,
+    d5: 0.0997,
+    d6: 0.0996,
+    speed_degps: [180.0; 6],
+    cover_m: [0.08, 0.065, 0.055, 0.05],
+};
+const UR10E: Table = Table {
+    d1: 0.1807,
+    a2: -0.6127,
+    a3: -0.57155,
+    d4: 0.17415,
+    d5: 0.11985,
+    d6: 0.11655,
+    speed_degps: [120.0, 120.0, 180.0, 180.0, 180.0, 180.0],
+    cover_m: [0.1, 0.08, 0.065, 0.06],
+};
+const UR16E: Table = Table {
+    d1: 0.1807,
+    a2: -0.4784,
+    a3: -0.36,
+    d4: 0.17415,
+    d5: 0.11985,
+    d6: 0.11655,
+    speed_degps: [120.0, 120.0, 180.0, 180.0, 180.0, 180.0],
+    cover_m: [0.1, 0.085, 0.07, 0.06],
+};
 
-const LINK_NAMES: [&str; 7] = ["base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"];
-const JOINT_NAMES: [&str; 6] = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"];
+const LINK_NAMES: [&str; 7] =
+    ["base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"];
+const JOINT_NAMES: [&str; 6] =
+    ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"];
 
 impl UrModel {
     pub fn from_name(name: &str) -> Option<Self> {
@@ -95,7 +133,10 @@ impl UrModel {
         }];
         let mut joints = Vec::new();
         for (i, &(d, a, alpha)) in dh.iter().enumerate() {
-            let post = Isometry3::from_parts(Translation3::new(a, 0.0, d), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), alpha));
+            let post = Isometry3::from_parts(
+                Translation3::new(a, 0.0, d),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), alpha),
+            );
             // The previous frame's origin, seen from this frame: constant, since the joint
             // rotates about an axis through it.
             let previous = post.inverse() * Point3::origin();

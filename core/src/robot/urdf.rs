@@ -37,14 +37,20 @@ pub struct UrdfOptions {
 
 impl Default for UrdfOptions {
     fn default() -> Self {
-        Self { tip: None, acceleration: DEFAULT_ACCELERATION_RADPS2, default_velocity: std::f64::consts::PI, mesh_cover_m: 0.06 }
+        Self {
+            tip: None,
+            acceleration: DEFAULT_ACCELERATION_RADPS2,
+            default_velocity: std::f64::consts::PI,
+            mesh_cover_m: 0.06,
+        }
     }
 }
 
 /// Loads a URDF file.
 pub fn load_urdf(path: &Path, options: &UrdfOptions) -> Result<RobotModel, RobotError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| RobotError::Urdf { file: file.clone(), message: format!("cannot read: {e}") })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| RobotError::Urdf { file: file.clone(), message: format!("cannot read: {e}") })?;
     parse_urdf(&text, &file, options)
 }
 
@@ -63,8 +69,12 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
     let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
     let mut children: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
     for (ji, j) in robot.joints.iter().enumerate() {
-        let p = *index.get(j.parent.link.as_str()).ok_or_else(|| err(format!("joint {:?}: parent link {:?} is not defined", j.name, j.parent.link)))?;
-        let c = *index.get(j.child.link.as_str()).ok_or_else(|| err(format!("joint {:?}: child link {:?} is not defined", j.name, j.child.link)))?;
+        let p = *index
+            .get(j.parent.link.as_str())
+            .ok_or_else(|| err(format!("joint {:?}: parent link {:?} is not defined", j.name, j.parent.link)))?;
+        let c = *index
+            .get(j.child.link.as_str())
+            .ok_or_else(|| err(format!("joint {:?}: child link {:?} is not defined", j.name, j.child.link)))?;
         if let Some(other) = parent_joint[c] {
             return Err(err(format!(
                 "link {:?} is the child of joints {:?} and {:?}: the URDF is not a tree (a loop)",
@@ -73,7 +83,10 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
         }
         use urdf_rs::JointType as T;
         if matches!(j.joint_type, T::Floating | T::Planar | T::Spherical) {
-            return Err(err(format!("joint {:?}: type {:?} is not supported (revolute, continuous, prismatic or fixed)", j.name, j.joint_type)));
+            return Err(err(format!(
+                "joint {:?}: type {:?} is not supported (revolute, continuous, prismatic or fixed)",
+                j.name, j.joint_type
+            )));
         }
         parent_joint[c] = Some(ji);
         children[p].push(ji);
@@ -102,7 +115,8 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
         }
     }
     if order.len() != robot.links.len() {
-        let lost: Vec<&str> = (0..robot.links.len()).filter(|l| !order.contains(l)).map(|l| robot.links[l].name.as_str()).collect();
+        let lost: Vec<&str> =
+            (0..robot.links.len()).filter(|l| !order.contains(l)).map(|l| robot.links[l].name.as_str()).collect();
         return Err(err(format!("links {} are not connected to the root: the joints form a loop", lost.join(", "))));
     }
 
@@ -113,7 +127,9 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
             let best = (0..robot.links.len())
                 .filter(|&l| parent_joint[l].is_some_and(movable))
                 .max_by_key(|&l| (depth[l], std::cmp::Reverse(l)));
-            best.ok_or_else(|| err("no movable joint: a robot needs at least one revolute, continuous or prismatic joint".into()))?
+            best.ok_or_else(|| {
+                err("no movable joint: a robot needs at least one revolute, continuous or prismatic joint".into())
+            })?
         }
     };
     // The chain root -> tip, and its movable joints in order.
@@ -127,7 +143,10 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
     }
     chain_joints.reverse();
     if chain_joints.is_empty() {
-        return Err(err(format!("no movable joint between the root {:?} and the tip {:?}", robot.links[root].name, robot.links[tip].name)));
+        return Err(err(format!(
+            "no movable joint between the root {:?} and the tip {:?}",
+            robot.links[root].name, robot.links[tip].name
+        )));
     }
 
     let mut joints = Vec::new();
@@ -135,7 +154,12 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
     for &ji in &chain_joints {
         let j = &robot.joints[ji];
         dof_of.insert(ji, joints.len());
-        joints.push(Joint { name: j.name.clone(), kind: kind(j), axis: axis(j).map_err(err)?, limits: limits(j, options).map_err(err)? });
+        joints.push(Joint {
+            name: j.name.clone(),
+            kind: kind(j),
+            axis: axis(j).map_err(err)?,
+            limits: limits(j, options).map_err(err)?,
+        });
     }
 
     let mut approximations = Vec::new();
@@ -157,8 +181,14 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
                         let value = 0f64.clamp(lim.lower, lim.upper);
                         let a = axis(j).map_err(err)?;
                         let motion = match kind(j) {
-                            JointKind::Revolute => Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&a, value)),
-                            JointKind::Prismatic => Isometry3::from_parts(Translation3::from(a.into_inner() * value), UnitQuaternion::identity()),
+                            JointKind::Revolute => Isometry3::from_parts(
+                                Translation3::identity(),
+                                UnitQuaternion::from_axis_angle(&a, value),
+                            ),
+                            JointKind::Prismatic => Isometry3::from_parts(
+                                Translation3::from(a.into_inner() * value),
+                                UnitQuaternion::identity(),
+                            ),
                         };
                         (Some(parent), origin * motion, None)
                     }
@@ -171,7 +201,9 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
         for c in &ul.collision {
             let at = pose(&c.origin);
             match &c.geometry {
-                urdf_rs::Geometry::Sphere { radius } => spheres.push(Sphere { centre_m: at * Point3::origin(), radius_m: *radius }),
+                urdf_rs::Geometry::Sphere { radius } => {
+                    spheres.push(Sphere { centre_m: at * Point3::origin(), radius_m: *radius })
+                }
                 urdf_rs::Geometry::Cylinder { radius, length } | urdf_rs::Geometry::Capsule { radius, length } => {
                     let h = length / 2.0;
                     spheres.extend(cover(&at, Vector3::z() * h, *radius));
@@ -188,14 +220,18 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
             }
         }
         if has_mesh {
-            let bones: Vec<Point3<f64>> = children[li].iter().map(|&ji| pose(&robot.joints[ji].origin) * Point3::origin()).collect();
+            let bones: Vec<Point3<f64>> =
+                children[li].iter().map(|&ji| pose(&robot.joints[ji].origin) * Point3::origin()).collect();
             if bones.is_empty() {
                 spheres.push(Sphere { centre_m: Point3::origin(), radius_m: options.mesh_cover_m });
             }
             for b in bones {
                 spheres.extend(spheres_along(Point3::origin(), b, options.mesh_cover_m));
             }
-            approximations.push(format!("{}: mesh collision covered by spheres of {} m along its bones", ul.name, options.mesh_cover_m));
+            approximations.push(format!(
+                "{}: mesh collision covered by spheres of {} m along its bones",
+                ul.name, options.mesh_cover_m
+            ));
         }
         position[li] = links.len();
         links.push(Link { name: ul.name.clone(), parent, pre, joint, post: Isometry3::identity(), spheres });
@@ -233,7 +269,8 @@ fn limits(j: &urdf_rs::Joint, options: &UrdfOptions) -> Result<JointLimits, Stri
         return Err(format!("joint {:?}: limit lower {} must not exceed upper {}", j.name, l.lower, l.upper));
     }
     let velocity = if l.velocity.is_finite() && l.velocity > 0.0 { l.velocity } else { options.default_velocity };
-    let acceleration = if l.acceleration.is_finite() && l.acceleration > 0.0 { l.acceleration } else { options.acceleration };
+    let acceleration =
+        if l.acceleration.is_finite() && l.acceleration > 0.0 { l.acceleration } else { options.acceleration };
     Ok(JointLimits { lower, upper, velocity, acceleration })
 }
 
@@ -265,12 +302,18 @@ mod tests {
     fn ur5_by_hand(q: &[f64; 6]) -> Isometry3<f64> {
         let (y, z) = (Vector3::y(), Vector3::z());
         at(0.0, 0.0, 0.9144, 0.0, 0.0, 1.57)
-            * at(0.0, 0.0, 0.089159, 0.0, 0.0, 0.0) * rot(z, q[0])
-            * at(0.0, 0.13585, 0.0, 0.0, 1.570796325, 0.0) * rot(y, q[1])
-            * at(0.0, -0.1197, 0.425, 0.0, 0.0, 0.0) * rot(y, q[2])
-            * at(0.0, 0.0, 0.39225, 0.0, 1.570796325, 0.0) * rot(y, q[3])
-            * at(0.0, 0.093, 0.0, 0.0, 0.0, 0.0) * rot(z, q[4])
-            * at(0.0, 0.0, 0.09465, 0.0, 0.0, 0.0) * rot(y, q[5])
+            * at(0.0, 0.0, 0.089159, 0.0, 0.0, 0.0)
+            * rot(z, q[0])
+            * at(0.0, 0.13585, 0.0, 0.0, 1.570796325, 0.0)
+            * rot(y, q[1])
+            * at(0.0, -0.1197, 0.425, 0.0, 0.0, 0.0)
+            * rot(y, q[2])
+            * at(0.0, 0.0, 0.39225, 0.0, 1.570796325, 0.0)
+            * rot(y, q[3])
+            * at(0.0, 0.093, 0.0, 0.0, 0.0, 0.0)
+            * rot(z, q[4])
+            * at(0.0, 0.0, 0.09465, 0.0, 0.0, 0.0)
+            * rot(y, q[5])
     }
 
     #[test]
@@ -279,7 +322,17 @@ mod tests {
             let m = load_urdf(&shared(file), &UrdfOptions::default()).unwrap();
             assert_eq!(m.dof(), 6, "{file}");
             assert_eq!(m.links[m.tip].name, "wrist_3_link");
-            assert_eq!(m.joint_names().collect::<Vec<_>>(), ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]);
+            assert_eq!(
+                m.joint_names().collect::<Vec<_>>(),
+                [
+                    "shoulder_pan_joint",
+                    "shoulder_lift_joint",
+                    "elbow_joint",
+                    "wrist_1_joint",
+                    "wrist_2_joint",
+                    "wrist_3_joint"
+                ]
+            );
             let mut k = Kinematics::new(&m);
             for q in [[0.0; 6], [0.3, -1.2, 1.0, -0.4, FRAC_PI_2, 2.0], [-2.5, 0.7, -2.2, 1.4, -0.9, -3.0]] {
                 k.update(&m, &q);
@@ -298,7 +351,8 @@ mod tests {
         let upper = &m.links[m.link_index("upper_arm_link").unwrap()];
         assert_eq!(upper.spheres[0], Sphere { centre_m: Point3::new(0.0, 0.0, 0.105), radius_m: 0.08 });
         let total = m.spheres().count();
-        let in_file = include_str!("../../../../shared/benchmarks/mbm-ur5/ur5_spherized.urdf").matches("<sphere").count();
+        let in_file =
+            include_str!("../../../../shared/benchmarks/mbm-ur5/ur5_spherized.urdf").matches("<sphere").count();
         assert_eq!(total, in_file);
         let meshes = load_urdf(&shared("ur5.urdf"), &UrdfOptions::default()).unwrap();
         assert!(meshes.approximations.iter().any(|a| a.starts_with("upper_arm_link")));
@@ -333,10 +387,22 @@ mod tests {
     fn bad_urdfs_name_the_file_and_the_element() {
         let cases = [
             ("<robot", "does not parse"),
-            (r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint></robot>"#, "no movable joint"),
-            (r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="x"/><limit velocity="1" lower="0" upper="1"/></joint></robot>"#, "joint \"j\": child link \"x\""),
-            (r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit velocity="1" lower="0" upper="1"/></joint><joint name="k" type="revolute"><parent link="b"/><child link="a"/><limit velocity="1" lower="0" upper="1"/></joint></robot>"#, "loop"),
-            (r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="floating"><parent link="a"/><child link="b"/></joint></robot>"#, "not supported"),
+            (
+                r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint></robot>"#,
+                "no movable joint",
+            ),
+            (
+                r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="x"/><limit velocity="1" lower="0" upper="1"/></joint></robot>"#,
+                "joint \"j\": child link \"x\"",
+            ),
+            (
+                r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit velocity="1" lower="0" upper="1"/></joint><joint name="k" type="revolute"><parent link="b"/><child link="a"/><limit velocity="1" lower="0" upper="1"/></joint></robot>"#,
+                "loop",
+            ),
+            (
+                r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="floating"><parent link="a"/><child link="b"/></joint></robot>"#,
+                "not supported",
+            ),
         ];
         for (text, needle) in cases {
             let e = parse_urdf(text, "bad.urdf", &UrdfOptions::default()).unwrap_err().to_string();

@@ -62,7 +62,9 @@ pub enum Proximity {
     /// No human-side cell: no speed limit from SSM.
     NoHuman,
     /// Human cells but no robot to measure from (no robot cells, or no geometry).
-    NoRobot { human_cells: usize },
+    NoRobot {
+        human_cells: usize,
+    },
     Pair(ClosestPair),
 }
 
@@ -213,7 +215,8 @@ fn scan(bytes: &[u8], side: HumanSide, robot_cells: bool, human: &mut Vec<u32>, 
             continue;
         }
         for (w, chunk) in block.chunks_exact(8).enumerate() {
-            let word = u64::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3], chunk[4], chunk[5], chunk[6], chunk[7]]);
+            let word =
+                u64::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3], chunk[4], chunk[5], chunk[6], chunk[7]]);
             if word & STATE_BITS == 0 || !interesting.any(word) {
                 continue;
             }
@@ -385,32 +388,37 @@ fn union_box(boxes: impl Iterator<Item = ([f64; 3], [f64; 3])>) -> ([f64; 3], [f
 /// Closest pair between two point sets (cells to cells).
 fn closest_points(h: &PointSet, r: &PointSet, candidates: &mut Vec<(f64, u32)>) -> Best {
     let (rlo, rhi) = union_box(r.blocks.iter().map(|b| (b.lo, b.hi)));
-    branch_and_bound(h, candidates, |b| box_distance(&b.lo, &b.hi, &rlo, &rhi), |bh, best| {
-        for br in &r.blocks {
-            if box_distance(&bh.lo, &bh.hi, &br.lo, &br.hi) >= best.dist {
-                continue;
-            }
-            let mut best_d2 = best.dist * best.dist;
-            let mut improved = false;
-            for p in bh.start..bh.end {
-                let (px, py, pz) = (h.x[p as usize], h.y[p as usize], h.z[p as usize]);
-                for q in br.start..br.end {
-                    let q = q as usize;
-                    let (dx, dy, dz) = (px - r.x[q], py - r.y[q], pz - r.z[q]);
-                    let d2 = dx * dx + dy * dy + dz * dz;
-                    if d2 < best_d2 {
-                        best_d2 = d2;
-                        best.human = p;
-                        best.robot = q as u32;
-                        improved = true;
+    branch_and_bound(
+        h,
+        candidates,
+        |b| box_distance(&b.lo, &b.hi, &rlo, &rhi),
+        |bh, best| {
+            for br in &r.blocks {
+                if box_distance(&bh.lo, &bh.hi, &br.lo, &br.hi) >= best.dist {
+                    continue;
+                }
+                let mut best_d2 = best.dist * best.dist;
+                let mut improved = false;
+                for p in bh.start..bh.end {
+                    let (px, py, pz) = (h.x[p as usize], h.y[p as usize], h.z[p as usize]);
+                    for q in br.start..br.end {
+                        let q = q as usize;
+                        let (dx, dy, dz) = (px - r.x[q], py - r.y[q], pz - r.z[q]);
+                        let d2 = dx * dx + dy * dy + dz * dz;
+                        if d2 < best_d2 {
+                            best_d2 = d2;
+                            best.human = p;
+                            best.robot = q as u32;
+                            improved = true;
+                        }
                     }
                 }
+                if improved {
+                    best.dist = best_d2.sqrt();
+                }
             }
-            if improved {
-                best.dist = best_d2.sqrt();
-            }
-        }
-    })
+        },
+    )
 }
 
 /// A capsule in cell units.
@@ -457,31 +465,36 @@ fn closest_capsule(h: &PointSet, caps: &[CellCapsule], candidates: &mut Vec<(f64
     let (lo, hi) = union_box(caps.iter().map(|c| (c.lo, c.hi)));
     let r_max = caps.iter().map(|c| c.r).fold(0.0, f64::max);
     // The segments' boxes lie inside the capsules, so these bounds never overestimate.
-    branch_and_bound(h, candidates, |b| box_distance(&b.lo, &b.hi, &lo, &hi) - r_max, |b, best| {
-        for (j, c) in caps.iter().enumerate() {
-            if box_distance(&b.lo, &b.hi, &c.lo, &c.hi) - c.r >= best.dist {
-                continue;
-            }
-            // Compare squared distances to the segment against (best + r)^2: one sqrt per block.
-            let reach = best.dist + c.r;
-            let mut best_d2 = if reach > 0.0 { reach * reach } else { 0.0 };
-            let mut found = None;
-            for p in b.start..b.end {
-                let i = p as usize;
-                let (_, d2) = c.nearest([h.x[i], h.y[i], h.z[i]]);
-                if d2 < best_d2 {
-                    best_d2 = d2;
-                    found = Some(p);
+    branch_and_bound(
+        h,
+        candidates,
+        |b| box_distance(&b.lo, &b.hi, &lo, &hi) - r_max,
+        |b, best| {
+            for (j, c) in caps.iter().enumerate() {
+                if box_distance(&b.lo, &b.hi, &c.lo, &c.hi) - c.r >= best.dist {
+                    continue;
+                }
+                // Compare squared distances to the segment against (best + r)^2: one sqrt per block.
+                let reach = best.dist + c.r;
+                let mut best_d2 = if reach > 0.0 { reach * reach } else { 0.0 };
+                let mut found = None;
+                for p in b.start..b.end {
+                    let i = p as usize;
+                    let (_, d2) = c.nearest([h.x[i], h.y[i], h.z[i]]);
+                    if d2 < best_d2 {
+                        best_d2 = d2;
+                        found = Some(p);
+                    }
+                }
+                if let Some(p) = found {
+                    let d = best_d2.sqrt() - c.r;
+                    if d < best.dist {
+                        *best = Best { dist: d, human: p, robot: j as u32 };
+                    }
                 }
             }
-            if let Some(p) = found {
-                let d = best_d2.sqrt() - c.r;
-                if d < best.dist {
-                    *best = Best { dist: d, human: p, robot: j as u32 };
-                }
-            }
-        }
-    })
+        },
+    )
 }
 
 #[cfg(test)]
@@ -552,13 +565,17 @@ mod tests {
         assert!(matches!(q.closest(&g, HumanSide::default(), RobotSide::Cells), Proximity::Pair(_)));
         g.set([0, 0, 0], Cell::FREE);
         assert_eq!(q.closest(&g, HumanSide::default(), RobotSide::Cells), Proximity::NoRobot { human_cells: 1 });
-        assert_eq!(q.closest(&g, HumanSide::default(), RobotSide::Geometry(&[])), Proximity::NoRobot { human_cells: 1 });
+        assert_eq!(
+            q.closest(&g, HumanSide::default(), RobotSide::Geometry(&[])),
+            Proximity::NoRobot { human_cells: 1 }
+        );
     }
 
     /// Minimum over all pairs, the definition the fast query must meet.
     fn brute_cells(g: &VoxelGrid, side: HumanSide) -> Option<f64> {
         let geo = g.geometry();
-        let humans: Vec<_> = g.non_free().filter(|(_, c)| side.contains(*c)).map(|(i, _)| geo.centre_m(geo.coords(i))).collect();
+        let humans: Vec<_> =
+            g.non_free().filter(|(_, c)| side.contains(*c)).map(|(i, _)| geo.centre_m(geo.coords(i))).collect();
         let robots: Vec<_> = g
             .non_free()
             .filter(|(_, c)| c.state() == CellState::Occupied && c.label() == Label::Robot)
@@ -578,7 +595,13 @@ mod tests {
         let mut g = grid(size, rng.random_range(0.01..0.2));
         let n = g.geometry().cell_count();
         let fill = rng.random_range(0.0..0.2);
-        let cells = [HUMAN_CELL, ROBOT_CELL, BLIND, Cell::new(CellState::Occupied, Label::Static), Cell::new(CellState::Occluded, Label::Human)];
+        let cells = [
+            HUMAN_CELL,
+            ROBOT_CELL,
+            BLIND,
+            Cell::new(CellState::Occupied, Label::Static),
+            Cell::new(CellState::Occluded, Label::Human),
+        ];
         for i in 0..n {
             if rng.random_bool(fill) {
                 let xyz = g.geometry().coords(i);

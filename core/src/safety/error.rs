@@ -13,9 +13,7 @@ pub enum SafetyError {
     #[error("size: {0}")]
     Size(String),
     /// A cell byte has an undefined state or label bits.
-    #[error(
-        "cells[{index}]: byte {byte:#04x} is not state | (label << 2) with state 0-2 and label 0-3"
-    )]
+    #[error("cells[{index}]: byte {byte:#04x} is not state | (label << 2) with state 0-2 and label 0-3")]
     CellByte { index: usize, byte: u8 },
     /// Resolution or origin not usable.
     #[error("{field}: expected {expected}, got {value}")]

@@ -37,9 +37,8 @@ pub fn fuse(maps: &[VoxelGrid], tolerance_ns: i64) -> Result<VoxelGrid, SafetyEr
     }
     let mut fused = first.clone();
     if maps.len() > 1 {
-        let cells: Vec<u8> = (0..first.bytes().len())
-            .map(|i| fuse_cell(maps.iter().map(|m| m.bytes()[i])).byte())
-            .collect();
+        let cells: Vec<u8> =
+            (0..first.bytes().len()).map(|i| fuse_cell(maps.iter().map(|m| m.bytes()[i])).byte()).collect();
         let stamp_ns = maps.iter().map(VoxelGrid::stamp_ns).min().unwrap_or(first.stamp_ns());
         fused = VoxelGrid::new(stamp_ns, first.frame_id(), *first.geometry(), cells)?;
     }

@@ -21,7 +21,12 @@ pub struct SafetyConfig {
 
 impl Default for SafetyConfig {
     fn default() -> Self {
-        Self { ssm: SsmParams::default(), human_side: HumanSide::default(), zones: Vec::new(), max_map_age_ns: 200_000_000 }
+        Self {
+            ssm: SsmParams::default(),
+            human_side: HumanSide::default(),
+            zones: Vec::new(),
+            max_map_age_ns: 200_000_000,
+        }
     }
 }
 

@@ -51,7 +51,11 @@ impl SsmParams {
             }
         }
         if self.a_max_mps2 <= 0.0 {
-            return Err(SafetyError::Parameter { field: "a_max_mps2", expected: "a deceleration > 0", value: self.a_max_mps2 });
+            return Err(SafetyError::Parameter {
+                field: "a_max_mps2",
+                expected: "a deceleration > 0",
+                value: self.a_max_mps2,
+            });
         }
         Ok(())
     }

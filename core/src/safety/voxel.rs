@@ -114,8 +114,7 @@ impl GridGeometry {
     #[inline]
     pub fn index(&self, [x, y, z]: [u32; 3]) -> Option<usize> {
         let [sx, sy, sz] = self.size;
-        (x < sx && y < sy && z < sz)
-            .then(|| x as usize + sx as usize * (y as usize + sy as usize * z as usize))
+        (x < sx && y < sy && z < sz).then(|| x as usize + sx as usize * (y as usize + sy as usize * z as usize))
     }
 
     /// Cell coordinates of a linear index (no bounds check beyond debug builds).
@@ -184,7 +183,12 @@ impl VoxelGrid {
     }
 
     /// A map with every cell set to `cell`.
-    pub fn filled(stamp_ns: i64, frame_id: impl Into<String>, geometry: GridGeometry, cell: Cell) -> Result<Self, SafetyError> {
+    pub fn filled(
+        stamp_ns: i64,
+        frame_id: impl Into<String>,
+        geometry: GridGeometry,
+        cell: Cell,
+    ) -> Result<Self, SafetyError> {
         geometry.validate()?;
         Ok(Self { stamp_ns, frame_id: frame_id.into(), geometry, cells: vec![cell.byte(); geometry.cell_count()] })
     }
@@ -194,7 +198,13 @@ impl VoxelGrid {
     /// point alone gets `fallback_resolution_m`), the origin half a cell below the lowest
     /// centres. Centres that do not lie on one lattice, or a lattice of more than `max_cells`
     /// cells, are an error: the map cannot be rebuilt faithfully.
-    pub fn from_cell_centres(stamp_ns: i64, frame_id: impl Into<String>, cells: &[(Point3<f64>, Cell)], fallback_resolution_m: f64, max_cells: usize) -> Result<Self, SafetyError> {
+    pub fn from_cell_centres(
+        stamp_ns: i64,
+        frame_id: impl Into<String>,
+        cells: &[(Point3<f64>, Cell)],
+        fallback_resolution_m: f64,
+        max_cells: usize,
+    ) -> Result<Self, SafetyError> {
         if cells.is_empty() {
             return Err(SafetyError::Size("no points".into()));
         }
@@ -223,12 +233,20 @@ impl VoxelGrid {
         if size.iter().product::<u64>() > max_cells as u64 {
             return Err(SafetyError::Size(format!("the points span {size:?} cells of {res} m, more than {max_cells}")));
         }
-        let geometry = GridGeometry { origin_m: Point3::new(lo[0] - res / 2.0, lo[1] - res / 2.0, lo[2] - res / 2.0), resolution_m: res, size: size.map(|s| s as u32) };
+        let geometry = GridGeometry {
+            origin_m: Point3::new(lo[0] - res / 2.0, lo[1] - res / 2.0, lo[2] - res / 2.0),
+            resolution_m: res,
+            size: size.map(|s| s as u32),
+        };
         let mut grid = VoxelGrid::filled(stamp_ns, frame_id, geometry, Cell::FREE)?;
         for (p, c) in cells {
             let idx = [0, 1, 2].map(|k| (p[k] - lo[k]) / res);
             if idx.iter().any(|i| (i - i.round()).abs() > 0.05) {
-                return Err(SafetyError::Geometry { field: "points", expected: "cell centres on one lattice", value: idx[0] });
+                return Err(SafetyError::Geometry {
+                    field: "points",
+                    expected: "cell centres on one lattice",
+                    value: idx[0],
+                });
             }
             grid.set(idx.map(|i| i.round() as u32), *c);
         }
@@ -372,7 +390,11 @@ mod tests {
     fn grids_are_rebuilt_from_cell_centres() {
         let h = Cell::new(CellState::Occupied, Label::Human);
         let r = Cell::new(CellState::Occupied, Label::Robot);
-        let pts = [(Point3::new(0.05, 0.05, 0.05), r), (Point3::new(0.55, 0.15, 0.05), h), (Point3::new(0.15, 0.05, 0.05), r)];
+        let pts = [
+            (Point3::new(0.05, 0.05, 0.05), r),
+            (Point3::new(0.55, 0.15, 0.05), h),
+            (Point3::new(0.15, 0.05, 0.05), r),
+        ];
         let g = VoxelGrid::from_cell_centres(7, "cell", &pts, 0.05, 1_000_000).unwrap();
         assert!((g.geometry().resolution_m - 0.1).abs() < 1e-12);
         assert_eq!(g.geometry().size, [6, 2, 1]);

@@ -15,7 +15,8 @@ pub struct ForbiddenZone {
 
 impl ForbiddenZone {
     pub fn validate(&self) -> Result<(), SafetyError> {
-        let ordered = (0..3).all(|k| self.min_m[k].is_finite() && self.max_m[k].is_finite() && self.min_m[k] <= self.max_m[k]);
+        let ordered =
+            (0..3).all(|k| self.min_m[k].is_finite() && self.max_m[k].is_finite() && self.min_m[k] <= self.max_m[k]);
         if ordered { Ok(()) } else { Err(SafetyError::ZoneCorners { name: self.name.clone() }) }
     }
 }

@@ -185,7 +185,11 @@ mod tests {
 
     #[test]
     fn by_hand() {
-        let p = Problem { hard: vec![row(2.0, 1.0), row(-1.0, 0.0)], accel: vec![row(1.0, 0.8), row(-1.0, -0.1)], delta_s: 1.0 };
+        let p = Problem {
+            hard: vec![row(2.0, 1.0), row(-1.0, 0.0)],
+            accel: vec![row(1.0, 0.8), row(-1.0, -0.1)],
+            delta_s: 1.0,
+        };
         assert_eq!(solve(&p), Solution { alpha: 0.5, accel_relaxed: false });
         let p = Problem { delta_s: 0.0, ..p };
         // Stop: alpha 0, and the accel row alpha >= 0.1 must give way.
@@ -213,7 +217,10 @@ mod tests {
         let v_max = if rng.random_bool(0.1) { f64::INFINITY } else { rng.random_range(0.0..2.0) };
         let q_prime: Vec<f64> = (0..6).map(|_| rng.random_range(-2.5..2.5)).collect();
         let alpha_prev = rng.random_range(0.0..1.0);
-        let q_dot: Vec<f64> = q_prime.iter().map(|v| v * alpha_prev + rng.random_range(-0.004..0.004) * if rng.random_bool(0.1) { 10.0 } else { 1.0 }).collect();
+        let q_dot: Vec<f64> = q_prime
+            .iter()
+            .map(|v| v * alpha_prev + rng.random_range(-0.004..0.004) * if rng.random_bool(0.1) { 10.0 } else { 1.0 })
+            .collect();
         let mut hard = Vec::new();
         for _ in 0..20 {
             let jr: f64 = (0..6).map(|j| rng.random_range(-1.0..1.0) * q_prime[j]).sum();

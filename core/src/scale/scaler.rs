@@ -117,7 +117,11 @@ impl Scaler {
             solver,
             filter: LowPass::new(config.filter_cutoff_hz, config.period_s),
             kin: Kinematics::new(model),
-            problem: Problem { hard: Vec::with_capacity(points.len() + 2 * n), accel: Vec::with_capacity(2 * n), delta_s: 1.0 },
+            problem: Problem {
+                hard: Vec::with_capacity(points.len() + 2 * n),
+                accel: Vec::with_capacity(2 * n),
+                delta_s: 1.0,
+            },
             points,
             q_ref: vec![0.0; n],
             dq_ds: vec![0.0; n],
@@ -312,15 +316,23 @@ mod tests {
         for _run in 0..20 {
             let q0: Vec<f64> = (0..6).map(|_| rng.random_range(-2.0..2.0)).collect();
             let q1: Vec<f64> = q0.iter().map(|q| q + rng.random_range(-1.5..1.5)).collect();
-            let mut sc = Scaler::new(&m, path(&q0, &q1, rng.random_range(1.5..4.0)), ScalerConfig::default(), Eq17Solver::Fast);
+            let mut sc =
+                Scaler::new(&m, path(&q0, &q1, rng.random_range(1.5..4.0)), ScalerConfig::default(), Eq17Solver::Fast);
             let mut arm = SimulatedArm::new(&m, &q0, SimConfig::default());
             let mut v_max = 1.0f64;
-            let mut n = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+            let mut n =
+                Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0))
+                    .normalize();
             for _ in 0..3000 {
                 // The human's effect: the bound jumps now and then, as maps arrive at 15 Hz.
                 if rng.random_bool(0.03) {
                     v_max = if rng.random_bool(0.2) { 0.0 } else { rng.random_range(0.0..1.5) };
-                    n = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+                    n = Vector3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    )
+                    .normalize();
                 }
                 let input = SafetyInput { v_max_mps: v_max, n_rh: n, stop: rng.random_bool(0.002) };
                 let q = arm.q().to_vec();

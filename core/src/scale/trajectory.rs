@@ -59,7 +59,11 @@ impl JointTrajectory {
         for w in knots.windows(2) {
             let h = w[1].t_s - w[0].t_s;
             for j in 0..dof {
-                coefs.push(quintic(h, [w[0].q[j], w[0].q_dot[j], w[0].q_ddot[j]], [w[1].q[j], w[1].q_dot[j], w[1].q_ddot[j]]));
+                coefs.push(quintic(
+                    h,
+                    [w[0].q[j], w[0].q_dot[j], w[0].q_ddot[j]],
+                    [w[1].q[j], w[1].q_dot[j], w[1].q_ddot[j]],
+                ));
             }
         }
         Ok(Self { times_s: knots.iter().map(|k| k.t_s).collect(), dof, coefs, cursor: std::cell::Cell::new(0) })
@@ -189,7 +193,8 @@ mod tests {
 
     #[test]
     fn interpolates_knots_exactly_and_continuously() {
-        let t = JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0), knot(0.7, 1.0, 0.5, -1.0), knot(2.0, 0.2, 0.0, 0.0)]).unwrap();
+        let t = JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0), knot(0.7, 1.0, 0.5, -1.0), knot(2.0, 0.2, 0.0, 0.0)])
+            .unwrap();
         let (mut q, mut v, mut a) = ([0.0; 2], [0.0; 2], [0.0; 2]);
         t.eval(0.7, &mut q, &mut v, &mut a);
         assert!((q[0] - 1.0).abs() < 1e-12 && (v[0] - 0.5).abs() < 1e-12 && (a[0] + 1.0).abs() < 1e-9);
@@ -215,9 +220,15 @@ mod tests {
     #[test]
     fn bad_knots_are_refused() {
         assert_eq!(JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0)]), Err(TrajectoryError::TooFewKnots(1)));
-        assert!(matches!(JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0), knot(0.0, 1.0, 0.0, 0.0)]), Err(TrajectoryError::Time { index: 1, .. })));
+        assert!(matches!(
+            JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0), knot(0.0, 1.0, 0.0, 0.0)]),
+            Err(TrajectoryError::Time { index: 1, .. })
+        ));
         let mut k = knot(1.0, 1.0, 0.0, 0.0);
         k.q.push(3.0);
-        assert!(matches!(JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0), k]), Err(TrajectoryError::Width { index: 1, .. })));
+        assert!(matches!(
+            JointTrajectory::new(&[knot(0.0, 0.0, 0.0, 0.0), k]),
+            Err(TrajectoryError::Width { index: 1, .. })
+        ));
     }
 }

@@ -55,10 +55,18 @@ pub fn solve_baseline(job: &Job, backend: Backend, limit_s: Option<f64>) -> Resu
     let dag = Dag::new(job)?;
     let n = job.tasks.len();
     let t_max = job.t_max();
-    let big_m: f64 = job.tasks.iter().map(|t| Actor::BOTH.iter().filter_map(|&a| t.capability(a)).map(|c| c.time_s).fold(0.0, f64::max)).sum();
+    let big_m: f64 = job
+        .tasks
+        .iter()
+        .map(|t| Actor::BOTH.iter().filter_map(|&a| t.capability(a)).map(|c| c.time_s).fold(0.0, f64::max))
+        .sum();
     let mut vars = ProblemVariables::new();
     // y_iH where both actors can do the task (y_iR = 1 - y_iH); a constant otherwise.
-    let y_human: Vec<Option<Variable>> = job.tasks.iter().map(|t| (t.human.is_some() && t.robot.is_some()).then(|| vars.add(variable().binary()))).collect();
+    let y_human: Vec<Option<Variable>> = job
+        .tasks
+        .iter()
+        .map(|t| (t.human.is_some() && t.robot.is_some()).then(|| vars.add(variable().binary())))
+        .collect();
     let y: Vec<[Option<Expression>; 2]> = job
         .tasks
         .iter()
@@ -79,7 +87,8 @@ pub fn solve_baseline(job: &Job, backend: Backend, limit_s: Option<f64>) -> Resu
     let c = vars.add(variable().min(0.0));
     let time = |i: usize, a: Actor| job.tasks[i].capability(a).map_or(0.0, |c| c.time_s);
     let ya = |i: usize, a: Actor| y[i][a as usize].clone();
-    let duration = |i: usize| -> Expression { Actor::BOTH.iter().filter_map(|&a| ya(i, a).map(|e| time(i, a) * e)).sum() };
+    let duration =
+        |i: usize| -> Expression { Actor::BOTH.iter().filter_map(|&a| ya(i, a).map(|e| time(i, a) * e)).sum() };
     let mut objective: Expression = c * (1.0 / t_max);
     for (i, t) in job.tasks.iter().enumerate() {
         for a in Actor::BOTH {
@@ -97,7 +106,8 @@ pub fn solve_baseline(job: &Job, backend: Backend, limit_s: Option<f64>) -> Resu
     }
     for i in 0..n {
         for j in i + 1..n {
-            let common: Vec<Actor> = Actor::BOTH.into_iter().filter(|&a| ya(i, a).is_some() && ya(j, a).is_some()).collect();
+            let common: Vec<Actor> =
+                Actor::BOTH.into_iter().filter(|&a| ya(i, a).is_some() && ya(j, a).is_some()).collect();
             if common.is_empty() || dag.related(i, j) {
                 continue;
             }
@@ -128,19 +138,32 @@ pub fn solve_baseline(job: &Job, backend: Backend, limit_s: Option<f64>) -> Resu
     let start = Instant::now();
     let values = solve(Milp { vars, objective, constraints }, backend, &read, limit_s)?;
     let solve_ms = start.elapsed().as_secs_f64() * 1e3;
-    let mut actor: Vec<Actor> = job.tasks.iter().map(|t| if t.human.is_some() { Actor::Human } else { Actor::Robot }).collect();
+    let mut actor: Vec<Actor> =
+        job.tasks.iter().map(|t| if t.human.is_some() { Actor::Human } else { Actor::Robot }).collect();
     for (k, &(i, _)) in both.iter().enumerate() {
         actor[i] = if values[k] > 0.5 { Actor::Human } else { Actor::Robot };
     }
     let starts = &values[both.len()..];
     let plan = compact(job, &dag, &actor, starts);
     let cost: f64 = (0..n).map(|i| job.tasks[i].capability(actor[i]).map_or(0.0, |c| c.cost)).sum();
-    Ok(SequencePlan { objective: cost + plan.2 / t_max, human: plan.0, robot: plan.1, makespan_s: plan.2, solve_ms, backend })
+    Ok(SequencePlan {
+        objective: cost + plan.2 / t_max,
+        human: plan.0,
+        robot: plan.1,
+        makespan_s: plan.2,
+        solve_ms,
+        backend,
+    })
 }
 
 /// Schedules each task as early as its actor and its predecessors allow, taking tasks in the
 /// order of `starts` (ties by index). Returns the two sequences and the makespan.
-pub(super) fn compact(job: &Job, dag: &Dag, actor: &[Actor], starts: &[f64]) -> (Vec<SequencedTask>, Vec<SequencedTask>, f64) {
+pub(super) fn compact(
+    job: &Job,
+    dag: &Dag,
+    actor: &[Actor],
+    starts: &[f64],
+) -> (Vec<SequencedTask>, Vec<SequencedTask>, f64) {
     let n = job.tasks.len();
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| starts[a].total_cmp(&starts[b]).then(a.cmp(&b)));

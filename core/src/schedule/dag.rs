@@ -133,7 +133,8 @@ mod tests {
 
     #[test]
     fn mockup_levels() {
-        let job = Job::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/jobs/mockup.toml")).unwrap();
+        let job =
+            Job::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/jobs/mockup.toml")).unwrap();
         let dag = Dag::new(&job).unwrap();
         assert_eq!(dag.longest_path(), 6, "1 -> 5 -> 3 -> 2 -> 8 -> 4");
         assert_eq!(dag.levels(), 7);

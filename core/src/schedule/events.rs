@@ -98,25 +98,36 @@ struct TimeUpdateEntry {
 
 /// Table I's "Mission assistance" and "System shutdown", the defaults of those policies.
 fn default_task(id: String, name: &str, time_s: f64) -> Task {
-    Task { id, name: name.into(), human: Some(Capability { time_s, cost: 0.1 }), robot: None, after: Vec::new(), quality: Default::default() }
+    Task {
+        id,
+        name: name.into(),
+        human: Some(Capability { time_s, cost: 0.1 }),
+        robot: None,
+        after: Vec::new(),
+        quality: Default::default(),
+    }
 }
 
 impl Events {
     pub fn load(path: &Path, job: &Job) -> Result<Events, ScheduleError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScheduleError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScheduleError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
         Events::parse(&text, &file, job)
     }
 
     /// Parses an events file against the job it applies to; `file` names it in errors.
     pub fn parse(text: &str, file: &str, job: &Job) -> Result<Events, ScheduleError> {
-        let parsed: File = toml::from_str(text).map_err(|e| ScheduleError::Parse { file: file.to_owned(), message: e.to_string() })?;
+        let parsed: File =
+            toml::from_str(text).map_err(|e| ScheduleError::Parse { file: file.to_owned(), message: e.to_string() })?;
         let bad = |m: String| ScheduleError::Invalid(format!("{file}: {m}"));
         let mut ids: Vec<String> = job.tasks.iter().map(|t| t.id.clone()).collect();
         for a in &parsed.add {
             ids.push(a.task.id.clone());
         }
-        let known = |id: &str, what: &str| if ids.iter().any(|i| i == id) { Ok(()) } else { Err(bad(format!("{what}: unknown task id {id:?}"))) };
+        let known = |id: &str, what: &str| {
+            if ids.iter().any(|i| i == id) { Ok(()) } else { Err(bad(format!("{what}: unknown task id {id:?}"))) }
+        };
         let mut events = Events::default();
         for (k, f) in parsed.failure.into_iter().enumerate() {
             let what = format!("failure {}", k + 1);
@@ -156,11 +167,17 @@ impl Events {
         for (k, u) in parsed.time_update.into_iter().enumerate() {
             let what = format!("time_update {}", k + 1);
             known(&u.task, &what)?;
-            let valid = u.at_s.is_finite() && u.at_s >= 0.0 && u.time_s.is_finite() && u.time_s > 0.0 && u.cost.is_none_or(|c| c.is_finite() && c >= 0.0);
+            let valid = u.at_s.is_finite()
+                && u.at_s >= 0.0
+                && u.time_s.is_finite()
+                && u.time_s > 0.0
+                && u.cost.is_none_or(|c| c.is_finite() && c >= 0.0);
             if !valid {
                 return Err(bad(format!("{what}: expected at_s >= 0, time_s > 0 and cost >= 0")));
             }
-            events.changes.push((u.at_s, Change::TimeUpdate { task: u.task, actor: u.actor, time_s: u.time_s, cost: u.cost }));
+            events
+                .changes
+                .push((u.at_s, Change::TimeUpdate { task: u.task, actor: u.actor, time_s: u.time_s, cost: u.cost }));
         }
         // Stable: equal times keep file order.
         events.changes.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -169,6 +186,10 @@ impl Events {
 }
 
 fn check_task(t: &Task) -> Result<(), String> {
-    let one = Job { name: String::new(), tasks: vec![Task { after: Vec::new(), ..t.clone() }], quality_bounds: Default::default() };
+    let one = Job {
+        name: String::new(),
+        tasks: vec![Task { after: Vec::new(), ..t.clone() }],
+        quality_bounds: Default::default(),
+    };
     one.validate().map_err(|e| e.to_string())
 }

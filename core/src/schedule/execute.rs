@@ -4,7 +4,10 @@
 use std::collections::VecDeque;
 
 use super::events::{Change, Failure};
-use super::{Actor, Backend, Events, FailurePolicy, Job, LevelPlan, ScheduleError, SequencePlan, Task, solve_baseline, solve_levels};
+use super::{
+    Actor, Backend, Events, FailurePolicy, Job, LevelPlan, ScheduleError, SequencePlan, Task, solve_baseline,
+    solve_levels,
+};
 
 /// Which model plans, and how its plan is dispatched.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,7 +38,12 @@ pub enum Plan {
 
 impl Plan {
     /// Solves the model of `kind` for `job`.
-    pub fn solve(job: &Job, kind: SchedulerKind, backend: Backend, limit_s: Option<f64>) -> Result<Plan, ScheduleError> {
+    pub fn solve(
+        job: &Job,
+        kind: SchedulerKind,
+        backend: Backend,
+        limit_s: Option<f64>,
+    ) -> Result<Plan, ScheduleError> {
         Ok(match kind {
             SchedulerKind::Levels => Plan::Levels(solve_levels(job, backend, limit_s)?),
             SchedulerKind::Baseline => Plan::Sequence(solve_baseline(job, backend, limit_s)?),
@@ -130,7 +138,13 @@ struct Sim<'e> {
 
 /// Executes `job` under `events` from time 0 until every task is done (or cannot be),
 /// starting from `nominal`, a plan of the model of `kind` for the whole job.
-pub fn execute(job: &Job, events: &Events, kind: SchedulerKind, backend: Backend, nominal: Plan) -> Result<Execution, ScheduleError> {
+pub fn execute(
+    job: &Job,
+    events: &Events,
+    kind: SchedulerKind,
+    backend: Backend,
+    nominal: Plan,
+) -> Result<Execution, ScheduleError> {
     let n = job.tasks.len();
     let mut sim = Sim {
         job: job.clone(),
@@ -195,7 +209,11 @@ impl Sim<'_> {
         let map = |k: usize| tasks[k];
         self.dispatch = match &plan {
             Plan::Levels(p) => Dispatch::Levels {
-                queues: p.levels.iter().map(|(h, r)| [h.iter().map(|&i| map(i)).collect(), r.iter().map(|&i| map(i)).collect()]).collect(),
+                queues: p
+                    .levels
+                    .iter()
+                    .map(|(h, r)| [h.iter().map(|&i| map(i)).collect(), r.iter().map(|&i| map(i)).collect()])
+                    .collect(),
                 current: 0,
                 base: self.level_base,
             },
@@ -222,7 +240,13 @@ impl Sim<'_> {
             .collect();
         let mut quality_bounds = self.job.quality_bounds.clone();
         for (m, b) in &mut quality_bounds {
-            let carried: f64 = self.gantt.iter().filter(|g| g.actor == Actor::Human && g.outcome == Outcome::Finished).filter_map(|g| self.job.index_of(&g.task)).map(|i| self.job.tasks[i].quality.get(m).copied().unwrap_or(0.0)).sum();
+            let carried: f64 = self
+                .gantt
+                .iter()
+                .filter(|g| g.actor == Actor::Human && g.outcome == Outcome::Finished)
+                .filter_map(|g| self.job.index_of(&g.task))
+                .map(|i| self.job.tasks[i].quality.get(m).copied().unwrap_or(0.0))
+                .sum();
             if let Some(total) = &mut b.total {
                 *total -= carried;
             }
@@ -233,7 +257,10 @@ impl Sim<'_> {
     fn duration(&self, i: usize, a: Actor) -> f64 {
         let id = &self.job.tasks[i].id;
         let d = &self.events.durations;
-        d.get(&(id.clone(), Some(a))).or_else(|| d.get(&(id.clone(), None))).copied().unwrap_or_else(|| self.job.tasks[i].capability(a).map_or(0.0, |c| c.time_s))
+        d.get(&(id.clone(), Some(a)))
+            .or_else(|| d.get(&(id.clone(), None)))
+            .copied()
+            .unwrap_or_else(|| self.job.tasks[i].capability(a).map_or(0.0, |c| c.time_s))
     }
 
     fn failure_of(&self, i: usize) -> Option<&Failure> {
@@ -245,7 +272,13 @@ impl Sim<'_> {
         let first = !self.started[i];
         self.started[i] = true;
         let fail_at = self.failure_of(i).filter(|_| first).map(|f| f.at_s.min(duration));
-        self.running[a as usize] = Some(Run { task: i, start_s: now, end_s: now + fail_at.unwrap_or(duration), fails: fail_at.is_some(), slot });
+        self.running[a as usize] = Some(Run {
+            task: i,
+            start_s: now,
+            end_s: now + fail_at.unwrap_or(duration),
+            fails: fail_at.is_some(),
+            slot,
+        });
     }
 
     /// Alg. 1, lines 6-8 and 18-20: free actors take their next task; levels advance when
@@ -258,7 +291,9 @@ impl Sim<'_> {
                     continue;
                 }
                 let next = match &self.dispatch {
-                    Dispatch::Levels { queues, current, .. } => queues.get(*current).and_then(|q| q[a as usize].front().copied()).map(|i| (i, *current)),
+                    Dispatch::Levels { queues, current, .. } => {
+                        queues.get(*current).and_then(|q| q[a as usize].front().copied()).map(|i| (i, *current))
+                    }
                     Dispatch::Sequences { queues } => queues[a as usize].front().copied().map(|i| (i, 0)),
                 };
                 let Some((i, slot)) = next else { continue };
@@ -327,7 +362,14 @@ impl Sim<'_> {
                 self.running[a as usize] = None;
                 let id = self.job.tasks[r.task].id.clone();
                 let outcome = if r.fails { Outcome::Failed } else { Outcome::Finished };
-                self.gantt.push(GanttRow { task: id.clone(), actor: a, level: self.level_of(r.slot), start_s: r.start_s, end_s: now, outcome });
+                self.gantt.push(GanttRow {
+                    task: id.clone(),
+                    actor: a,
+                    level: self.level_of(r.slot),
+                    start_s: r.start_s,
+                    end_s: now,
+                    outcome,
+                });
                 if r.fails {
                     self.fail(r.task, a)?;
                     causes.push(format!("task {id} failed ({})", a.name()));
@@ -391,7 +433,8 @@ impl Sim<'_> {
                     self.job.tasks[i].after.push(id.clone());
                 }
                 // What the human cannot do is lost, and so is everything after it.
-                let mut lost: Vec<usize> = remaining.iter().copied().filter(|&i| self.job.tasks[i].human.is_none()).collect();
+                let mut lost: Vec<usize> =
+                    remaining.iter().copied().filter(|&i| self.job.tasks[i].human.is_none()).collect();
                 while let Some(i) = lost.pop() {
                     if self.abandoned[i] {
                         continue;
@@ -413,10 +456,16 @@ impl Sim<'_> {
                 Ok(format!("task {} added", t.id))
             }
             Change::TimeUpdate { task, actor, time_s, cost } => {
-                let i = self.job.index_of(task).ok_or_else(|| ScheduleError::Invalid(format!("time_update: unknown task {task:?}")))?;
+                let i = self
+                    .job
+                    .index_of(task)
+                    .ok_or_else(|| ScheduleError::Invalid(format!("time_update: unknown task {task:?}")))?;
                 let cap = self.job.tasks[i].capability_mut(*actor);
                 let Some(cap) = cap.as_mut() else {
-                    return Err(ScheduleError::Invalid(format!("time_update: the {} cannot do task {task:?}", actor.name())));
+                    return Err(ScheduleError::Invalid(format!(
+                        "time_update: the {} cannot do task {task:?}",
+                        actor.name()
+                    )));
                 };
                 cap.time_s = *time_s;
                 if let Some(c) = cost {
@@ -453,7 +502,9 @@ mod tests {
         let job = Job::load(&dataset("mockup.toml")).unwrap();
         let events = Events::load(&dataset("mockup-t3-fails.toml"), &job).unwrap();
         for kind in [SchedulerKind::Levels, SchedulerKind::Baseline] {
-            let ex = execute(&job, &events, kind, Backend::best(), Plan::solve(&job, kind, Backend::best(), None).unwrap()).unwrap();
+            let ex =
+                execute(&job, &events, kind, Backend::best(), Plan::solve(&job, kind, Backend::best(), None).unwrap())
+                    .unwrap();
             assert_eq!(ex.plans.len(), 2, "{}: nominal and one reschedule", kind.name());
             assert!((ex.plans[0].objective - 17.6).abs() < 1e-6, "{:?}", ex.plans[0]);
             let r = &ex.plans[1];
@@ -512,7 +563,8 @@ mod tests {
     #[test]
     fn assistance_shutdown_additions_and_time_updates() {
         let job = Job::parse(SMALL, "s.toml").unwrap();
-        let assist = Events::parse("[[failure]]\ntask = \"a\"\nat_s = 1.0\npolicy = \"assistance\"\n", "e.toml", &job).unwrap();
+        let assist =
+            Events::parse("[[failure]]\ntask = \"a\"\nat_s = 1.0\npolicy = \"assistance\"\n", "e.toml", &job).unwrap();
         let ex = run(&job, &assist, SchedulerKind::Levels);
         let a_rows: Vec<_> = ex.gantt.iter().filter(|g| g.task == "a").collect();
         let help = ex.gantt.iter().find(|g| g.task == "a-assistance").unwrap();
@@ -520,7 +572,8 @@ mod tests {
         assert!(a_rows[1].start_s >= help.end_s && a_rows[1].outcome == Outcome::Finished);
         assert!(ex.unfinished.is_empty());
 
-        let shutdown = Events::parse("[[failure]]\ntask = \"a\"\nat_s = 1.0\npolicy = \"shutdown\"\n", "e.toml", &job).unwrap();
+        let shutdown =
+            Events::parse("[[failure]]\ntask = \"a\"\nat_s = 1.0\npolicy = \"shutdown\"\n", "e.toml", &job).unwrap();
         let ex = run(&job, &shutdown, SchedulerKind::Levels);
         assert_eq!(ex.unfinished, ["b"], "only the robot could do b");
         assert!(ex.gantt.iter().filter(|g| g.start_s >= 1.0).all(|g| g.actor == Actor::Human));

@@ -10,7 +10,11 @@ pub fn levels_optimum(job: &Job) -> f64 {
     let n = job.tasks.len();
     let l_max = dag.levels();
     let t_max = job.t_max();
-    let min_cost: Vec<f64> = job.tasks.iter().map(|t| Actor::BOTH.iter().filter_map(|&a| t.capability(a)).map(|c| c.cost).fold(f64::INFINITY, f64::min)).collect();
+    let min_cost: Vec<f64> = job
+        .tasks
+        .iter()
+        .map(|t| Actor::BOTH.iter().filter_map(|&a| t.capability(a)).map(|c| c.cost).fold(f64::INFINITY, f64::min))
+        .collect();
     let mut rest_min = vec![0.0; n + 1];
     for k in (0..n).rev() {
         rest_min[k] = rest_min[k + 1] + min_cost[dag.order[k]];
@@ -48,7 +52,16 @@ pub fn levels_optimum(job: &Job) -> f64 {
             }
         }
     }
-    let mut s = S { job, dag: &dag, l_max, t_max, rest_min: &rest_min, level: vec![0; n], load: vec![[0.0; 2]; l_max + 1], best: f64::INFINITY };
+    let mut s = S {
+        job,
+        dag: &dag,
+        l_max,
+        t_max,
+        rest_min: &rest_min,
+        level: vec![0; n],
+        load: vec![[0.0; 2]; l_max + 1],
+        best: f64::INFINITY,
+    };
     dfs(&mut s, 0, 0.0);
     s.best
 }
@@ -62,7 +75,8 @@ pub fn baseline_optimum(job: &Job) -> f64 {
     let free: Vec<usize> = (0..n).filter(|&i| job.tasks[i].human.is_some() && job.tasks[i].robot.is_some()).collect();
     let mut best = f64::INFINITY;
     for mask in 0u32..(1 << free.len()) {
-        let mut actor: Vec<Actor> = job.tasks.iter().map(|t| if t.human.is_some() { Actor::Human } else { Actor::Robot }).collect();
+        let mut actor: Vec<Actor> =
+            job.tasks.iter().map(|t| if t.human.is_some() { Actor::Human } else { Actor::Robot }).collect();
         for (b, &i) in free.iter().enumerate() {
             actor[i] = if mask >> b & 1 == 1 { Actor::Human } else { Actor::Robot };
         }
@@ -151,9 +165,20 @@ mod tests {
             let levels = solve_levels(&job, Backend::Microlp, None).unwrap();
             let baseline = solve_baseline(&job, Backend::Microlp, None).unwrap();
             let (e16, eb) = (levels_optimum(&job), baseline_optimum(&job));
-            assert!((levels.objective - e16).abs() < 1e-6, "seed {seed}, {n} tasks: Eq. 16 {} vs enumeration {e16}", levels.objective);
-            assert!((baseline.objective - eb).abs() < 1e-6, "seed {seed}, {n} tasks: baseline {} vs enumeration {eb}", baseline.objective);
-            assert!(baseline.objective <= levels.objective + 1e-9, "seed {seed}: a level schedule is a baseline schedule");
+            assert!(
+                (levels.objective - e16).abs() < 1e-6,
+                "seed {seed}, {n} tasks: Eq. 16 {} vs enumeration {e16}",
+                levels.objective
+            );
+            assert!(
+                (baseline.objective - eb).abs() < 1e-6,
+                "seed {seed}, {n} tasks: baseline {} vs enumeration {eb}",
+                baseline.objective
+            );
+            assert!(
+                baseline.objective <= levels.objective + 1e-9,
+                "seed {seed}: a level schedule is a baseline schedule"
+            );
             // Both plans, executed, respect precedences and capabilities.
             for kind in [SchedulerKind::Levels, SchedulerKind::Baseline] {
                 let nominal = match kind {
@@ -171,7 +196,12 @@ mod tests {
                     }
                 }
                 let planned = if kind == SchedulerKind::Levels { levels.makespan_s } else { baseline.makespan_s };
-                assert!((ex.executed_makespan_s - planned).abs() < 1e-6, "seed {seed} {}: executed {} vs planned {planned}", kind.name(), ex.executed_makespan_s);
+                assert!(
+                    (ex.executed_makespan_s - planned).abs() < 1e-6,
+                    "seed {seed} {}: executed {} vs planned {planned}",
+                    kind.name(),
+                    ex.executed_makespan_s
+                );
             }
         }
     }

@@ -101,13 +101,15 @@ impl Job {
     /// Reads and validates a job file.
     pub fn load(path: &Path) -> Result<Job, ScheduleError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScheduleError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScheduleError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
         Job::parse(&text, &file)
     }
 
     /// Parses and validates job TOML; `file` names the source in errors.
     pub fn parse(text: &str, file: &str) -> Result<Job, ScheduleError> {
-        let job: Job = toml::from_str(text).map_err(|e| ScheduleError::Parse { file: file.to_owned(), message: e.to_string() })?;
+        let job: Job =
+            toml::from_str(text).map_err(|e| ScheduleError::Parse { file: file.to_owned(), message: e.to_string() })?;
         job.validate().map_err(|e| match e {
             ScheduleError::Invalid(m) => ScheduleError::Invalid(format!("{file}: {m}")),
             ScheduleError::Cycle(m) => ScheduleError::Cycle(format!("{m} (in {file})")),
@@ -126,7 +128,9 @@ impl Job {
         let mut edges = Vec::new();
         for (j, t) in self.tasks.iter().enumerate() {
             for a in &t.after {
-                let &i = index.get(a.as_str()).ok_or_else(|| ScheduleError::Invalid(format!("task {:?}: after: unknown task id {a:?}", t.id)))?;
+                let &i = index
+                    .get(a.as_str())
+                    .ok_or_else(|| ScheduleError::Invalid(format!("task {:?}: after: unknown task id {a:?}", t.id)))?;
                 edges.push((i, j));
             }
         }
@@ -136,7 +140,11 @@ impl Job {
     /// `t_max` of Eq. 16: the largest nominal time over all tasks and the actors able to do
     /// them (inferred; it normalises the makespan term against the costs).
     pub fn t_max(&self) -> f64 {
-        self.tasks.iter().flat_map(|t| Actor::BOTH.into_iter().filter_map(move |a| t.capability(a))).map(|c| c.time_s).fold(0.0, f64::max)
+        self.tasks
+            .iter()
+            .flat_map(|t| Actor::BOTH.into_iter().filter_map(move |a| t.capability(a)))
+            .map(|c| c.time_s)
+            .fold(0.0, f64::max)
     }
 
     /// Checks everything that does not need a solver. Errors name the task and the field.
@@ -159,10 +167,20 @@ impl Job {
             for a in Actor::BOTH {
                 if let Some(c) = t.capability(a) {
                     if !(c.time_s.is_finite() && c.time_s > 0.0) {
-                        return invalid(format!("task {:?}: {}.time_s: expected a time > 0 s, got {}", t.id, a.name(), c.time_s));
+                        return invalid(format!(
+                            "task {:?}: {}.time_s: expected a time > 0 s, got {}",
+                            t.id,
+                            a.name(),
+                            c.time_s
+                        ));
                     }
                     if !(c.cost.is_finite() && c.cost >= 0.0) {
-                        return invalid(format!("task {:?}: {}.cost: expected a cost >= 0, got {}", t.id, a.name(), c.cost));
+                        return invalid(format!(
+                            "task {:?}: {}.cost: expected a cost >= 0, got {}",
+                            t.id,
+                            a.name(),
+                            c.cost
+                        ));
                     }
                 }
             }
@@ -183,7 +201,13 @@ impl Job {
             let k = |t: &Task| t.quality.get(m).copied().unwrap_or(0.0);
             let forced: Vec<&Task> = self.tasks.iter().filter(|t| t.robot.is_none()).collect();
             if let Some(total) = b.total {
-                let min_total: f64 = forced.iter().map(|t| k(t)).sum::<f64>() + self.tasks.iter().filter(|t| t.robot.is_some() && t.human.is_some()).map(|t| k(t).min(0.0)).sum::<f64>();
+                let min_total: f64 = forced.iter().map(|t| k(t)).sum::<f64>()
+                    + self
+                        .tasks
+                        .iter()
+                        .filter(|t| t.robot.is_some() && t.human.is_some())
+                        .map(|t| k(t).min(0.0))
+                        .sum::<f64>();
                 if min_total > total + 1e-12 {
                     let ids: Vec<&str> = forced.iter().map(|t| t.id.as_str()).collect();
                     return Err(ScheduleError::Invalid(format!(
@@ -194,7 +218,12 @@ impl Job {
             }
             if let Some(avg) = b.average {
                 let min_excess: f64 = forced.iter().map(|t| k(t) - avg).sum::<f64>()
-                    + self.tasks.iter().filter(|t| t.robot.is_some() && t.human.is_some()).map(|t| (k(t) - avg).min(0.0)).sum::<f64>();
+                    + self
+                        .tasks
+                        .iter()
+                        .filter(|t| t.robot.is_some() && t.human.is_some())
+                        .map(|t| (k(t) - avg).min(0.0))
+                        .sum::<f64>();
                 if min_excess > 1e-12 {
                     return Err(ScheduleError::Invalid(format!(
                         "quality_bounds.{m}.average = {avg} cannot hold: the human-only tasks average above it whatever else the human takes"
@@ -249,7 +278,8 @@ mod tests {
         assert!(err(&zero).contains("task \"b\": robot.time_s"), "{}", err(&zero));
         let negative = OK.replace("cost = 0.5", "cost = -1.0");
         assert!(err(&negative).contains("task \"a\": human.cost"), "{}", err(&negative));
-        let cycle = OK.replace("human = { time_s = 2.0, cost = 0.5 }", "human = { time_s = 2.0, cost = 0.5 }\nafter = [\"b\"]");
+        let cycle =
+            OK.replace("human = { time_s = 2.0, cost = 0.5 }", "human = { time_s = 2.0, cost = 0.5 }\nafter = [\"b\"]");
         let e = err(&cycle);
         assert!(e.contains("cycle") && e.contains("a -> b -> a") || e.contains("b -> a -> b"), "{e}");
         let tight = OK.replace("total = 2.0", "total = 0.1");

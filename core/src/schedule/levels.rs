@@ -37,7 +37,9 @@ pub(super) fn evaluate(job: &Job, levels: &[(Vec<usize>, Vec<usize>)]) -> (f64, 
     let mut cost = 0.0;
     let mut makespan = 0.0;
     for (h, r) in levels {
-        let load = |tasks: &[usize], a: Actor| tasks.iter().map(|&i| job.tasks[i].capability(a).map_or(0.0, |c| c.time_s)).sum::<f64>();
+        let load = |tasks: &[usize], a: Actor| {
+            tasks.iter().map(|&i| job.tasks[i].capability(a).map_or(0.0, |c| c.time_s)).sum::<f64>()
+        };
         cost += h.iter().map(|&i| job.tasks[i].human.map_or(0.0, |c| c.cost)).sum::<f64>();
         cost += r.iter().map(|&i| job.tasks[i].robot.map_or(0.0, |c| c.cost)).sum::<f64>();
         makespan += load(h, Actor::Human).max(load(r, Actor::Robot));
@@ -110,7 +112,8 @@ pub fn solve_levels(job: &Job, backend: Backend, limit_s: Option<f64>) -> Result
             constraints.push(constraint!(level_expr(i) + 1.0 <= level_expr(j)));
         }
     }
-    let human_of = |i: usize| -> Expression { x[i].iter().filter(|(a, _, _)| *a == Actor::Human).map(|&(_, _, v)| v).sum() };
+    let human_of =
+        |i: usize| -> Expression { x[i].iter().filter(|(a, _, _)| *a == Actor::Human).map(|&(_, _, v)| v).sum() };
     for (m, b) in &job.quality_bounds {
         let k = |i: usize| job.tasks[i].quality.get(m).copied().unwrap_or(0.0);
         if let Some(total) = b.total {
@@ -210,7 +213,8 @@ mod quality_tests {
         let total = Job::parse(&format!("{JOB}\n[quality_bounds]\nfatigue = {{ total = 1.0 }}\n"), "q.toml").unwrap();
         assert_eq!(human_tasks_levels(&total), 2, "0.6 + 0.6 + 0.1 > 1.0");
         assert_eq!(human_tasks_baseline(&total), 2);
-        let average = Job::parse(&format!("{JOB}\n[quality_bounds]\nfatigue = {{ average = 0.35 }}\n"), "q.toml").unwrap();
+        let average =
+            Job::parse(&format!("{JOB}\n[quality_bounds]\nfatigue = {{ average = 0.35 }}\n"), "q.toml").unwrap();
         // c alone (0.1) or c with one of a, b (0.35 on average) are allowed; all three are not.
         assert_eq!(human_tasks_levels(&average), 2);
         assert_eq!(human_tasks_baseline(&average), 2);

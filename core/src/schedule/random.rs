@@ -14,7 +14,10 @@ pub fn random_job(n: usize, seed: u64) -> Job {
     let p = (2.0 / n as f64).min(1.0);
     let tasks = (0..n)
         .map(|j| {
-            let cap = |rng: &mut ChaCha8Rng| Capability { time_s: f64::from(rng.random_range(1..=30u32)), cost: f64::from(rng.random_range(1..=10u32)) / 10.0 };
+            let cap = |rng: &mut ChaCha8Rng| Capability {
+                time_s: f64::from(rng.random_range(1..=30u32)),
+                cost: f64::from(rng.random_range(1..=10u32)) / 10.0,
+            };
             let (human, robot) = match rng.random_range(0..4) {
                 0 => (Some(cap(&mut rng)), None),
                 1 => (None, Some(cap(&mut rng))),

@@ -1,7 +1,9 @@
 //! The MILP backends behind `good_lp`: a model is written once as variables, an objective and
 //! constraints, and handed to whichever backend is built in.
 
-use good_lp::{Constraint, Expression, ProblemVariables, ResolutionError, Solution, SolverModel, Variable, WithTimeLimit};
+use good_lp::{
+    Constraint, Expression, ProblemVariables, ResolutionError, Solution, SolverModel, Variable, WithTimeLimit,
+};
 
 use super::ScheduleError;
 
@@ -57,7 +59,12 @@ pub(super) struct Milp {
 
 /// Solves and returns the values of `read`, in order. With `limit_s`, the solver stops after
 /// that many seconds with the best schedule it has (not proven optimal).
-pub(super) fn solve(milp: Milp, backend: Backend, read: &[Variable], limit_s: Option<f64>) -> Result<Vec<f64>, ScheduleError> {
+pub(super) fn solve(
+    milp: Milp,
+    backend: Backend,
+    read: &[Variable],
+    limit_s: Option<f64>,
+) -> Result<Vec<f64>, ScheduleError> {
     let result = match backend {
         Backend::Microlp => run(milp, good_lp::microlp, |m| time_limit(m, limit_s), read),
         #[cfg(feature = "highs")]
@@ -88,7 +95,9 @@ pub(super) fn solve(milp: Milp, backend: Backend, read: &[Variable], limit_s: Op
         }
     };
     result.map_err(|e| match e {
-        ResolutionError::Infeasible => ScheduleError::Infeasible("the MILP is infeasible (check quality_bounds against the tasks only the human can do)".into()),
+        ResolutionError::Infeasible => ScheduleError::Infeasible(
+            "the MILP is infeasible (check quality_bounds against the tasks only the human can do)".into(),
+        ),
         other => ScheduleError::Solver { solver: backend.name().into(), message: other.to_string() },
     })
 }
@@ -100,7 +109,12 @@ fn time_limit<M: WithTimeLimit>(m: M, limit_s: Option<f64>) -> M {
     }
 }
 
-fn run<S, M>(milp: Milp, solver: S, configure: impl FnOnce(M) -> M, read: &[Variable]) -> Result<Vec<f64>, ResolutionError>
+fn run<S, M>(
+    milp: Milp,
+    solver: S,
+    configure: impl FnOnce(M) -> M,
+    read: &[Variable],
+) -> Result<Vec<f64>, ResolutionError>
 where
     S: good_lp::Solver<Model = M>,
     M: SolverModel<Error = ResolutionError>,

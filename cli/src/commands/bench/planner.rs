@@ -82,7 +82,10 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     };
     eprintln!("hrc: bench planner: {} problems", problems.len());
     let r = bench::planner_mbm(problems, checker, config, args.recheck_m, |f| {
-        eprintln!("hrc: bench planner: {}: {}/{} valid solved, median {:.0} us", f.family, f.solved, f.valid, f.planning_us.median);
+        eprintln!(
+            "hrc: bench planner: {}: {}/{} valid solved, median {:.0} us",
+            f.family, f.solved, f.valid, f.planning_us.median
+        );
     });
     if args.json {
         let mut v = family_json(&r.all);
@@ -96,12 +99,24 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         print_json(&v)?;
     } else {
         let mut out = std::io::stdout().lock();
-        writeln!(out, "{:<18} {:>8} {:>6} {:>7} {:>8} {:>10} {:>10} {:>10} {:>10}", "family", "problems", "valid", "solved", "invalid", "plan_med", "plan_p95", "plan_max", "simp_med")?;
+        writeln!(
+            out,
+            "{:<18} {:>8} {:>6} {:>7} {:>8} {:>10} {:>10} {:>10} {:>10}",
+            "family", "problems", "valid", "solved", "invalid", "plan_med", "plan_p95", "plan_max", "simp_med"
+        )?;
         for f in r.families.iter().chain([&r.all]) {
             writeln!(
                 out,
                 "{:<18} {:>8} {:>6} {:>7} {:>8} {:>8.0}us {:>8.0}us {:>8.0}us {:>8.0}us",
-                f.family, f.problems, f.valid, f.solved, f.invalid_paths, f.planning_us.median, f.planning_us.p95, f.planning_us.max, f.simplify_us.median
+                f.family,
+                f.problems,
+                f.valid,
+                f.solved,
+                f.invalid_paths,
+                f.planning_us.median,
+                f.planning_us.p95,
+                f.planning_us.max,
+                f.simplify_us.median
             )?;
         }
     }

@@ -34,13 +34,25 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
-    let setup = ReplanSetup { sim_s: args.sim_s, human_max_speed_mps: args.human_speed_mps, horizon_steps: args.horizon_steps as usize, seed: args.seed, ..ReplanSetup::default() };
-    eprintln!("hrc: bench replan: {} s of a UR10e cell with a human walking at up to {} m/s", setup.sim_s, setup.human_max_speed_mps);
+    let setup = ReplanSetup {
+        sim_s: args.sim_s,
+        human_max_speed_mps: args.human_speed_mps,
+        horizon_steps: args.horizon_steps as usize,
+        seed: args.seed,
+        ..ReplanSetup::default()
+    };
+    eprintln!(
+        "hrc: bench replan: {} s of a UR10e cell with a human walking at up to {} m/s",
+        setup.sim_s, setup.human_max_speed_mps
+    );
     let r = bench::replan(&setup);
     if args.json {
         let mut v = serde_json::to_value(&r)?;
         if let Some(o) = v.as_object_mut() {
-            o.insert("replan_us".into(), json!({ "median_us": r.replan_us.median, "p95_us": r.replan_us.p95, "max_us": r.replan_us.max }));
+            o.insert(
+                "replan_us".into(),
+                json!({ "median_us": r.replan_us.median, "p95_us": r.replan_us.p95, "max_us": r.replan_us.max }),
+            );
             o.insert("median_us".into(), json!(r.replan_us.median));
             o.insert("p95_us".into(), json!(r.replan_us.p95));
             o.insert("max_us".into(), json!(r.replan_us.max));
@@ -48,13 +60,37 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         print_json(&v)?;
     } else {
         let mut out = std::io::stdout().lock();
-        writeln!(out, "{} maps, {} motions started, {} completed, {} failed", r.maps, r.motions_started, r.motions_completed, r.motions_failed)?;
-        writeln!(out, "replans: {} (median {:.0} us, p95 {:.0} us, max {:.0} us), {} found a way (median {:.0} us, p95 {:.0} us, max {:.0} us)", r.replans, r.replan_us.median, r.replan_us.p95, r.replan_us.max, r.replans_solved, r.replan_solved_us.median, r.replan_solved_us.p95, r.replan_solved_us.max)?;
-        writeln!(out, "tmpFail {} (goal within d_adm of the human {}, q_free within it {}, no path in time {}), retries {} ({} solved); {} brakes beyond the acceleration limits", r.tmp_fails, r.blocked_goal, r.blocked_start, r.no_path, r.retries, r.retries_solved, r.hard_brakes)?;
+        writeln!(
+            out,
+            "{} maps, {} motions started, {} completed, {} failed",
+            r.maps, r.motions_started, r.motions_completed, r.motions_failed
+        )?;
+        writeln!(
+            out,
+            "replans: {} (median {:.0} us, p95 {:.0} us, max {:.0} us), {} found a way (median {:.0} us, p95 {:.0} us, max {:.0} us)",
+            r.replans,
+            r.replan_us.median,
+            r.replan_us.p95,
+            r.replan_us.max,
+            r.replans_solved,
+            r.replan_solved_us.median,
+            r.replan_solved_us.p95,
+            r.replan_solved_us.max
+        )?;
+        writeln!(
+            out,
+            "tmpFail {} (goal within d_adm of the human {}, q_free within it {}, no path in time {}), retries {} ({} solved); {} brakes beyond the acceleration limits",
+            r.tmp_fails, r.blocked_goal, r.blocked_start, r.no_path, r.retries, r.retries_solved, r.hard_brakes
+        )?;
         writeln!(
             out,
             "merges continuous: {} (largest junction jump {:.1e} rad, {:.1e} rad/s, {:.1e} rad/s^2; largest tick step {:.4} rad, limit {:.4})",
-            r.continuous, r.junction_jump[0], r.junction_jump[1], r.junction_jump[2], r.max_tick_position_step_rad, r.tick_position_step_limit_rad
+            r.continuous,
+            r.junction_jump[0],
+            r.junction_jump[1],
+            r.junction_jump[2],
+            r.max_tick_position_step_rad,
+            r.tick_position_step_limit_rad
         )?;
     }
     Ok(Outcome::Complete)
