@@ -3,7 +3,7 @@
 use hrc_tests::{json, run, stderr, workspace_root};
 
 fn mbm(rel: &str) -> String {
-    workspace_root().join("../shared/benchmarks/mbm-ur5").join(rel).to_string_lossy().into_owned()
+    workspace_root().join("datasets/benchmarks/mbm-ur5").join(rel).to_string_lossy().into_owned()
 }
 
 const START: &str = "1.57,-1.5707,0,-1.5707,-1.57,3.14";

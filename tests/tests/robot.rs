@@ -20,7 +20,7 @@ fn fk_json_of_ur10e_at_zero() {
 
 #[test]
 fn fk_of_the_benchmark_urdf_with_a_tip() {
-    let urdf = hrc_tests::workspace_root().join("../shared/benchmarks/mbm-ur5/ur5_spherized.urdf");
+    let urdf = hrc_tests::workspace_root().join("datasets/benchmarks/mbm-ur5/ur5_spherized.urdf");
     let o = run(&[
         "robot",
         "fk",

@@ -32,7 +32,7 @@ enum RobotCommand {
 ///
 ///   hrc robot fk --robot ur10e --q 0,-1.57,1.57,0,0,0
 ///
-///   hrc robot fk --robot ../shared/benchmarks/mbm-ur5/ur5.urdf --q 0,0,0,0,0,0 --tip tool0 --json
+///   hrc robot fk --robot datasets/benchmarks/mbm-ur5/ur5.urdf --q 0,0,0,0,0,0 --tip tool0 --json
 #[derive(Debug, clap::Args)]
 struct FkArgs {
     /// ur3e, ur5e, ur10e, ur16e, or a path to a .urdf file.

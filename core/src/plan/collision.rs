@@ -453,7 +453,7 @@ pub(crate) mod tests {
 
     #[test]
     fn srdf_pairs_are_left_out_of_self_collision() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5");
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
         let model = crate::robot::load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
         let allowed = AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
         let mut with = CollisionChecker::new(model.clone(), Scene::default(), Some(&allowed));

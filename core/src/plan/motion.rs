@@ -245,7 +245,7 @@ mod tests {
     #[test]
     fn the_travel_bound_holds_on_random_edges() {
         let dir =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5/ur5_spherized.urdf");
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5/ur5_spherized.urdf");
         let urdf = crate::robot::load_urdf(&dir, &Default::default()).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for model in [UrModel::Ur10e.model(), UrModel::Ur3e.model(), urdf] {

@@ -359,9 +359,9 @@ mod tests {
 
     #[test]
     fn every_benchmark_scene_parses() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5/problems");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5/problems");
         let mut n = 0;
-        for fam in std::fs::read_dir(&dir).expect("../shared beside the repository") {
+        for fam in std::fs::read_dir(&dir).expect("datasets/benchmarks/mbm-ur5/problems") {
             let fam = fam.unwrap().path();
             for f in std::fs::read_dir(&fam).unwrap() {
                 let f = f.unwrap().path();

@@ -77,7 +77,7 @@ mod tests {
     #[test]
     fn the_benchmark_srdf_loads() {
         let p =
-            AllowedPairs::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5/ur5.srdf"))
+            AllowedPairs::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5/ur5.srdf"))
                 .unwrap();
         assert!(p.contains("shoulder_link", "upper_arm_link"));
         assert!(p.len() > 20);

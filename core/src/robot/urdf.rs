@@ -286,8 +286,8 @@ mod tests {
     use crate::robot::Kinematics;
     use std::f64::consts::FRAC_PI_2;
 
-    fn shared(name: &str) -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/mbm-ur5").join(name)
+    fn mbm(name: &str) -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5").join(name)
     }
 
     fn rot(axis: Vector3<f64>, a: f64) -> Isometry3<f64> {
@@ -319,7 +319,7 @@ mod tests {
     #[test]
     fn benchmark_urdfs_load_and_match_the_chain_by_hand() {
         for file in ["ur5.urdf", "ur5_spherized.urdf"] {
-            let m = load_urdf(&shared(file), &UrdfOptions::default()).unwrap();
+            let m = load_urdf(&mbm(file), &UrdfOptions::default()).unwrap();
             assert_eq!(m.dof(), 6, "{file}");
             assert_eq!(m.links[m.tip].name, "wrist_3_link");
             assert_eq!(
@@ -346,15 +346,15 @@ mod tests {
 
     #[test]
     fn spherized_spheres_are_used_as_given_and_meshes_are_approximated() {
-        let m = load_urdf(&shared("ur5_spherized.urdf"), &UrdfOptions::default()).unwrap();
+        let m = load_urdf(&mbm("ur5_spherized.urdf"), &UrdfOptions::default()).unwrap();
         assert!(m.approximations.is_empty(), "{:?}", m.approximations);
         let upper = &m.links[m.link_index("upper_arm_link").unwrap()];
         assert_eq!(upper.spheres[0], Sphere { centre_m: Point3::new(0.0, 0.0, 0.105), radius_m: 0.08 });
         let total = m.spheres().count();
         let in_file =
-            include_str!("../../../../shared/benchmarks/mbm-ur5/ur5_spherized.urdf").matches("<sphere").count();
+            include_str!("../../../datasets/benchmarks/mbm-ur5/ur5_spherized.urdf").matches("<sphere").count();
         assert_eq!(total, in_file);
-        let meshes = load_urdf(&shared("ur5.urdf"), &UrdfOptions::default()).unwrap();
+        let meshes = load_urdf(&mbm("ur5.urdf"), &UrdfOptions::default()).unwrap();
         assert!(meshes.approximations.iter().any(|a| a.starts_with("upper_arm_link")));
         assert!(meshes.spheres().count() > 0);
     }
