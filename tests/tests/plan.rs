@@ -1,6 +1,6 @@
 //! `hrc plan`, `hrc bench planner` and `hrc bench replan` end to end.
 
-use hrc_tests::{json, run, stderr, workspace_root};
+use hrc_tests::{json, run, run_in, stderr, workspace_root};
 
 fn mbm(rel: &str) -> String {
     workspace_root().join("datasets/benchmarks/mbm-ur5").join(rel).to_string_lossy().into_owned()
@@ -83,7 +83,8 @@ fn plan_refuses_bad_starts_goals_and_scenes() {
 
 #[test]
 fn bench_planner_json_has_the_documented_keys() {
-    let o = run(&["bench", "planner", "--mbm", &mbm(""), "--family", "table_pick", "--first", "3", "--json"]);
+    // Without --mbm, the bundled set from the repository's root.
+    let o = run(&["bench", "planner", "--family", "table_pick", "--first", "3", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
     assert_eq!(v["problems"], 3);
@@ -100,6 +101,23 @@ fn bench_planner_json_has_the_documented_keys() {
     let o = run(&["bench", "planner", "--mbm", &mbm(""), "--family", "kitchen"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no family \"kitchen\"") && stderr(&o).contains("table_pick"), "{}", stderr(&o));
+}
+
+#[test]
+fn bench_planner_names_a_missing_benchmark_directory_and_the_flag() {
+    // The default is taken from the current directory: nothing there outside the repository.
+    let dir = hrc_tests::temp_dir("bench-planner-nowhere");
+    let o = run_in(Some(&dir), &["bench", "planner", "--first", "1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("--mbm: no benchmark directory ") && e.contains("/datasets/benchmarks/mbm-ur5 (the default"),
+        "{e}"
+    );
+    let o = run_in(Some(&dir), &["bench", "planner", "--mbm", "elsewhere"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("--mbm: no benchmark directory ") && e.trim_end().ends_with("/elsewhere"), "{e}");
 }
 
 #[test]

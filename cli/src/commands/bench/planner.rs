@@ -9,21 +9,27 @@ use hrc_core::robot::load_urdf;
 use serde_json::json;
 
 use crate::commands::print_json;
-use crate::exit::Outcome;
+use crate::exit::{Outcome, UsageError};
+
+/// The set bundled with the repository, from its root.
+const DEFAULT_MBM: &str = "datasets/benchmarks/mbm-ur5";
 
 /// RRT-Connect on the MotionBenchMaker UR5 problems (7 families x 100), with the spherized UR5
-/// and the SRDF of the benchmark directory. A problem is valid when its start and goal are
-/// within the limits and collision-free. The planner's edge checks are certified (an accepted
-/// edge is free along its whole length); every solved path is re-checked independently by
-/// plain sampling at --recheck-m of sphere travel, a quarter of the 2 cm a sampling checker
-/// would use (invalid_paths). VAMP reports all 608 valid problems solved, median
-/// 39 us, on a much faster CPU; OMPL/MoveIt RRT-Connect is reported at 80-130 ms.
+/// and the SRDF of the benchmark directory; by default the set bundled with the repository,
+/// datasets/benchmarks/mbm-ur5, found from the current directory (run from the repository's
+/// root). A problem is valid when its start and goal are within the limits and collision-free.
+/// The planner's edge checks are certified (an accepted edge is free along its whole length);
+/// every solved path is re-checked independently by plain sampling at --recheck-m of sphere
+/// travel, a quarter of the 2 cm a sampling checker would use (invalid_paths). VAMP reports all
+/// 608 valid problems solved, median 39 us, on a much faster CPU; OMPL/MoveIt RRT-Connect is
+/// reported at 80-130 ms.
 ///
-///   cargo run --release -p hrc-cli -- bench planner --mbm ../shared/benchmarks/mbm-ur5 --json
+///   cargo run --release -p hrc-cli -- bench planner --json
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The benchmark directory (ur5_spherized.urdf, ur5.srdf, problems/).
-    #[arg(long, value_name = "DIR")]
+    /// The benchmark directory (ur5_spherized.urdf, ur5.srdf, problems/); a relative path is
+    /// taken from the current directory.
+    #[arg(long, value_name = "DIR", default_value = DEFAULT_MBM)]
     mbm: PathBuf,
     /// Only this family (e.g. bookshelf_small).
     #[arg(long)]
@@ -63,6 +69,15 @@ fn family_json(f: &FamilyBench) -> serde_json::Value {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
+    if !args.mbm.is_dir() {
+        let path = std::path::absolute(&args.mbm).unwrap_or_else(|_| args.mbm.clone());
+        let hint = if args.mbm.as_os_str() == DEFAULT_MBM {
+            " (the default, the set bundled with the repository: run from its root, or give --mbm DIR)"
+        } else {
+            ""
+        };
+        return Err(UsageError(format!("--mbm: no benchmark directory {}{hint}", path.display())).into());
+    }
     let model = load_urdf(&args.mbm.join("ur5_spherized.urdf"), &Default::default())?;
     let allowed = AllowedPairs::load(&args.mbm.join("ur5.srdf"))?;
     eprintln!("hrc: bench planner: loading problems from {}", args.mbm.display());
