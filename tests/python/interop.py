@@ -5,7 +5,7 @@
     python interop.py write OUTDIR     write bags the way other tools do, in every variant, and
                                        OUTDIR/manifest.json with what each holds
 
-The msg definitions of hrc_msgs are read from shared/spec/msg (the rosbags type store learns
+The msg definitions of hrc_msgs are read from datasets/msg (the rosbags type store learns
 them from their .msg text, as a user's would).
 """
 
@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 
-SPEC = Path(__file__).resolve().parents[2] / ".." / "shared" / "spec" / "msg"
+SPEC = Path(__file__).resolve().parents[2] / "datasets" / "msg"
 
 
 def typestore():

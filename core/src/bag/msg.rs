@@ -440,6 +440,22 @@ mod tests {
     }
 
     #[test]
+    fn the_bundled_msg_files_are_the_definitions_written() {
+        // datasets/msg is what other tools (the interop tests' rosbags) learn hrc_msgs from.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/msg");
+        for name in ["VoxelGrid", "SafetyState", "TaskEvent"] {
+            let text = std::fs::read_to_string(dir.join(format!("{name}.msg"))).unwrap();
+            let lines: String = text
+                .lines()
+                .map(|l| l.split('#').next().unwrap().split_whitespace().collect::<Vec<_>>().join(" "))
+                .filter(|l| !l.is_empty())
+                .map(|l| l + "\n")
+                .collect();
+            assert_eq!(lines, own_definition(&format!("hrc_msgs/msg/{name}")).unwrap().0, "{name}.msg");
+        }
+    }
+
+    #[test]
     fn round_trips() {
         let js = JointState {
             header: Header { stamp: Time::from_ns(1_500_000_001), frame_id: "base".into() },
