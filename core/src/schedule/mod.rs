@@ -19,7 +19,9 @@ mod events;
 mod execute;
 mod job;
 mod levels;
+mod plan;
 mod random;
+mod record;
 mod solver;
 
 #[cfg(test)]
@@ -29,8 +31,10 @@ pub use baseline::{SequencePlan, SequencedTask, solve_baseline};
 pub use dag::Dag;
 pub use error::ScheduleError;
 pub use events::{Events, FailurePolicy};
-pub use execute::{Execution, GanttRow, Outcome as TaskOutcome, Plan, Reschedule, SchedulerKind, execute};
+pub use execute::execute;
 pub use job::{Actor, Capability, Job, QualityBound, Task};
 pub use levels::{LevelPlan, solve_levels};
+pub use plan::{Plan, SchedulerKind};
 pub use random::random_job;
+pub use record::{Execution, GanttRow, Outcome as TaskOutcome, Reschedule};
 pub use solver::Backend;
