@@ -120,7 +120,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             v["executed_makespan_s"] = json!(ex.executed_makespan_s);
             v["reschedules"] = ex.plans[1..]
                 .iter()
-                .map(|r| json!({ "at_s": r.at_s, "solve_ms": r.solve_ms, "objective": r.objective, "makespan_s": r.makespan_s, "cause": r.cause }))
+                .map(|r| json!({ "at_s": r.at_s, "solve_ms": r.solve_ms, "objective": r.objective, "makespan_s": r.makespan_s, "cause": r.cause_text() }))
                 .collect();
             v["unfinished"] = json!(ex.unfinished);
         }
@@ -160,7 +160,11 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
                 writeln!(
                     out,
                     "  reschedule at {} s ({}): objective {:.4}, nominal makespan {} s, solved in {:.1} ms",
-                    r.at_s, r.cause, r.objective, r.makespan_s, r.solve_ms
+                    r.at_s,
+                    r.cause_text(),
+                    r.objective,
+                    r.makespan_s,
+                    r.solve_ms
                 )?;
             }
             writeln!(out, "  executed makespan {} s", ex.executed_makespan_s)?;

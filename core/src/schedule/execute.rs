@@ -4,7 +4,7 @@
 use std::collections::VecDeque;
 
 use super::events::{Change, Failure};
-use super::record::{Execution, GanttRow, Outcome, Reschedule};
+use super::record::{Cause, Execution, GanttRow, Outcome, Reschedule};
 use super::{Actor, Backend, Events, FailurePolicy, Job, Plan, ScheduleError, SchedulerKind, Task};
 
 #[derive(Debug, Clone)]
@@ -64,7 +64,7 @@ pub fn execute(
         level_base: 0,
     };
     let everything: Vec<usize> = (0..n).collect();
-    sim.install(nominal, &everything, 0.0, "nominal".into());
+    sim.install(nominal, &everything, 0.0, vec![Cause::Nominal]);
     sim.run()?;
     let executed_makespan_s = sim.gantt.iter().map(|g| g.end_s).fold(0.0, f64::max);
     let unfinished = (0..sim.job.tasks.len()).filter(|&i| !sim.done[i]).map(|i| sim.job.tasks[i].id.clone()).collect();
@@ -86,7 +86,7 @@ impl Sim<'_> {
     }
 
     /// Solves the chosen model over the remaining tasks and makes it the plan.
-    fn plan(&mut self, at_s: f64, cause: String) -> Result<(), ScheduleError> {
+    fn plan(&mut self, at_s: f64, causes: Vec<Cause>) -> Result<(), ScheduleError> {
         let remaining = self.remaining();
         // Levels consumed by the previous plan keep their numbers in the Gantt chart.
         if let Dispatch::Levels { current, base, .. } = &self.dispatch {
@@ -101,13 +101,13 @@ impl Sim<'_> {
         }
         let sub = self.sub_job(&remaining);
         let plan = Plan::solve(&sub, self.kind, self.backend, None).map_err(|e| at(at_s, e))?;
-        self.install(plan, &remaining, at_s, cause);
+        self.install(plan, &remaining, at_s, causes);
         Ok(())
     }
 
     /// Makes `plan`, over the tasks `tasks` (its index `k` is task `tasks[k]`), the one to
     /// dispatch.
-    fn install(&mut self, plan: Plan, tasks: &[usize], at_s: f64, cause: String) {
+    fn install(&mut self, plan: Plan, tasks: &[usize], at_s: f64, causes: Vec<Cause>) {
         let (objective, makespan_s, solve_ms) = plan.figures();
         let map = |k: usize| tasks[k];
         self.dispatch = match &plan {
@@ -125,7 +125,7 @@ impl Sim<'_> {
                 Dispatch::Sequences { queues: [q(Actor::Human), q(Actor::Robot)] }
             }
         };
-        self.plans.push(Reschedule { at_s, solve_ms, objective, makespan_s, cause });
+        self.plans.push(Reschedule { at_s, solve_ms, objective, makespan_s, causes });
     }
 
     /// The job over `remaining`: precedences on finished or running tasks dropped (dispatch
@@ -275,7 +275,7 @@ impl Sim<'_> {
                 });
                 if r.fails {
                     self.fail(r.task, a)?;
-                    causes.push(format!("task {id} failed ({})", a.name()));
+                    causes.push(Cause::TaskFailed { task: id, actor: a });
                 } else {
                     self.done[r.task] = true;
                 }
@@ -288,7 +288,7 @@ impl Sim<'_> {
                 next_change += 1;
             }
             if !causes.is_empty() {
-                self.plan(now, causes.join("; "))?;
+                self.plan(now, causes)?;
             }
             self.dispatch(now);
         }
@@ -352,11 +352,11 @@ impl Sim<'_> {
     }
 
     /// Alg. 1, line 14: a change of the job data. Returns the cause for the record.
-    fn change(&mut self, c: &Change) -> Result<String, ScheduleError> {
+    fn change(&mut self, c: &Change) -> Result<Cause, ScheduleError> {
         match c {
             Change::Add(t) => {
                 self.add_task(t.clone())?;
-                Ok(format!("task {} added", t.id))
+                Ok(Cause::TaskAdded { task: t.id.clone() })
             }
             Change::TimeUpdate { task, actor, time_s, cost } => {
                 let i = self
@@ -374,7 +374,7 @@ impl Sim<'_> {
                 if let Some(c) = cost {
                     cap.cost = *c;
                 }
-                Ok(format!("task {task}: {} time {time_s} s", actor.name()))
+                Ok(Cause::TimeUpdated { task: task.clone(), actor: *actor, time_s: *time_s })
             }
         }
     }
@@ -414,6 +414,9 @@ mod tests {
             assert!((r.objective - 11.2).abs() < 1e-6, "{}: {r:?}", kind.name());
             assert!((r.makespan_s - 108.0).abs() < 1e-6, "{}: {r:?}", kind.name());
             assert!((r.at_s - 68.0).abs() < 1e-9, "T3 starts at 63 s and fails 5 s in");
+            assert_eq!(ex.plans[0].causes, [Cause::Nominal]);
+            assert_eq!(r.causes, [Cause::TaskFailed { task: "3".into(), actor: Actor::Robot }]);
+            assert_eq!(r.cause_text(), "task 3 failed (robot)");
             let t3: Vec<_> = ex.gantt.iter().filter(|g| g.task == "3").collect();
             assert_eq!(t3.len(), 2);
             assert_eq!((t3[0].actor, t3[0].outcome), (Actor::Robot, Outcome::Failed));
@@ -489,7 +492,8 @@ mod tests {
         .unwrap();
         let ex = run(&job, &changes, SchedulerKind::Baseline);
         assert_eq!(ex.plans.len(), 2);
-        assert!(ex.plans[1].cause.contains("task d added") && ex.plans[1].cause.contains("task c"));
+        let cause = ex.plans[1].cause_text();
+        assert!(cause.contains("task d added") && cause.contains("task c"), "{cause}");
         let c = ex.gantt.iter().find(|g| g.task == "c").unwrap();
         assert!((c.end_s - c.start_s - 9.0).abs() < 1e-9);
         assert!(ex.gantt.iter().any(|g| g.task == "d"));

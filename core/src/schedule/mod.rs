@@ -36,5 +36,5 @@ pub use job::{Actor, Capability, Job, QualityBound, Task};
 pub use levels::{LevelPlan, solve_levels};
 pub use plan::{Plan, SchedulerKind};
 pub use random::random_job;
-pub use record::{Execution, GanttRow, Outcome as TaskOutcome, Reschedule};
+pub use record::{Cause, Execution, GanttRow, Outcome as TaskOutcome, Reschedule};
 pub use solver::Backend;

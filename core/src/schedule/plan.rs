@@ -1,9 +1,12 @@
 //! A plan of either model, and which model plans.
 
+use serde::Serialize;
+
 use super::{Backend, Job, LevelPlan, ScheduleError, SequencePlan, solve_baseline, solve_levels};
 
 /// Which model plans, and how its plan is dispatched.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum SchedulerKind {
     /// Eq. 16 and Alg. 1: an actor takes its next task of the current level; a level ends
     /// when both actors have finished it.
