@@ -185,7 +185,8 @@ impl Events {
     }
 }
 
-fn check_task(t: &Task) -> Result<(), String> {
+/// A task checked on its own (its precedences aside), as [`Job::validate`] checks a job's.
+pub(super) fn check_task(t: &Task) -> Result<(), String> {
     let one = Job {
         name: String::new(),
         tasks: vec![Task { after: Vec::new(), ..t.clone() }],

@@ -8,18 +8,22 @@
 //! - [`solve_levels`]: Eq. 16 as a MILP, the model written once for every `good_lp` backend.
 //! - [`solve_baseline`]: the start-time, big-M disjunctive MILP ("disjunctive baseline after
 //!   Lippi & Marino").
-//! - [`execute`]: a simulated execution driven by events (task durations, failures with their
-//!   recovery policies, tasks added, times changed), in which Alg. 1 (or the baseline's
-//!   sequences) dispatch the tasks and every failure or change triggers a reschedule.
+//! - [`Dispatcher`]: Alg. 1 (or the baseline's sequence dispatch) as a state machine driven
+//!   from outside: told when tasks end or fail and when the job changes, it re-solves what is
+//!   left and says which tasks to start. A closed-loop replay drives it with observed ends.
+//! - [`execute`]: a simulated execution driving the [`Dispatcher`] with events (task
+//!   durations, failures with their recovery policies, tasks added, times changed).
 
 mod baseline;
 mod dag;
+mod dispatcher;
 mod error;
 mod events;
 mod execute;
 mod job;
 mod levels;
 mod plan;
+mod queues;
 mod random;
 mod record;
 mod solver;
@@ -29,8 +33,9 @@ mod exhaustive;
 
 pub use baseline::{SequencePlan, SequencedTask, solve_baseline};
 pub use dag::Dag;
+pub use dispatcher::{Assignment, DispatchInput, Dispatcher};
 pub use error::ScheduleError;
-pub use events::{Events, FailurePolicy};
+pub use events::{Change, Events, Failure, FailurePolicy};
 pub use execute::execute;
 pub use job::{Actor, Capability, Job, QualityBound, Task};
 pub use levels::{LevelPlan, solve_levels};
