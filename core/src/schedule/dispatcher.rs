@@ -4,15 +4,17 @@
 //! Alg. 1 says so, and answers with the tasks to start. Time is an input: nothing here reads
 //! a clock except the solver's wall-time figure ([`Reschedule::solve_ms`]).
 //!
-//! [`execute`](super::execute) drives it with nominal (or event-given) durations; a closed-loop
+//! [`execute`](super::execute()) drives it with nominal (or event-given) durations; a closed-loop
 //! replay drives it with the ends it observes.
 
 use serde::Serialize;
 
-use super::events::{Change, check_task};
+use super::events::Change;
 use super::queues::Queues;
 use super::record::{Cause, Execution, GanttRow, Outcome, Reschedule};
-use super::{Actor, Backend, FailurePolicy, Job, Plan, ScheduleError, SchedulerKind, Task};
+use super::{Actor, Backend, FailurePolicy, Job, Plan, ScheduleError, SchedulerKind};
+
+mod job_data;
 
 /// What the engine tells the dispatcher happened at a time.
 #[derive(Debug, Clone, PartialEq)]
@@ -220,6 +222,13 @@ impl Dispatcher {
         for c in &changes {
             causes.push(self.change(c)?);
         }
+        // Tasks added in one step may follow one another in any order, but known tasks only.
+        if !changes.is_empty() {
+            let mut after = self.job.tasks.iter().flat_map(|t| t.after.iter().map(move |p| (t, p)));
+            if let Some((t, p)) = after.find(|(_, p)| self.job.index_of(p).is_none()) {
+                return Err(ScheduleError::Invalid(format!("task {:?} is added after unknown task {p:?}", t.id)));
+            }
+        }
         if !causes.is_empty() {
             self.replan(now_s, causes)?;
         }
@@ -336,110 +345,6 @@ impl Dispatcher {
         }
         started
     }
-
-    /// A task joins the job; it must be valid on its own and follow known tasks only.
-    fn add_task(&mut self, task: Task) -> Result<usize, ScheduleError> {
-        if self.job.index_of(&task.id).is_some() {
-            return Err(ScheduleError::Invalid(format!("task {:?} is added but exists already", task.id)));
-        }
-        check_task(&task).map_err(|m| ScheduleError::Invalid(format!("task {:?} is added: {m}", task.id)))?;
-        if let Some(p) = task.after.iter().find(|p| self.job.index_of(p).is_none()) {
-            return Err(ScheduleError::Invalid(format!("task {:?} is added after unknown task {p:?}", task.id)));
-        }
-        self.job.tasks.push(task);
-        self.done.push(false);
-        self.abandoned.push(false);
-        Ok(self.job.tasks.len() - 1)
-    }
-
-    /// Marks `lost` and everything that depends on them as not to be done.
-    fn abandon(&mut self, mut lost: Vec<usize>) {
-        while let Some(i) = lost.pop() {
-            if self.abandoned[i] {
-                continue;
-            }
-            self.abandoned[i] = true;
-            let id = self.job.tasks[i].id.clone();
-            lost.extend((0..self.job.tasks.len()).filter(|&j| self.job.tasks[j].after.contains(&id)));
-        }
-    }
-
-    /// Alg. 1, line 11: `setChangeJobData` for a failure of `failed` by `by`, by its policy
-    /// (`None`: unplanned, see [`DispatchInput::Failed`]).
-    fn fail(&mut self, failed: usize, by: Actor, policy: Option<FailurePolicy>) -> Result<(), ScheduleError> {
-        let remaining = self.remaining();
-        match policy {
-            None => {
-                let task = &mut self.job.tasks[failed];
-                if task.capability(by.other()).is_some() {
-                    *task.capability_mut(by) = None;
-                } else {
-                    self.abandon(vec![failed]);
-                }
-            }
-            Some(FailurePolicy::Recovery(t)) => {
-                let id = t.id.clone();
-                self.add_task(Task { after: Vec::new(), ..t })?;
-                for i in remaining {
-                    self.job.tasks[i].after.push(id.clone());
-                }
-                let task = &mut self.job.tasks[failed];
-                if task.capability(by.other()).is_some() {
-                    *task.capability_mut(by) = None;
-                }
-            }
-            Some(FailurePolicy::Assistance(t)) => {
-                let id = t.id.clone();
-                self.add_task(Task { after: Vec::new(), ..t })?;
-                self.job.tasks[failed].after.push(id);
-            }
-            Some(FailurePolicy::Shutdown(t)) => {
-                let id = t.id.clone();
-                self.add_task(Task { after: Vec::new(), robot: None, ..t })?;
-                for &i in &remaining {
-                    self.job.tasks[i].robot = None;
-                    self.job.tasks[i].after.push(id.clone());
-                }
-                // What the human cannot do is lost, and so is everything after it.
-                let lost = remaining.iter().copied().filter(|&i| self.job.tasks[i].human.is_none()).collect();
-                self.abandon(lost);
-            }
-        }
-        Ok(())
-    }
-
-    /// Alg. 1, line 14: a change of the job data. Returns the cause for the record.
-    fn change(&mut self, c: &Change) -> Result<Cause, ScheduleError> {
-        match c {
-            Change::Add(t) => {
-                self.add_task(t.clone())?;
-                Ok(Cause::TaskAdded { task: t.id.clone() })
-            }
-            Change::TimeUpdate { task, actor, time_s, cost } => {
-                if !(time_s.is_finite() && *time_s > 0.0 && cost.is_none_or(|c| c.is_finite() && c >= 0.0)) {
-                    return Err(ScheduleError::Invalid(format!(
-                        "time_update of task {task:?}: expected time_s > 0 and cost >= 0, got {time_s} s and {cost:?}"
-                    )));
-                }
-                let i = self
-                    .job
-                    .index_of(task)
-                    .ok_or_else(|| ScheduleError::Invalid(format!("time_update: unknown task {task:?}")))?;
-                let cap = self.job.tasks[i].capability_mut(*actor);
-                let Some(cap) = cap.as_mut() else {
-                    return Err(ScheduleError::Invalid(format!(
-                        "time_update: the {} cannot do task {task:?}",
-                        actor.name()
-                    )));
-                };
-                cap.time_s = *time_s;
-                if let Some(c) = cost {
-                    cap.cost = *c;
-                }
-                Ok(Cause::TimeUpdated { task: task.clone(), actor: *actor, time_s: *time_s })
-            }
-        }
-    }
 }
 
 fn at(at_s: f64, e: ScheduleError) -> ScheduleError {
@@ -454,7 +359,7 @@ mod tests {
     use std::path::Path;
 
     use super::*;
-    use crate::schedule::{Events, execute};
+    use crate::schedule::{Events, Task, execute};
 
     fn dataset(name: &str) -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/jobs").join(name)
@@ -617,6 +522,10 @@ mod tests {
         let e = d.step(15.0, vec![DispatchInput::Changed(Change::Add(stray))]).unwrap_err().to_string();
         assert!(e.contains("task \"x\" is added after unknown task \"nope\""), "{e}");
         assert_eq!(format!("{d:?}"), before, "nothing of a refused step is applied");
+        let second = Task { id: "y".into(), after: vec!["1".into()], ..job.tasks[0].clone() };
+        let first = Task { id: "x".into(), after: vec!["y".into()], ..job.tasks[0].clone() };
+        let both = vec![DispatchInput::Changed(Change::Add(first)), DispatchInput::Changed(Change::Add(second))];
+        d.clone().step(2.0, both).unwrap();
         d.step(5.0, Vec::new()).unwrap();
         let e = d.step(4.0, Vec::new()).unwrap_err().to_string();
         assert!(e.contains("dispatch at 4 s") && e.contains("previous one, 5 s"), "{e}");

@@ -4,8 +4,10 @@
 
 use std::collections::HashSet;
 
-use super::{Actor, Backend, DispatchInput, Dispatcher, Events, Execution, FailurePolicy, Job, Plan, ScheduleError};
-use super::{Assignment, SchedulerKind, Task};
+use super::{
+    Actor, Assignment, Backend, DispatchInput, Dispatcher, Events, Execution, FailurePolicy, Job, Plan, ScheduleError,
+    SchedulerKind, Task,
+};
 
 /// A task being done in the simulation: when it ends, and whether it fails then.
 #[derive(Debug, Clone, Copy)]

@@ -11,7 +11,7 @@
 //! - [`Dispatcher`]: Alg. 1 (or the baseline's sequence dispatch) as a state machine driven
 //!   from outside: told when tasks end or fail and when the job changes, it re-solves what is
 //!   left and says which tasks to start. A closed-loop replay drives it with observed ends.
-//! - [`execute`]: a simulated execution driving the [`Dispatcher`] with events (task
+//! - [`execute()`]: a simulated execution driving the [`Dispatcher`] with events (task
 //!   durations, failures with their recovery policies, tasks added, times changed).
 
 mod baseline;

@@ -71,7 +71,7 @@ impl Reschedule {
     }
 }
 
-/// The result of [`execute`](super::execute).
+/// The result of [`execute`](super::execute()).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Execution {
     /// When the last task finished, s.
