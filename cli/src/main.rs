@@ -38,6 +38,7 @@ enum Command {
     Robot(commands::robot::Args),
     Schedule(commands::schedule::Args),
     Plan(commands::plan::Args),
+    Replay(commands::replay::Args),
     Bench(commands::bench::Args),
 }
 
@@ -51,6 +52,7 @@ fn main() -> ExitCode {
         Command::Robot(args) => commands::robot::run(&args),
         Command::Schedule(args) => commands::schedule::run(&args),
         Command::Plan(args) => commands::plan::run(&args),
+        Command::Replay(args) => commands::replay::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };
     exit::report(result)

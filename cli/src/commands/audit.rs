@@ -86,7 +86,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let config = AuditConfig {
         safety: SafetyConfig {
             ssm,
-            human_side: hrc_core::safety::HumanSide { include_occluded: !args.ignore_occluded },
+            human_side: hrc_core::safety::HumanSide { include_occluded: !args.ignore_occluded, ..Default::default() },
             zones: Vec::new(),
             max_map_age_ns: ((args.max_map_age_s * 1e9).round() as i64).max(1),
         },

@@ -6,6 +6,7 @@ pub mod cdr;
 mod info;
 pub mod msg;
 mod read;
+pub mod topics;
 mod write;
 
 pub use info::{BagInfo, TopicInfo, info};

@@ -133,6 +133,16 @@ pub trait RosMessage: Sized {
     }
 }
 
+/// The header stamp of a message whose type starts with a `std_msgs/Header` (every type a
+/// replay reads), from the first bytes of its CDR payload: the acquisition time, even of a
+/// message whose body is damaged. `None` when the payload is too short, or the stamp is zero
+/// (never set).
+pub fn header_stamp_ns(payload: &[u8]) -> Option<i64> {
+    let mut r = CdrReader::new(payload).ok()?;
+    let stamp = Time { sec: r.i32().ok()?, nanosec: r.u32().ok()? };
+    (stamp != Time::default()).then(|| stamp.to_ns())
+}
+
 fn read_header(r: &mut CdrReader<'_>) -> Result<Header, CdrError> {
     let sec = r.i32()?;
     let nanosec = r.u32()?;

@@ -258,7 +258,11 @@ pub fn replan(setup: &ReplanSetup) -> ReplanBench {
             let human = HumanObstacles::from_grid(&grid, HumanSide::default(), setup.d_adm_m);
             map_us.push(began.elapsed().as_secs_f64() * 1e6);
             out.maps += 1;
-            match alg.update(now, *s, human) {
+            let event = match alg.on_map(now, *s, human) {
+                Alg2Event::Clear => alg.on_tick(now, *s),
+                event => event,
+            };
+            match event {
                 Alg2Event::Replanned { planning_us, .. } => {
                     replan_us.push(planning_us);
                     solved_us.push(planning_us);
@@ -268,7 +272,7 @@ pub fn replan(setup: &ReplanSetup) -> ReplanBench {
                     *match why {
                         Blocked::Goal => &mut out.blocked_goal,
                         Blocked::Start => &mut out.blocked_start,
-                        Blocked::NoPath => &mut out.no_path,
+                        Blocked::NoPath | Blocked::Refused(_) => &mut out.no_path,
                     } += 1;
                 }
                 Alg2Event::Retried { solved, .. } => {

@@ -16,8 +16,12 @@
 //!    (`retry_after_s`) a full plan from there on the dynamic scene is tried, and again every
 //!    `T` until one succeeds.
 //!
-//! Event-driven: the caller passes the time, the scaler's nominal time `s` and the latest
-//! human obstacles; nothing here reads a clock except to measure how long planning took.
+//! Event-driven, with two inputs the caller drives: [`TrajectoryPlanner::on_map`] when a new
+//! map (new human obstacles) arrives, which checks the horizon and replans, and
+//! [`TrajectoryPlanner::on_tick`] at the control rate, which notices the end of the motion
+//! (between maps too) and runs the retry after `T`. The caller passes the time and the
+//! scaler's nominal time `s`; nothing here reads a clock except to measure how long planning
+//! took, and with a [`Budget::Samples`] budget the result does not depend on the machine.
 //!
 //! The brake. With `s_a` the current `s` (or the last rest knot before `q_free` if the
 //! trajectory stops there anyway) and `D = s_free - s_a`, the new trajectory on
@@ -34,7 +38,7 @@ use std::time::Instant;
 
 use super::joint_space::max_abs_diff;
 use super::timing::rest_knots;
-use super::{HumanObstacles, PlanError, Planner};
+use super::{Budget, HumanObstacles, PlanError, Planner};
 use crate::scale::{JointTrajectory, Knot};
 
 /// Spacing of the knots that store a brake, nominal s.
@@ -48,14 +52,25 @@ pub struct Alg2Config {
     pub step_s: f64,
     /// `T`: wait after a failed replan before a full plan on the dynamic scene, s.
     pub retry_after_s: f64,
-    /// Time limit of a replan (and of a retry), s.
-    pub replan_time_limit_s: f64,
+    /// What a replan (and a retry) may spend: samples for replays (the same on any machine),
+    /// seconds on a live cell.
+    pub replan_budget: Budget,
 }
 
 impl Default for Alg2Config {
     fn default() -> Self {
-        Self { horizon_steps: 20, step_s: 0.05, retry_after_s: 1.0, replan_time_limit_s: 0.05 }
+        Self { horizon_steps: 20, step_s: 0.05, retry_after_s: 1.0, replan_budget: Budget::Seconds(0.05) }
     }
+}
+
+/// How a motion ended (Alg. 2, lines 21-26).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionOutcome {
+    /// The goal was reached: `End_R = true`, `Fail = false`.
+    Reached,
+    /// The goal is unreachable on the static map: `End_R = false`, `Fail = true`.
+    Unreachable,
 }
 
 /// Where Alg. 2 is.
@@ -96,14 +111,18 @@ pub enum Alg2Event {
 }
 
 /// Why a replan found no way.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case", tag = "why", content = "detail")]
 pub enum Blocked {
     /// The goal is within `d_adm` of the human (the human stands where the robot must go).
     Goal,
     /// `q_free` itself is within `d_adm` (the human came at the robot faster than the horizon).
     Start,
-    /// Both ends are free but no path was found within the replan time limit.
+    /// Both ends are free but no path was found within the replan budget.
     NoPath,
+    /// The planner refused the query for another reason (a configuration outside the joint
+    /// limits, say), which it names.
+    Refused(String),
 }
 
 /// Counters over a run.
@@ -157,11 +176,11 @@ impl TrajectoryPlanner {
         self.phase
     }
 
-    /// `(End_R, Fail)` once the motion is over, `None` while it runs.
-    pub fn outcome(&self) -> Option<(bool, bool)> {
+    /// How the motion ended, `None` while it runs.
+    pub fn outcome(&self) -> Option<MotionOutcome> {
         match self.phase {
-            Phase::Done => Some((true, false)),
-            Phase::Failed => Some((false, true)),
+            Phase::Done => Some(MotionOutcome::Reached),
+            Phase::Failed => Some(MotionOutcome::Unreachable),
             _ => None,
         }
     }
@@ -179,27 +198,34 @@ impl TrajectoryPlanner {
         &mut self.planner
     }
 
-    /// One pass of the loop of Alg. 2 (lines 6-19) at time `now_s`, with the scaler at nominal
-    /// time `s` and the latest map's human obstacles.
-    pub fn update(&mut self, now_s: f64, s: f64, human: HumanObstacles) -> Alg2Event {
+    /// A new map at `now_s` (Alg. 2, lines 6-13): its human obstacles replace the previous
+    /// ones, and the `h_P` steps ahead of the scaler's nominal time `s` are checked against
+    /// them; a collision there brakes and replans.
+    pub fn on_map(&mut self, now_s: f64, s: f64, human: HumanObstacles) -> Alg2Event {
         self.planner.checker.set_human(human);
+        match self.phase {
+            Phase::Executing if self.trajectory.as_ref().is_some_and(|t| s < t.end_s()) => {
+                match self.first_blocked_step(s) {
+                    None => Alg2Event::Clear,
+                    Some(s_free) => self.replan(now_s, s, s_free),
+                }
+            }
+            _ => Alg2Event::Clear,
+        }
+    }
+
+    /// A control tick at `now_s` with the scaler at `s` (Alg. 2, lines 14-19): the end of
+    /// the motion is noticed here, between maps too, and after `T` in tmpFail the full plan on
+    /// the dynamic map (the latest map's obstacles) is tried.
+    pub fn on_tick(&mut self, now_s: f64, s: f64) -> Alg2Event {
         let Some(end_s) = self.trajectory.as_ref().map(JointTrajectory::end_s) else { return Alg2Event::Clear };
         match self.phase {
-            Phase::Done | Phase::Failed => Alg2Event::Clear,
-            Phase::TmpFail { since_s } => {
-                if now_s - since_s < self.config.retry_after_s {
-                    return Alg2Event::Clear;
-                }
-                self.retry(now_s)
-            }
+            Phase::TmpFail { since_s } if now_s - since_s >= self.config.retry_after_s => self.retry(now_s),
             Phase::Executing if s >= end_s => {
                 self.phase = Phase::Done;
                 Alg2Event::Finished
             }
-            Phase::Executing => match self.first_blocked_step(s) {
-                None => Alg2Event::Clear,
-                Some(s_free) => self.replan(now_s, s, s_free),
-            },
+            _ => Alg2Event::Clear,
         }
     }
 
@@ -265,15 +291,16 @@ impl TrajectoryPlanner {
     /// Plans from `q` (the trajectory's last knot, at rest at `t_s`) to the goal on the dynamic
     /// scene and appends the path, or says why there is none.
     fn extend_from_end(&mut self, t_s: f64, q: &[f64]) -> Result<(), Blocked> {
-        let saved = self.planner.config.rrt.time_limit_s;
-        self.planner.config.rrt.time_limit_s = self.config.replan_time_limit_s;
+        let saved = self.planner.config.rrt.clone();
+        self.config.replan_budget.apply(&mut self.planner.config.rrt);
         // The endpoint errors (the human at the goal, or `q_free` already too close) are
         // what makes a failure temporary here.
         let planned = self.planner.plan(q, &self.goal, true);
-        self.planner.config.rrt.time_limit_s = saved;
+        self.planner.config.rrt = saved;
         let planned = planned.map_err(|e| match e {
             PlanError::InCollision { which: "goal", .. } => Blocked::Goal,
-            _ => Blocked::Start,
+            PlanError::InCollision { .. } => Blocked::Start,
+            other => Blocked::Refused(other.to_string()),
         })?;
         let path = planned.path.ok_or(Blocked::NoPath)?;
         let more = rest_knots(self.planner.checker.model(), &path, t_s);
@@ -416,6 +443,51 @@ mod tests {
 
     use crate::plan::joint_space::max_abs_diff as max_diff;
 
+    /// A map and a tick at the same time, as the replay engine calls them.
+    fn update(alg: &mut TrajectoryPlanner, now_s: f64, s: f64, human: HumanObstacles) -> Alg2Event {
+        match alg.on_map(now_s, s, human) {
+            Alg2Event::Clear => alg.on_tick(now_s, s),
+            event => event,
+        }
+    }
+
+    #[test]
+    fn a_motion_that_ends_between_maps_is_noticed_at_the_tick() {
+        let mut alg =
+            TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+        let end = alg.trajectory().unwrap().end_s();
+        assert_eq!(alg.on_map(0.0, 0.0, HumanObstacles::empty()), Alg2Event::Clear);
+        assert_eq!(alg.on_tick(end - 0.01, end - 0.01), Alg2Event::Clear);
+        assert_eq!(alg.on_tick(end, end), Alg2Event::Finished, "no map needed to finish");
+        assert_eq!(alg.outcome(), Some(MotionOutcome::Reached));
+    }
+
+    #[test]
+    fn a_sample_budget_gives_the_same_replan_whatever_the_clock() {
+        let run = |budget| {
+            let config = Alg2Config { replan_budget: budget, ..Alg2Config::default() };
+            let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
+            let mid = eval(alg.trajectory().unwrap(), 1.0)[0].clone();
+            let e = alg.on_map(0.0, 0.2, human_at(tool_at(&mid), 0.15));
+            assert!(matches!(e, Alg2Event::Replanned { .. }), "{e:?}");
+            alg.trajectory().unwrap().end_s()
+        };
+        assert_eq!(run(Budget::Samples(5_000)), run(Budget::Samples(5_000)));
+    }
+
+    #[test]
+    fn a_refused_replan_keeps_its_cause() {
+        let mut alg =
+            TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+        let mut outside = GOAL;
+        outside[0] = 9.0;
+        alg.goal = outside.to_vec();
+        let mid = eval(alg.trajectory().unwrap(), 1.0)[0].clone();
+        let e = alg.on_map(0.0, 0.2, human_at(tool_at(&mid), 0.15));
+        let Alg2Event::TmpFail { why: Blocked::Refused(message), .. } = e else { panic!("{e:?}") };
+        assert!(message.contains("goal configuration"), "{message}");
+    }
+
     #[test]
     fn a_human_on_the_path_is_avoided_and_the_merge_is_c2() {
         let mut alg =
@@ -425,8 +497,8 @@ mod tests {
         // The robot is moving when the human steps onto the middle of its path, 1 s ahead.
         let s_now = 0.4;
         let mid = eval(&old, old.end_s() / 2.0)[0].clone();
-        assert!(matches!(alg.update(0.0, s_now, HumanObstacles::empty()), Alg2Event::Clear));
-        let event = alg.update(0.5, s_now, human_at(tool_at(&mid), 0.15));
+        assert!(matches!(update(&mut alg, 0.0, s_now, HumanObstacles::empty()), Alg2Event::Clear));
+        let event = update(&mut alg, 0.5, s_now, human_at(tool_at(&mid), 0.15));
         let Alg2Event::Replanned { s_free, .. } = event else { panic!("{event:?}") };
         assert!(s_free > s_now, "{s_free}");
         let new = alg.trajectory().unwrap().clone();
@@ -460,8 +532,8 @@ mod tests {
             s += 0.005;
         }
         // Run it out: the goal is reached.
-        assert!(matches!(alg.update(1.0, new.end_s(), human_at(tool_at(&mid), 0.15)), Alg2Event::Finished));
-        assert_eq!(alg.outcome(), Some((true, false)));
+        assert!(matches!(update(&mut alg, 1.0, new.end_s(), human_at(tool_at(&mid), 0.15)), Alg2Event::Finished));
+        assert_eq!(alg.outcome(), Some(MotionOutcome::Reached));
     }
 
     #[test]
@@ -472,7 +544,7 @@ mod tests {
         let end = alg.trajectory().unwrap().end_s();
         // Close enough to the end that the horizon reaches the goal.
         let s_now = end - 0.5;
-        let event = alg.update(10.0, s_now, at_goal.clone());
+        let event = update(&mut alg, 10.0, s_now, at_goal.clone());
         assert!(matches!(event, Alg2Event::TmpFail { why: Blocked::Goal, .. }), "{event:?}");
         assert!(matches!(alg.phase(), Phase::TmpFail { since_s } if since_s == 10.0));
         assert_eq!(alg.outcome(), None, "a temporary failure does not end the task");
@@ -481,19 +553,19 @@ mod tests {
         let [q, v, a] = eval(&t, t.end_s());
         assert!(max_diff(&q, &GOAL) > 0.01 && v.iter().chain(&a).all(|x| x.abs() < 1e-12));
         // Before T nothing is tried; after T with the human still there, the retry fails.
-        assert!(matches!(alg.update(10.5, t.end_s(), at_goal.clone()), Alg2Event::Clear));
-        assert!(matches!(alg.update(11.0, t.end_s(), at_goal), Alg2Event::Retried { solved: false, .. }));
+        assert!(matches!(update(&mut alg, 10.5, t.end_s(), at_goal.clone()), Alg2Event::Clear));
+        assert!(matches!(update(&mut alg, 11.0, t.end_s(), at_goal), Alg2Event::Retried { solved: false, .. }));
         // The human leaves: the next retry after T plans on to the goal.
-        assert!(matches!(alg.update(11.5, t.end_s(), HumanObstacles::empty()), Alg2Event::Clear));
+        assert!(matches!(update(&mut alg, 11.5, t.end_s(), HumanObstacles::empty()), Alg2Event::Clear));
         assert!(matches!(
-            alg.update(12.0, t.end_s(), HumanObstacles::empty()),
+            update(&mut alg, 12.0, t.end_s(), HumanObstacles::empty()),
             Alg2Event::Retried { solved: true, .. }
         ));
         assert_eq!(alg.phase(), Phase::Executing);
         let t2 = alg.trajectory().unwrap().clone();
         assert!(max_diff(&eval(&t2, t2.end_s())[0], &GOAL) < 1e-12);
         assert!(max_diff(&eval(&t2, s_now)[0], &eval(&t, s_now)[0]) < 1e-12, "the past is kept");
-        assert!(matches!(alg.update(13.0, t2.end_s(), HumanObstacles::empty()), Alg2Event::Finished));
+        assert!(matches!(update(&mut alg, 13.0, t2.end_s(), HumanObstacles::empty()), Alg2Event::Finished));
         assert_eq!(alg.stats().tmp_fails, 1);
         assert_eq!(alg.stats().retries, 2);
     }
@@ -514,7 +586,7 @@ mod tests {
         let goal = [-std::f64::consts::FRAC_PI_2, -1.6, 1.4, -1.4, -1.5, 0.0];
         let alg = TrajectoryPlanner::start(planner(scene.clone(), 300), Alg2Config::default(), &start, &goal).unwrap();
         assert_eq!(alg.phase(), Phase::Failed);
-        assert_eq!(alg.outcome(), Some((false, true)), "End_R = false, Fail = true");
+        assert_eq!(alg.outcome(), Some(MotionOutcome::Unreachable), "End_R = false, Fail = true");
         assert!(alg.trajectory().is_none());
         // A goal inside an obstacle is not a planning failure but an error that names it.
         let mut blocked = scene;
@@ -548,7 +620,10 @@ mod tests {
             // A map every 33 ticks (15 Hz); the human appears at the fifth.
             if tick % 33 == 0
                 && tick >= 132
-                && matches!(alg.update(tick as f64 * 0.002, scaler.s(), human.clone()), Alg2Event::Replanned { .. })
+                && matches!(
+                    update(&mut alg, tick as f64 * 0.002, scaler.s(), human.clone()),
+                    Alg2Event::Replanned { .. }
+                )
             {
                 scaler.replace_path(PathVelocity::new(alg.trajectory().unwrap().clone()));
                 replanned = true;
@@ -578,7 +653,7 @@ mod tests {
                 TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL)
                     .unwrap();
             let mid = eval(alg.trajectory().unwrap(), 1.0)[0].clone();
-            alg.update(0.0, 0.2, human_at(tool_at(&mid), 0.15));
+            update(&mut alg, 0.0, 0.2, human_at(tool_at(&mid), 0.15));
             let t = alg.trajectory().unwrap().clone();
             (0..200).map(|i| eval(&t, t.end_s() * f64::from(i) / 199.0)[0].clone()).collect::<Vec<_>>()
         };

@@ -3,14 +3,17 @@
 //!
 //! Distances are from a robot sphere's surface to the cube of a cell (not its centre), so a
 //! configuration that the planner accepts keeps `d_adm` from everything the map may hold in
-//! that cell. The map must be in the robot's base frame.
+//! that cell. The cells stay in the map's frame; when that is not the robot's base frame,
+//! [`HumanObstacles::seen_from`] gives the base's pose in it and queries (in the base frame,
+//! like every planner query) are moved into the map's frame, so that the cell cubes keep their
+//! axes whatever the base's rotation.
 
-use nalgebra::Point3;
-use parry3d::math::Vector;
+use nalgebra::{Isometry3, Point3};
+use parry3d::math::{Pose, Vector};
 
 use crate::safety::{HumanSide, VoxelGrid};
 
-use super::scene::to_parry_point;
+use super::scene::{to_parry_point, to_parry_pose};
 
 /// Cells are bucketed into blocks of `BLOCK^3` so that a sphere far from a block skips it with
 /// one box test.
@@ -25,9 +28,11 @@ struct Block {
     end: u32,
 }
 
-/// The cells to keep out of, as cube centres grouped by block, base frame, `f32`.
+/// The cells to keep out of, as cube centres grouped by block, in the map's frame, `f32`.
 #[derive(Debug, Clone, Default)]
 pub struct HumanObstacles {
+    /// The map's frame from the base frame; `None` when they are the same.
+    map_from_base: Option<Pose>,
     centres: Vec<Vector>,
     blocks: Vec<Block>,
     half_cell_m: f32,
@@ -98,6 +103,14 @@ impl HumanObstacles {
         out
     }
 
+    /// The same cells for a robot whose base frame has the pose `base_in_map` in the map's
+    /// frame: sphere centres given to [`sphere_clearance`](Self::sphere_clearance) are then in
+    /// the base frame.
+    pub fn seen_from(mut self, base_in_map: &Isometry3<f64>) -> Self {
+        self.map_from_base = (*base_in_map != Isometry3::identity()).then(|| to_parry_pose(base_in_map));
+        self
+    }
+
     pub fn is_empty(&self) -> bool {
         self.centres.is_empty()
     }
@@ -108,8 +121,10 @@ impl HumanObstacles {
 
     /// The clearance of a sphere: the distance from its surface to the nearest cell cube
     /// minus `d_adm`, capped at `cap_m`, or the centre of a cell closer than `d_adm` (the
-    /// sphere violates Eq. 1). A cell exactly at `d_adm` is admissible.
+    /// sphere violates Eq. 1). A cell exactly at `d_adm` is admissible. `centre` is in the base
+    /// frame; a cell centre returned is in the map's frame.
     pub fn sphere_clearance(&self, centre: Vector, radius_m: f32, cap_m: f32) -> Result<f32, Vector> {
+        let centre = self.map_from_base.map_or(centre, |pose| pose.transform_point(centre));
         let reach = radius_m + self.d_adm_m + cap_m;
         let far = |mins: Vector, maxs: Vector| {
             let d = (mins - centre).max(centre - maxs).max(Vector::ZERO);
@@ -184,6 +199,24 @@ mod tests {
                     Ok(c) => assert!((f64::from(c) - (nearest - r - 0.1).min(0.3)).abs() < 1e-5, "{c} vs {nearest}"),
                 }
             }
+        }
+    }
+
+    #[test]
+    fn queries_from_a_rotated_base_are_moved_into_the_map_frame() {
+        use nalgebra::{Translation3, UnitQuaternion};
+        let cells = [Point3::new(1.0, 0.5, 0.8), Point3::new(1.05, 0.5, 0.8)];
+        let base_in_map = Isometry3::from_parts(
+            Translation3::new(0.4, -0.3, 0.75),
+            UnitQuaternion::from_euler_angles(0.1, -0.2, 1.3),
+        );
+        let h = HumanObstacles::from_centres(&cells, 0.05, 0.1).seen_from(&base_in_map);
+        let in_map = HumanObstacles::from_centres(&cells, 0.05, 0.1);
+        for p_base in [Point3::new(0.5, 0.2, 0.1), Point3::new(0.1, 0.7, -0.2), Point3::new(-0.4, 0.0, 0.3)] {
+            let p_map = base_in_map * p_base;
+            let a = h.sphere_clearance(to_parry_point(&p_base), 0.05, 2.0).unwrap();
+            let b = in_map.sphere_clearance(to_parry_point(&p_map), 0.05, 2.0).unwrap();
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
         }
     }
 }

@@ -38,13 +38,13 @@ pub mod simplify;
 pub mod srdf;
 pub mod timing;
 
-pub use alg2::{Alg2Config, Alg2Event, Blocked, Phase, TrajectoryPlanner};
+pub use alg2::{Alg2Config, Alg2Event, Blocked, MotionOutcome, Phase, TrajectoryPlanner};
 pub use collision::{CollisionChecker, Contact};
 pub use error::PlanError;
 pub use human::HumanObstacles;
 pub use motion::{EdgeChecker, MIN_STEP_M};
 pub use planner::{Planned, Planner, PlannerConfig};
-pub use rrt::{RrtConfig, RrtConnect, RrtOutcome};
+pub use rrt::{Budget, RrtConfig, RrtConnect, RrtOutcome};
 pub use scene::Scene;
 pub use simplify::shortcut;
 pub use srdf::AllowedPairs;

@@ -5,7 +5,8 @@
 //!
 //! Deterministic: samples come from a ChaCha8 generator seeded by [`RrtConfig::seed`], and the
 //! nearest-neighbour search breaks ties by insertion order. Only the wall-clock limit can make
-//! two runs differ, and only in whether a run that hits it has finished.
+//! two runs differ, and only in whether a run that hits it has finished; with
+//! [`Budget::Samples`] there is none.
 
 use std::time::Instant;
 
@@ -29,6 +30,33 @@ pub struct RrtConfig {
 impl Default for RrtConfig {
     fn default() -> Self {
         Self { range: 1.0, time_limit_s: 1.0, max_samples: usize::MAX, seed: 0 }
+    }
+}
+
+/// What a planning query may spend.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Budget {
+    /// At most this many samples, without a time limit: the same result on any machine, under
+    /// any load (what replays use).
+    Samples(usize),
+    /// At most this long, s, wall clock: what a live cell can afford.
+    Seconds(f64),
+}
+
+impl Budget {
+    /// Sets the limits of `rrt` to this budget.
+    pub fn apply(self, rrt: &mut RrtConfig) {
+        match self {
+            Budget::Samples(n) => {
+                rrt.max_samples = n;
+                rrt.time_limit_s = f64::INFINITY;
+            }
+            Budget::Seconds(s) => {
+                rrt.max_samples = usize::MAX;
+                rrt.time_limit_s = s;
+            }
+        }
     }
 }
 
@@ -139,7 +167,8 @@ impl RrtConnect {
         let mut scratch = vec![0.0; dof];
         let mut from_start = true;
         for samples in 1..=config.max_samples {
-            if began.elapsed().as_secs_f64() > config.time_limit_s {
+            // An infinite limit (a sample budget) never reads the clock: the run cannot depend on it.
+            if config.time_limit_s.is_finite() && began.elapsed().as_secs_f64() > config.time_limit_s {
                 return RrtOutcome::Failed { samples, timed_out: true };
             }
             for (s, (lo, hi)) in sample.iter_mut().zip(&limits) {

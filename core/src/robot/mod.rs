@@ -4,6 +4,7 @@
 //! Conventions: joint values in rad (revolute) or m (prismatic), in the model's joint order;
 //! poses are in the model's base frame (the DH base frame, or the URDF root link), metres.
 
+mod directed;
 mod error;
 mod kinematics;
 mod model;
@@ -11,6 +12,8 @@ mod sim;
 mod ur;
 mod urdf;
 
+pub use directed::DirectedRows;
+pub(crate) use directed::dot;
 pub use error::RobotError;
 pub use kinematics::Kinematics;
 pub use model::{DEFAULT_ACCELERATION_RADPS2, Joint, JointKind, JointLimits, Link, RobotModel, Sphere};

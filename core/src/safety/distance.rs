@@ -561,7 +561,10 @@ mod tests {
         g.set([0, 0, 0], ROBOT_CELL);
         assert_eq!(q.closest(&g, HumanSide::default(), RobotSide::Cells), Proximity::NoHuman);
         g.set([5, 5, 5], BLIND);
-        assert_eq!(q.closest(&g, HumanSide { include_occluded: false }, RobotSide::Cells), Proximity::NoHuman);
+        assert_eq!(
+            q.closest(&g, HumanSide { include_occluded: false, ..HumanSide::default() }, RobotSide::Cells),
+            Proximity::NoHuman
+        );
         assert!(matches!(q.closest(&g, HumanSide::default(), RobotSide::Cells), Proximity::Pair(_)));
         g.set([0, 0, 0], Cell::FREE);
         assert_eq!(q.closest(&g, HumanSide::default(), RobotSide::Cells), Proximity::NoRobot { human_cells: 1 });
@@ -617,7 +620,11 @@ mod tests {
         let mut q = DistanceQuery::new();
         for case in 0..300 {
             let g = random_grid(&mut rng);
-            for side in [HumanSide::default(), HumanSide { include_occluded: false }] {
+            for side in [
+                HumanSide::default(),
+                HumanSide { include_occluded: false, ..HumanSide::default() },
+                HumanSide { include_robot_shadow: false, ..HumanSide::default() },
+            ] {
                 let expected = brute_cells(&g, side);
                 match q.closest(&g, side, RobotSide::Cells) {
                     Proximity::Pair(p) => {

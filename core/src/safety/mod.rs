@@ -33,16 +33,22 @@ pub use zones::{ForbiddenZone, ZoneIntrusion, find_intrusion};
 ///
 /// Human-labelled occupied cells always count. Occluded cells (seen by no sensor) count too
 /// unless `include_occluded` is false: a body part may hide there, so the paper treats them as
-/// possible collision zones, and so does the default.
+/// possible collision zones, and so does the default. Occluded cells labelled robot are the
+/// shadow the robot casts on the sensors; they count unless `include_robot_shadow` is false,
+/// which is right only when the robot side of the distance is a model of the robot (a replay
+/// measures from the simulated robot, whose shadow in a logged map belongs to the recorded one).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct HumanSide {
-    /// Count occluded cells (any label) as human. Default: true.
+    /// Count occluded cells as human. Default: true.
     pub include_occluded: bool,
+    /// With `include_occluded`, count the occluded cells labelled robot too. Default: true.
+    pub include_robot_shadow: bool,
 }
 
 impl Default for HumanSide {
     fn default() -> Self {
-        Self { include_occluded: true }
+        Self { include_occluded: true, include_robot_shadow: true }
     }
 }
 
@@ -53,7 +59,11 @@ impl HumanSide {
         match cell.state() {
             CellState::Free => false,
             CellState::Occupied => cell.label() == Label::Human,
-            CellState::Occluded => self.include_occluded || cell.label() == Label::Human,
+            CellState::Occluded => match cell.label() {
+                Label::Human => true,
+                Label::Robot => self.include_occluded && self.include_robot_shadow,
+                _ => self.include_occluded,
+            },
         }
     }
 }

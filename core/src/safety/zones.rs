@@ -95,7 +95,7 @@ mod tests {
         assert_eq!(find_intrusion(&g, &zones, side), None, "robot inside, human outside");
         g.set([9, 8, 7], Cell::new(CellState::Occluded, Label::Unknown));
         assert_eq!(find_intrusion(&g, &zones, side), Some(ZoneIntrusion { zone: 1, cell: [9, 8, 7] }));
-        assert_eq!(find_intrusion(&g, &zones, HumanSide { include_occluded: false }), None);
+        assert_eq!(find_intrusion(&g, &zones, HumanSide { include_occluded: false, ..HumanSide::default() }), None);
         g.set([2, 0, 2], Cell::new(CellState::Occupied, Label::Human));
         assert_eq!(find_intrusion(&g, &zones, side).map(|i| i.zone), Some(0));
     }

@@ -1,9 +1,9 @@
 //! Alg. 3: one tick of the trajectory scaler.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Vector3;
 
 use super::{LowPass, PathVelocity, Problem, Row, Solution, solve, solve_reference};
-use crate::robot::{Kinematics, RobotModel};
+use crate::robot::{DirectedRows, Kinematics, RobotModel};
 
 /// Settings of the scaler.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,16 +38,12 @@ pub enum Eq17Solver {
 pub struct SafetyInput {
     /// m/s; infinite for no bound; NaN is taken as 0.
     pub v_max_mps: f64,
-    /// Unit vector from robot to human (zero when there is none).
+    /// Unit vector from robot to human, in the robot's base frame (zero when there is none).
+    /// The safety layer gives it in the cell frame: the replay rotates it into the base frame
+    /// (`replay::CellFrame`), the one place frames are converted.
     pub n_rh: Vector3<f64>,
     /// Safety-rated stop: `delta_s = 0`.
     pub stop: bool,
-}
-
-impl From<&crate::safety::SafetyState> for SafetyInput {
-    fn from(s: &crate::safety::SafetyState) -> Self {
-        Self { v_max_mps: s.v_max_mps, n_rh: s.n_rh, stop: s.stop }
-    }
 }
 
 /// One tick's figures, the `/replay/scaling` record.
@@ -88,15 +84,12 @@ pub struct Scaler {
     solver: Eq17Solver,
     filter: LowPass,
     kin: Kinematics,
-    /// Speed points: link and position in the link frame.
-    points: Vec<(usize, Point3<f64>)>,
+    rows: DirectedRows,
     s: f64,
     q_ref: Vec<f64>,
     dq_ds: Vec<f64>,
     q_dot_cmd: Vec<f64>,
     q_c: Vec<f64>,
-    n_cross_axis: Vec<Vector3<f64>>,
-    row: Vec<f64>,
     problem: Problem,
     stats: ScalerStats,
 }
@@ -106,7 +99,7 @@ impl Scaler {
     pub fn new(model: &RobotModel, path: PathVelocity, config: ScalerConfig, solver: Eq17Solver) -> Self {
         let n = model.dof();
         assert_eq!(path.trajectory().dof(), n, "path and model must have the same joints");
-        let points: Vec<_> = model.spheres().map(|(link, s)| (link, s.centre_m)).collect();
+        let rows = DirectedRows::new(model);
         let mut q_c = vec![0.0; n];
         path.eval(path.s_start(), &mut q_c, &mut []);
         Self {
@@ -118,24 +111,22 @@ impl Scaler {
             filter: LowPass::new(config.filter_cutoff_hz, config.period_s),
             kin: Kinematics::new(model),
             problem: Problem {
-                hard: Vec::with_capacity(points.len() + 2 * n),
+                hard: Vec::with_capacity(rows.len() + 2 * n),
                 accel: Vec::with_capacity(2 * n),
                 delta_s: 1.0,
             },
-            points,
+            rows,
             q_ref: vec![0.0; n],
             dq_ds: vec![0.0; n],
             q_dot_cmd: vec![0.0; n],
             q_c,
-            n_cross_axis: vec![Vector3::zeros(); n],
-            row: vec![0.0; n],
             stats: ScalerStats::default(),
         }
     }
 
     /// Number of speed points of Eq. 17.
     pub fn speed_points(&self) -> usize {
-        self.points.len()
+        self.rows.len()
     }
 
     pub fn s(&self) -> f64 {
@@ -152,6 +143,21 @@ impl Scaler {
     pub fn replace_path(&mut self, path: PathVelocity) {
         assert_eq!(path.trajectory().dof(), self.model.dof(), "path and model must have the same joints");
         self.path = path;
+    }
+
+    /// Starts a new path from its beginning (the next motion of a task), keeping the filter's
+    /// state: the bound the safety layer imposes does not reset between motions.
+    pub fn start_path(&mut self, path: PathVelocity) {
+        self.replace_path(path);
+        self.s = self.path.s_start();
+        self.path.eval(self.s, &mut self.q_c, &mut []);
+        self.q_dot_cmd.iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    /// The robot's speed towards the human for joint speeds `q_dot`, at the configuration and
+    /// with the `n_RH` of the last tick, m/s ([`DirectedRows::speed_mps`]).
+    pub fn speed_towards_human_mps(&self, q_dot: &[f64]) -> f64 {
+        self.rows.speed_mps(q_dot)
     }
 
     pub fn stats(&self) -> ScalerStats {
@@ -179,22 +185,15 @@ impl Scaler {
         self.path.eval(self.s, &mut self.q_ref, &mut self.dq_ds);
         // The modified Jacobians at the measured configuration, one n_RH for all points.
         self.kin.update(&self.model, q);
-        self.kin.directed_axes(&safety.n_rh, &mut self.n_cross_axis);
+        self.rows.update(&self.model, &self.kin, &safety.n_rh);
         let p = &mut self.problem;
         p.hard.clear();
         p.accel.clear();
         p.delta_s = if safety.stop { 0.0 } else { 1.0 };
-        let mut v_rh = f64::NEG_INFINITY;
+        let v_rh = self.rows.speed_mps(q_dot);
         let mut c_max = f64::NEG_INFINITY;
-        for &(link, local) in &self.points {
-            let world = self.kin.pose(link) * local;
-            self.kin.directed_row(&self.model, link, &world, &safety.n_rh, &self.n_cross_axis, &mut self.row);
-            let (mut c, mut measured) = (0.0, 0.0);
-            for j in 0..n {
-                c += self.row[j] * self.dq_ds[j] * s_dot;
-                measured += self.row[j] * q_dot[j];
-            }
-            v_rh = v_rh.max(measured);
+        for i in 0..self.rows.len() {
+            let c = s_dot * crate::robot::dot(self.rows.row(i), &self.dq_ds);
             c_max = c_max.max(c);
             p.hard.push(Row { c, b: v_max });
         }
@@ -226,7 +225,7 @@ impl Scaler {
             s: self.s,
             s_dot,
             v_max_mps: v_max,
-            v_rh_mps: v_rh.max(0.0),
+            v_rh_mps: v_rh,
             v_rh_cmd_mps: (c_max * alpha).max(0.0),
             accel_relaxed,
             done: self.s >= self.path.s_end(),

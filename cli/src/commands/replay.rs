@@ -1,0 +1,254 @@
+//! `hrc replay`: a logged session through the whole stack, with the proposed scheduler, the
+//! baseline, or both side by side.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use hrc_core::replay::summary::{GanttLine, TimelineRow};
+use hrc_core::replay::{
+    AfterLog, BagRecorder, LoadedSession, Override, ReplayConfig, ReplayError, ReplayOutput, SessionFiles, Summary,
+};
+use hrc_core::schedule::SchedulerKind;
+use hrc_reports::write_dir_atomically;
+
+use super::print_json;
+use super::schedule::backend;
+use crate::exit::{Outcome, UsageError};
+
+/// Replay a logged session through the safety, scheduling and execution layers.
+///
+/// The log's maps drive the safety layer at their stamps, which bounds a simulated robot
+/// (the cell's model at its base); the scheduler assigns the job's tasks; each robot task runs
+/// as Alg. 2 motions through the cell's poses, scaled every 2 ms by Alg. 3. One deterministic
+/// clock: the same inputs give byte-identical summaries on any machine.
+///
+/// SESSION is a session directory (session.mcap, cell.toml, job.toml and optionally
+/// events.toml, which the flags override) or a log (an .mcap file or a rosbag2 directory, then
+/// with --cell and --job). The run directory (-o, default runs/<session name>/) holds
+/// summary.json, timings.json, timeline.csv, events.jsonl, gantt.csv and replay.mcap; with
+/// --scheduler both, levels/ and baseline/ and compare.json.
+///
+/// Examples:
+///
+///   hrc replay datasets/sessions/demo
+///
+///   hrc replay datasets/sessions/demo --scheduler levels --set safety.a_max_mps2=5 --json
+///
+///   hrc replay my-cell.mcap --cell cell.toml --job job.toml -o runs/monday
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A session directory, an .mcap file, or a rosbag2 directory.
+    session: PathBuf,
+    /// The cell (robot, base pose, poses, robot tasks, settings); default SESSION/cell.toml.
+    #[arg(long, value_name = "CELL.toml")]
+    cell: Option<PathBuf>,
+    /// The job; default SESSION/job.toml.
+    #[arg(long, value_name = "JOB.toml")]
+    job: Option<PathBuf>,
+    /// Injected failures, actual human durations, job changes (the format of hrc schedule
+    /// --events); default SESSION/events.toml when it exists.
+    #[arg(long, value_name = "EVENTS.toml")]
+    events: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = Which::Both)]
+    scheduler: Which,
+    /// MILP backend: microlp (always built in), highs, cbc (cargo features).
+    #[arg(long, default_value = "microlp", value_parser = ["microlp", "highs", "cbc"])]
+    solver: String,
+    /// The run directory; default runs/<session name>/ under the current directory.
+    #[arg(short = 'o', long = "out", value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Override a cell-file value by its key path, e.g. --set safety.a_max_mps2=5
+    /// --set plan.horizon_steps=10 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = Override::parse)]
+    set: Vec<Override>,
+    /// One timeline.csv row every N ticks of 2 ms (1: all).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    timeline_every: u64,
+    /// When the log ends before the job: stop (the watchdog holds the robot; what is left is
+    /// unfinished) or empty (go on in an empty cell).
+    #[arg(long, value_enum, default_value_t = After::Stop)]
+    after_log: After,
+    /// Print summary.json (with both: compare.json) on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Which {
+    Levels,
+    Baseline,
+    Both,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum After {
+    Stop,
+    Empty,
+}
+
+/// Input errors are the user's to fix: usage (exit 2); the rest are errors (exit 1).
+fn classify(e: ReplayError) -> anyhow::Error {
+    match e {
+        ReplayError::Input { .. } | ReplayError::Schedule(_) | ReplayError::Session(_) => {
+            UsageError(e.to_string()).into()
+        }
+        other => anyhow::Error::new(other),
+    }
+}
+
+pub fn run(args: &Args) -> anyhow::Result<Outcome> {
+    let files = SessionFiles::resolve(&args.session, args.cell.as_deref(), args.job.as_deref(), args.events.as_deref())
+        .map_err(classify)?;
+    let out_dir = args.out.clone().unwrap_or_else(|| Path::new("runs").join(&files.name));
+    let session = LoadedSession::load(files, &args.set).map_err(classify)?;
+    let kinds: Vec<SchedulerKind> = match args.scheduler {
+        Which::Levels => vec![SchedulerKind::Levels],
+        Which::Baseline => vec![SchedulerKind::Baseline],
+        Which::Both => vec![SchedulerKind::Levels, SchedulerKind::Baseline],
+    };
+    let after_log = if args.after_log == After::Empty { AfterLog::Empty } else { AfterLog::Stop };
+    let backend = backend(&args.solver)?;
+    let outputs = write_dir_atomically(&out_dir, |dir| -> anyhow::Result<Vec<ReplayOutput>> {
+        let mut outputs = Vec::new();
+        for &kind in &kinds {
+            let run_dir = if kinds.len() > 1 { dir.join(kind.name()) } else { dir.to_path_buf() };
+            std::fs::create_dir_all(&run_dir)?;
+            let config = ReplayConfig {
+                scheduler: kind,
+                backend,
+                timeline_every: args.timeline_every as usize,
+                ..ReplayConfig::default()
+            };
+            let names = session.cell.model.joint_names().map(str::to_owned).collect();
+            let mut recorder = BagRecorder::create(&run_dir.join("replay.mcap"), names)?;
+            eprintln!("hrc: replaying {} with the {} scheduler", session.files.bag.display(), kind.name());
+            let output = session.replay(&config, after_log, &mut recorder).map_err(classify)?;
+            write_run(&run_dir, &output)?;
+            outputs.push(output);
+        }
+        if outputs.len() > 1 {
+            std::fs::write(dir.join("compare.json"), compare_json(&outputs)? + "\n")?;
+        }
+        Ok(outputs)
+    })
+    .with_context(|| format!("writing the run directory {}", out_dir.display()))?;
+    eprintln!("hrc: wrote {}", out_dir.display());
+    if args.json {
+        if outputs.len() > 1 {
+            print_json(&serde_json::from_str(&compare_json(&outputs)?)?)?;
+        } else {
+            print_json(&serde_json::to_value(&outputs[0].summary)?)?;
+        }
+    } else {
+        print_table(&outputs)?;
+    }
+    let gaps = outputs.iter().any(|o| !o.summary.problems.is_empty() || o.summary.safety.stale_maps > 0);
+    for p in outputs.first().map(|o| o.summary.problems.as_slice()).unwrap_or_default() {
+        eprintln!("hrc: warning: {}: {}", p.file, p.what);
+    }
+    Ok(if gaps { Outcome::Gaps } else { Outcome::Complete })
+}
+
+fn compare_json(outputs: &[ReplayOutput]) -> anyhow::Result<String> {
+    let mut map = serde_json::Map::new();
+    for o in outputs {
+        map.insert(o.summary.scheduler.name().to_owned(), serde_json::to_value(&o.summary)?);
+    }
+    Ok(serde_json::to_string_pretty(&serde_json::Value::Object(map))?)
+}
+
+/// The files of one run directory.
+fn write_run(dir: &Path, o: &ReplayOutput) -> anyhow::Result<()> {
+    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&o.summary)? + "\n")?;
+    std::fs::write(dir.join("timings.json"), serde_json::to_string_pretty(&o.timings)? + "\n")?;
+    let mut t = std::io::BufWriter::new(std::fs::File::create(dir.join("timeline.csv"))?);
+    writeln!(t, "{}", TimelineRow::HEADER.join(","))?;
+    let opt = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+    for r in &o.timeline {
+        writeln!(
+            t,
+            "{},{},{},{},{},{},{},{},{}",
+            r.t_s,
+            csv_text(&r.task),
+            r.s,
+            r.alpha,
+            opt(r.v_max_mps),
+            r.v_rh_mps,
+            opt(r.margin_mps),
+            opt(r.distance_m),
+            r.stop
+        )?;
+    }
+    t.flush()?;
+    let mut e = std::io::BufWriter::new(std::fs::File::create(dir.join("events.jsonl"))?);
+    for ev in &o.events {
+        serde_json::to_writer(&mut e, ev)?;
+        writeln!(e)?;
+    }
+    e.flush()?;
+    let mut g = std::io::BufWriter::new(std::fs::File::create(dir.join("gantt.csv"))?);
+    writeln!(g, "plan,task,actor,level,start_s,end_s,outcome")?;
+    for r in &o.gantt {
+        write_gantt(&mut g, r)?;
+    }
+    g.flush()?;
+    Ok(())
+}
+
+fn write_gantt(w: &mut impl Write, r: &GanttLine) -> std::io::Result<()> {
+    let outcome = r.outcome.map(|o| format!("{o:?}").to_lowercase()).unwrap_or_default();
+    let level = r.level.map(|l| l.to_string()).unwrap_or_default();
+    writeln!(w, "{},{},{},{level},{},{},{outcome}", r.plan, csv_text(&r.task), r.actor.name(), r.start_s, r.end_s)
+}
+
+/// A CSV field, quoted when it must be (RFC 4180).
+fn csv_text(s: &str) -> String {
+    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_owned() }
+}
+
+/// One figure of a summary, as text.
+type Figure = Box<dyn Fn(&Summary) -> String>;
+
+/// The side-by-side table of the headline figures.
+fn print_table(outputs: &[ReplayOutput]) -> anyhow::Result<()> {
+    let fmt = |v: Option<f64>, unit: &str| v.map_or_else(|| "-".to_owned(), |x| format!("{x:.3}{unit}"));
+    let rows: Vec<(&str, Figure)> = vec![
+        ("makespan", Box::new(move |s: &Summary| fmt(s.makespan_s, " s"))),
+        ("nominal makespan", Box::new(move |s: &Summary| fmt(Some(s.nominal_makespan_s), " s"))),
+        ("nominal objective", Box::new(move |s: &Summary| fmt(Some(s.nominal_objective), ""))),
+        ("unfinished tasks", Box::new(|s: &Summary| s.unfinished.len().to_string())),
+        ("reschedules", Box::new(|s: &Summary| s.reschedules.len().to_string())),
+        ("replans (solved)", Box::new(|s: &Summary| format!("{} ({})", s.replans.count, s.replans.solved))),
+        ("tmpFails / Fails", Box::new(|s: &Summary| format!("{} / {}", s.replans.tmp_fails, s.replans.fails))),
+        ("min distance", Box::new(move |s: &Summary| fmt(s.safety.min_distance_m, " m"))),
+        ("min margin", Box::new(move |s: &Summary| fmt(s.safety.min_margin_mps, " m/s"))),
+        ("violations", Box::new(|s: &Summary| s.safety.violations.count.to_string())),
+        ("stop time", Box::new(move |s: &Summary| fmt(Some(s.safety.stop_s), " s"))),
+        ("slowed time", Box::new(move |s: &Summary| fmt(Some(s.safety.slowed_s), " s"))),
+        ("stale maps", Box::new(|s: &Summary| s.safety.stale_maps.to_string())),
+    ];
+    let mut out = std::io::stdout().lock();
+    write!(out, "{:<20}", "")?;
+    for o in outputs {
+        write!(out, "{:>18}", o.summary.scheduler.name())?;
+    }
+    writeln!(out)?;
+    for (name, f) in &rows {
+        write!(out, "{name:<20}")?;
+        for o in outputs {
+            write!(out, "{:>18}", f(&o.summary))?;
+        }
+        writeln!(out)?;
+    }
+    let solve = |o: &ReplayOutput| {
+        let r = &o.timings.reschedules_ms;
+        if r.len() > 1 { format!("{:.2} ms", r[1..].iter().sum::<f64>() / (r.len() - 1) as f64) } else { "-".into() }
+    };
+    write!(out, "{:<20}", "reschedule solve")?;
+    for o in outputs {
+        write!(out, "{:>18}", solve(o))?;
+    }
+    writeln!(out, "   (wall clock, mean)")?;
+    Ok(())
+}

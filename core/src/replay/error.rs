@@ -1,0 +1,34 @@
+use thiserror::Error;
+
+use super::session::SessionError;
+use crate::bag::BagError;
+use crate::plan::PlanError;
+use crate::robot::RobotError;
+use crate::safety::SafetyError;
+use crate::schedule::ScheduleError;
+
+/// What stops a replay or an audit before it produces figures. Damage inside a log is not
+/// one of these: it is a problem recorded in the results while the run goes on.
+#[derive(Debug, Error)]
+pub enum ReplayError {
+    #[error(transparent)]
+    Session(#[from] SessionError),
+    #[error("safety layer: {0}")]
+    Safety(#[from] SafetyError),
+    #[error(transparent)]
+    Schedule(#[from] ScheduleError),
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// A planning input that cannot be used (a scene, a pose in collision), named.
+    #[error("{context}: {source}")]
+    Plan {
+        context: String,
+        #[source]
+        source: PlanError,
+    },
+    /// A cell, job or session file that is wrong: the file, the key and what was expected.
+    #[error("{file}: {key}: {message}")]
+    Input { file: String, key: String, message: String },
+}

@@ -1,0 +1,141 @@
+//! A session on disk: the log, the cell, the job and the events, found from what the user gave,
+//! loaded and replayed.
+
+use std::path::{Path, PathBuf};
+
+use super::cell::{Cell, Override};
+use super::engine::{ReplayConfig, ReplayInputs, run};
+use super::record::Recorder;
+use super::session::SessionReader;
+use super::summary::ReplayOutput;
+use super::world::{AfterLog, LoggedWorld, logged_task_events};
+use super::{ReplayError, SessionError};
+use crate::bag::Bag;
+use crate::schedule::{Events, Job};
+
+/// The files of one session.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SessionFiles {
+    pub bag: PathBuf,
+    pub cell: PathBuf,
+    pub job: PathBuf,
+    pub events: Option<PathBuf>,
+    /// The session's name: its directory's, else the log's file stem.
+    pub name: String,
+}
+
+fn input(file: &Path, key: &str, message: impl Into<String>) -> ReplayError {
+    ReplayError::Input { file: file.display().to_string(), key: key.to_owned(), message: message.into() }
+}
+
+impl SessionFiles {
+    /// `session` is a session directory (`session.mcap`, `cell.toml`, `job.toml`, optionally
+    /// `events.toml`) or a log (an `.mcap` file or a rosbag2 directory with `metadata.yaml`);
+    /// the other paths, when given, override the directory's files.
+    pub fn resolve(
+        session: &Path,
+        cell: Option<&Path>,
+        job: Option<&Path>,
+        events: Option<&Path>,
+    ) -> Result<SessionFiles, ReplayError> {
+        let is_session_dir = session.is_dir() && !session.join("metadata.yaml").exists();
+        let stem =
+            |p: &Path| p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "session".into());
+        if is_session_dir {
+            let at = |name: &str| session.join(name);
+            let bag = at("session.mcap");
+            if !bag.exists() {
+                return Err(input(
+                    session,
+                    "session.mcap",
+                    "a session directory holds session.mcap (the log), cell.toml and job.toml",
+                ));
+            }
+            let pick = |given: Option<&Path>, name: &str| -> Result<PathBuf, ReplayError> {
+                match given {
+                    Some(p) => Ok(p.to_path_buf()),
+                    None if at(name).exists() => Ok(at(name)),
+                    None => Err(input(
+                        session,
+                        name,
+                        format!(
+                            "missing: expected {name} in the session directory or --{}",
+                            name.trim_end_matches(".toml")
+                        ),
+                    )),
+                }
+            };
+            let events = events.map(Path::to_path_buf).or_else(|| Some(at("events.toml")).filter(|p| p.exists()));
+            let name = session.canonicalize().ok().as_deref().map_or_else(|| stem(session), stem);
+            return Ok(SessionFiles { bag, cell: pick(cell, "cell.toml")?, job: pick(job, "job.toml")?, events, name });
+        }
+        if !session.exists() {
+            return Err(input(
+                session,
+                "(path)",
+                "no such file or directory: expected a session directory, an .mcap file or a rosbag2 directory",
+            ));
+        }
+        let need = |p: Option<&Path>, flag: &str| {
+            p.map(Path::to_path_buf).ok_or_else(|| {
+                input(session, flag, format!("a log alone does not say the cell and the job: give --{flag}"))
+            })
+        };
+        Ok(SessionFiles {
+            bag: session.to_path_buf(),
+            cell: need(cell, "cell")?,
+            job: need(job, "job")?,
+            events: events.map(Path::to_path_buf),
+            name: stem(session),
+        })
+    }
+}
+
+/// A session loaded and checked, ready to replay (several times: both schedulers).
+#[derive(Debug)]
+pub struct LoadedSession {
+    pub files: SessionFiles,
+    pub bag: Bag,
+    pub cell: Cell,
+    pub job: Job,
+    pub events: Events,
+}
+
+impl LoadedSession {
+    pub fn load(files: SessionFiles, overrides: &[Override]) -> Result<LoadedSession, ReplayError> {
+        let cell = Cell::load(&files.cell, overrides)?;
+        let job = Job::load(&files.job)?;
+        cell.check_job(&job, &files.job)?;
+        let events = match &files.events {
+            Some(p) => Events::load(p, &job)?,
+            None => Events::default(),
+        };
+        let bag = Bag::open(&files.bag)?;
+        Ok(LoadedSession { files, bag, cell, job, events })
+    }
+
+    /// Replays the session through the stack with `config`, recording into `recorder`.
+    pub fn replay(
+        &self,
+        config: &ReplayConfig,
+        after_log: AfterLog,
+        recorder: &mut dyn Recorder,
+    ) -> Result<ReplayOutput, ReplayError> {
+        let (logged, mut event_problems) = logged_task_events(&self.bag);
+        let reader = SessionReader::new(&self.bag, None, 1_000_000)?;
+        let mut world = LoggedWorld::new(reader, after_log).ok_or(SessionError::NoMaps)?;
+        let bag_name = self.files.bag.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let inputs = ReplayInputs {
+            cell: &self.cell,
+            job: &self.job,
+            events: &self.events,
+            logged: &logged,
+            bag_name: &bag_name,
+        };
+        let mut out = run(&mut world, inputs, config, recorder)?;
+        // Damage in the events topic counts like damage anywhere else, once.
+        event_problems.retain(|p| !out.summary.problems.iter().any(|q| q.what == p.what));
+        out.summary.problems.extend(event_problems.iter().map(Into::into));
+        Ok(out)
+    }
+}

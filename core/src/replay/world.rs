@@ -1,0 +1,194 @@
+//! What feeds the closed loop from outside the robot: maps of the cell and human task events.
+//!
+//! Two worlds sit behind [`World`]: the logged one ([`LoggedWorld`], a bag replayed as it was
+//! recorded; the logged human does not react to the replayed robot) and the simulated cell of
+//! the recorder. The engine asks the world for what is due at each tick; the world never sees
+//! the wall clock.
+
+use nalgebra::Point3;
+
+use super::session::{SessionItem, SessionReader, TaskEvent, TaskEventKind};
+use crate::bag::msg::TaskEventMsg;
+use crate::bag::{Bag, Filter, Problem, check_schema, decode, topics};
+use crate::safety::{Cell, GridGeometry, VoxelGrid};
+
+/// An input from the world, due at `due_ns` (its stamp plus the modelled delivery latency).
+#[derive(Debug, Clone, PartialEq)]
+pub enum WorldInput {
+    Map(VoxelGrid),
+    /// A map arrived but cannot be used.
+    BadMap {
+        stamp_ns: i64,
+        reason: String,
+    },
+}
+
+/// The world of a replay.
+pub trait World {
+    /// The stamp of the session's first map: time zero of the replay, ns.
+    fn start_ns(&self) -> i64;
+    /// The next input whose acquisition stamp plus `latency_ns` is at or before `now_ns`.
+    fn poll(&mut self, now_ns: i64, latency_ns: i64) -> Option<WorldInput>;
+    /// Nothing more will come.
+    fn exhausted(&self) -> bool;
+    /// Problems met so far (damage in a log).
+    fn problems(&self) -> Vec<Problem>;
+}
+
+/// What to do when the log ends before the job.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AfterLog {
+    /// No more maps: the watchdog stops the robot, as it would in the cell.
+    #[default]
+    Stop,
+    /// An empty cell at the log's map rate, for logs shorter than the replayed job.
+    Empty,
+}
+
+/// A bag's maps, in log order, each due at its stamp plus the latency.
+#[derive(Debug)]
+pub struct LoggedWorld<'a> {
+    reader: SessionReader<'a>,
+    peeked: Option<WorldInput>,
+    start_ns: i64,
+    last_stamp_ns: i64,
+    delivered: u64,
+    after_log: AfterLog,
+    /// Stamp of the next empty map after the log ([`AfterLog::Empty`]), once the log is over.
+    next_empty_ns: Option<i64>,
+}
+
+fn stamp_of(input: &WorldInput) -> i64 {
+    match input {
+        WorldInput::Map(m) => m.stamp_ns(),
+        WorldInput::BadMap { stamp_ns, .. } => *stamp_ns,
+    }
+}
+
+fn next_input(reader: &mut SessionReader<'_>) -> Option<WorldInput> {
+    for item in reader.by_ref() {
+        match item {
+            SessionItem::Map(m) => return Some(WorldInput::Map(m)),
+            SessionItem::BadMap { stamp_ns, reason } => return Some(WorldInput::BadMap { stamp_ns, reason }),
+            _ => {}
+        }
+    }
+    None
+}
+
+impl<'a> LoggedWorld<'a> {
+    /// The world of `reader`'s maps; time zero is the first map's stamp. `None` when the log
+    /// holds no map at all.
+    pub fn new(mut reader: SessionReader<'a>, after_log: AfterLog) -> Option<Self> {
+        let first = next_input(&mut reader)?;
+        let start_ns = stamp_of(&first);
+        Some(Self {
+            reader,
+            peeked: Some(first),
+            start_ns,
+            last_stamp_ns: start_ns,
+            delivered: 0,
+            after_log,
+            next_empty_ns: None,
+        })
+    }
+
+    /// Maps (good and bad) delivered so far, and the stamp of the last.
+    pub fn delivered(&self) -> (u64, i64) {
+        (self.delivered, self.last_stamp_ns)
+    }
+
+    /// The log's mean map period, ns.
+    fn period_ns(&self) -> i64 {
+        if self.delivered > 1 {
+            ((self.last_stamp_ns - self.start_ns) / (self.delivered as i64 - 1)).max(1)
+        } else {
+            66_666_667
+        }
+    }
+}
+
+impl World for LoggedWorld<'_> {
+    fn start_ns(&self) -> i64 {
+        self.start_ns
+    }
+
+    fn poll(&mut self, now_ns: i64, latency_ns: i64) -> Option<WorldInput> {
+        if self.peeked.is_none() && !self.reader.is_done() {
+            self.peeked = next_input(&mut self.reader);
+        }
+        match &self.peeked {
+            Some(input) if stamp_of(input).saturating_add(latency_ns) <= now_ns => {
+                self.delivered += 1;
+                self.last_stamp_ns = self.last_stamp_ns.max(stamp_of(input));
+                self.peeked.take()
+            }
+            Some(_) => None,
+            None if self.after_log == AfterLog::Empty => {
+                let period = self.period_ns();
+                let next = *self.next_empty_ns.get_or_insert(self.last_stamp_ns + period);
+                (next.saturating_add(latency_ns) <= now_ns).then(|| {
+                    self.next_empty_ns = Some(next + period);
+                    WorldInput::Map(empty_map(next))
+                })
+            }
+            None => None,
+        }
+    }
+
+    fn exhausted(&self) -> bool {
+        self.after_log == AfterLog::Stop && self.peeked.is_none() && self.reader.is_done()
+    }
+
+    fn problems(&self) -> Vec<Problem> {
+        self.reader.problems().to_vec()
+    }
+}
+
+/// A cell with nothing in it: one free cell.
+fn empty_map(stamp_ns: i64) -> VoxelGrid {
+    let g = GridGeometry { origin_m: Point3::origin(), resolution_m: 0.05, size: [1, 1, 1] };
+    // A valid one-cell geometry: this cannot fail.
+    VoxelGrid::filled(stamp_ns, "cell", g, Cell::FREE).unwrap_or_else(|e| unreachable!("{e}"))
+}
+
+/// The task events of a log (`/job/events`), in time order, with the problems met reading
+/// them: a small topic, read whole before the replay so that a human task knows from the start
+/// whether the log will say when it ends.
+pub fn logged_task_events(bag: &Bag) -> (Vec<(i64, TaskEvent)>, Vec<Problem>) {
+    let mut out = Vec::new();
+    let mut problems = Vec::new();
+    let mut messages = bag.messages(Filter { topics: Some(vec![topics::JOB_EVENTS.to_owned()]), ..Filter::default() });
+    let mut checked = false;
+    for m in messages.by_ref() {
+        if !checked {
+            checked = true;
+            if let Some(p) = check_schema(&m.channel) {
+                let file = bag.files[m.file].display().to_string();
+                problems.push(Problem { file, what: format!("{p}; its messages are skipped"), lost: 0 });
+                break;
+            }
+        }
+        match decode::<TaskEventMsg>(&m).and_then(|e| super::session::task_event(&e, &m)) {
+            Ok(event) => out.push((super::session::message_time_ns(&m), event)),
+            Err(what) => problems.push(Problem { file: bag.files[m.file].display().to_string(), what, lost: 1 }),
+        }
+    }
+    out.sort_by_key(|(t, _)| *t);
+    (out, problems)
+}
+
+/// Whether the log says when `task` ends for the human (a FINISHED event).
+pub fn logged_finish(events: &[(i64, TaskEvent)], task: &str) -> Option<LoggedSpan> {
+    let started = events.iter().find(|(_, e)| e.task == task && e.kind == TaskEventKind::Started).map(|(t, _)| *t);
+    let finished = events.iter().find(|(_, e)| e.task == task && e.kind == TaskEventKind::Finished).map(|(t, _)| *t)?;
+    Some(LoggedSpan { started_ns: started, finished_ns: finished })
+}
+
+/// When the logged human did a task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LoggedSpan {
+    pub started_ns: Option<i64>,
+    pub finished_ns: i64,
+}
