@@ -17,6 +17,8 @@ use serde_json::json;
 ///
 ///   hrc synth session.mcap --duration-s 60
 ///
+///   hrc synth datasets/sessions/demo/session.mcap --duration-s 60 --joint-rate-hz 50 --human-near-m 0.7
+///
 ///   hrc synth joints.mcap --duration-s 600 --map-rate-hz 1 --grid 10,10,10
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -29,6 +31,12 @@ pub struct Args {
     joint_rate_hz: f64,
     #[arg(long, default_value_t = 15.0, value_parser = positive)]
     map_rate_hz: f64,
+    /// The human walks along x between these distances from the base, m: the far end...
+    #[arg(long, default_value_t = 3.5, value_parser = positive)]
+    human_far_m: f64,
+    /// ...and the near end (closest approach of the body's centre).
+    #[arg(long, default_value_t = 1.2, value_parser = positive)]
+    human_near_m: f64,
     /// Cells along x,y,z of the 5 cm map centred on the robot.
     #[arg(long, default_value = "80,80,40", value_parser = parse_grid)]
     grid: [u32; 3],
@@ -58,6 +66,8 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         origin_m: [-(f64::from(args.grid[0]) * res) / 2.0, -(f64::from(args.grid[1]) * res) / 2.0, 0.0],
         size: args.grid,
         resolution_m: res,
+        human_far_m: args.human_far_m,
+        human_near_m: args.human_near_m,
         ..SynthConfig::default()
     };
     let r = write_session(&args.out, &model, &config)?;

@@ -197,7 +197,7 @@ pub fn run(
     let mut started_tasks: std::collections::BTreeSet<String> = Default::default();
     // The actor's nominal time when the task was dispatched (a failure may remove it later).
     let mut nominal_at_dispatch: std::collections::BTreeMap<(String, Actor), f64> = Default::default();
-    let mut was_stop = false;
+    let mut was_held = false;
     let mut was_stale = false;
     let max_ticks = (config.max_duration_s / TICK_S).ceil() as i64;
     let map_latency_ns = nanos(cell.latency.map_s);
@@ -250,13 +250,6 @@ pub fn run(
             out.event(now_s, EventKind::StaleMap { age_s });
         }
         was_stale = stale;
-        if state.stop != was_stop {
-            out.event(
-                now_s,
-                if state.stop { EventKind::Stop { cause: state.cause.clone() } } else { EventKind::Resume },
-            );
-            was_stop = state.stop;
-        }
         watch.lap(&mut layers.safety_s);
 
         // 3. Alg. 2 on the maps it has now.
@@ -498,15 +491,27 @@ pub fn run(
             v.outside_give_ups += u64::from(!relaxed);
         }
         let alpha = report.as_ref().map_or(1.0, |r| r.alpha);
-        if moving && !report.as_ref().is_some_and(|r| r.done) {
-            if alpha <= 0.0 {
+        let motion_left = moving && !report.as_ref().is_some_and(|r| r.done);
+        let held = motion_left && alpha <= 0.0;
+        if motion_left {
+            if held {
                 out.stop_s += TICK_S;
             } else if alpha < 1.0 {
                 out.slowed_s += TICK_S;
             }
         }
-        if moving {
-            out.robot_moving_s += TICK_S;
+        if held != was_held {
+            let kind = if held {
+                EventKind::Stop {
+                    cause: state.cause.clone(),
+                    v_max_mps: state.v_max_mps,
+                    distance_m: state.distance_m.is_finite().then_some(state.distance_m),
+                }
+            } else {
+                EventKind::Resume
+            };
+            out.event(now_s, kind);
+            was_held = held;
         }
         let record = TickRecord {
             t_ns: abs_ns,
@@ -651,7 +656,6 @@ struct Records {
     violations: Violations,
     stop_s: f64,
     slowed_s: f64,
-    robot_moving_s: f64,
     stale_maps: u64,
     replans: ReplanFigures,
     timeline: Vec<TimelineRow>,

@@ -224,9 +224,14 @@ pub enum EventKind {
         task: String,
         solved: bool,
     },
+    /// The robot, with motion left, is held (alpha = 0): by a safety-rated stop (`cause`: the
+    /// watchdog, a forbidden zone) or by a speed bound of zero (the human too close).
     Stop {
         cause: Option<StopCause>,
+        v_max_mps: f64,
+        distance_m: Option<f64>,
     },
+    /// It moves again (or its motion ended while held).
     Resume,
     StaleMap {
         age_s: f64,

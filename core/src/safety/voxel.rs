@@ -163,6 +163,22 @@ pub struct VoxelGrid {
     cells: Vec<u8>,
 }
 
+/// The index of the first byte that is not a cell code. Eight bytes at a time: a byte is
+/// invalid when its high nibble is set or its state bits are both set (`Cell::from_byte`).
+fn first_invalid(cells: &[u8]) -> Option<usize> {
+    const HIGH_NIBBLES: u64 = 0xF0F0_F0F0_F0F0_F0F0;
+    const LOW_BITS: u64 = 0x0101_0101_0101_0101;
+    let mut words = cells.chunks_exact(8);
+    for (k, chunk) in words.by_ref().enumerate() {
+        let w = u64::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3], chunk[4], chunk[5], chunk[6], chunk[7]]);
+        if w & HIGH_NIBBLES != 0 || (w & (w >> 1)) & LOW_BITS != 0 {
+            return chunk.iter().position(|&b| Cell::from_byte(b).is_none()).map(|i| k * 8 + i);
+        }
+    }
+    let tail = cells.len() - words.remainder().len();
+    words.remainder().iter().position(|&b| Cell::from_byte(b).is_none()).map(|i| tail + i)
+}
+
 impl VoxelGrid {
     /// Validates and wraps a map as it arrives from a sensor or a log.
     pub fn new(
@@ -176,7 +192,7 @@ impl VoxelGrid {
         if cells.len() != expected {
             return Err(SafetyError::CellCount { expected, actual: cells.len() });
         }
-        if let Some(index) = cells.iter().position(|&b| Cell::from_byte(b).is_none()) {
+        if let Some(index) = first_invalid(&cells) {
             return Err(SafetyError::CellByte { index, byte: cells[index] });
         }
         Ok(Self { stamp_ns, frame_id: frame_id.into(), geometry, cells })
@@ -319,7 +335,10 @@ impl VoxelGrid {
 
     /// Iterates `(index, cell)` over cells that are not free.
     pub fn non_free(&self) -> impl Iterator<Item = (usize, Cell)> + '_ {
-        self.cells.iter().enumerate().filter(|(_, b)| **b & 0b11 != 0).map(|(i, &b)| (i, Cell(b)))
+        // Most of a map is free: eight free cells are skipped with one test.
+        self.cells.chunks(8).enumerate().filter(|(_, c)| c.iter().fold(0, |a, b| a | b) & 0b11 != 0).flat_map(
+            |(k, c)| c.iter().enumerate().filter(|(_, b)| **b & 0b11 != 0).map(move |(i, &b)| (k * 8 + i, Cell(b))),
+        )
     }
 }
 
@@ -329,6 +348,18 @@ mod tests {
 
     fn geometry(size: [u32; 3]) -> GridGeometry {
         GridGeometry { origin_m: Point3::new(-1.0, 0.5, 0.0), resolution_m: 0.1, size }
+    }
+
+    #[test]
+    fn the_word_test_finds_every_invalid_byte() {
+        for b in 0..=255u8 {
+            for at in [0, 5, 8, 13, 16] {
+                let mut cells = vec![Cell::FREE.byte(); 17];
+                cells[at] = b;
+                let expected = Cell::from_byte(b).is_none().then_some(at);
+                assert_eq!(first_invalid(&cells), expected, "byte {b:#04x} at {at}");
+            }
+        }
     }
 
     #[test]
