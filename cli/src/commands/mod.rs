@@ -4,6 +4,7 @@ pub mod audit;
 pub mod bench;
 pub mod info;
 pub mod plan;
+pub mod progress;
 pub mod replay;
 pub mod robot;
 pub mod schedule;

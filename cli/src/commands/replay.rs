@@ -13,6 +13,7 @@ use hrc_core::schedule::SchedulerKind;
 use hrc_reports::write_dir_atomically;
 
 use super::print_json;
+use super::progress::Progress;
 use super::schedule::backend;
 use crate::exit::{Outcome, UsageError};
 
@@ -123,7 +124,9 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             let names = session.cell.model.joint_names().map(str::to_owned).collect();
             let mut recorder = BagRecorder::create(&run_dir.join("replay.mcap"), names)?;
             eprintln!("hrc: replaying {} with the {} scheduler", session.files.bag.display(), kind.name());
-            let output = session.replay(&config, after_log, &mut recorder).map_err(classify)?;
+            let mut progress = Progress::new(&mut recorder, kind.name());
+            let output = session.replay(&config, after_log, &mut progress).map_err(classify)?;
+            drop(progress);
             write_run(&run_dir, &output)?;
             outputs.push(output);
         }
