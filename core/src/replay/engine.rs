@@ -465,6 +465,11 @@ pub fn run(
         } else if let Some(sc) = scaler.as_ref() {
             arm.step(sc.q_dot_cmd());
         }
+        // Where the arm could not follow (a give-up), the path parameter follows the arm.
+        let realized_alpha = match (report.as_ref(), scaler.as_mut()) {
+            (Some(r), Some(sc)) => sc.follow_measured(arm.q_dot(), r.alpha),
+            _ => 1.0,
+        };
         watch.lap(&mut layers.arm_s);
 
         // 8. Figures and records.
@@ -490,7 +495,7 @@ pub fn run(
             v.worst_mps = v.worst_mps.min(state.v_max_mps - v_rh);
             v.outside_give_ups += u64::from(!relaxed);
         }
-        let alpha = report.as_ref().map_or(1.0, |r| r.alpha);
+        let alpha = realized_alpha;
         let motion_left = moving && !report.as_ref().is_some_and(|r| r.done);
         let held = motion_left && alpha <= 0.0;
         if motion_left {
@@ -518,7 +523,7 @@ pub fn run(
             q: arm.q(),
             q_dot: arm.q_dot(),
             alpha,
-            s: report.as_ref().map_or(0.0, |r| r.s),
+            s: scaler.as_ref().filter(|_| report.is_some()).map_or(0.0, Scaler::s),
             s_dot: report.as_ref().map_or(0.0, |r| r.s_dot),
             v_rh_mps: v_rh,
             v_max_filtered_mps: report.as_ref().map_or(state.v_max_mps, |r| r.v_max_mps),

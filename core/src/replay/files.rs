@@ -111,6 +111,10 @@ impl LoadedSession {
             None => Events::default(),
         };
         let bag = Bag::open(&files.bag)?;
+        // A log without maps cannot be replayed: say so now, naming it.
+        if let Err(e) = SessionReader::new(&bag, None, 1_000_000) {
+            return Err(input(&files.bag, crate::bag::topics::FUSED_MAP, e.to_string()));
+        }
         Ok(LoadedSession { files, bag, cell, job, events })
     }
 

@@ -19,8 +19,8 @@ impl Default for SimConfig {
 
 /// A velocity-controlled arm: each step takes a joint-speed command, clamps it to the joint
 /// speed limits, follows it through the optional lag, limits the change of speed to the
-/// acceleration limits, and integrates the position (trapezoidal rule), clamped to the joint
-/// range. Deterministic: no clock, no noise.
+/// acceleration limits, and integrates the position with the new speed held over the period
+/// (a zero-order hold, as a velocity interface applies a command), clamped to the joint range. Deterministic: no clock, no noise.
 #[derive(Debug, Clone)]
 pub struct SimulatedArm {
     config: SimConfig,
@@ -28,6 +28,8 @@ pub struct SimulatedArm {
     q_dot: Vec<f64>,
     /// (lower, upper, velocity, acceleration) per joint.
     limits: Vec<(f64, f64, f64, f64)>,
+    /// The wanted change of speed of the current step, per joint.
+    dv: Vec<f64>,
     time_s: f64,
 }
 
@@ -42,6 +44,7 @@ impl SimulatedArm {
                 .iter()
                 .map(|j| (j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.acceleration))
                 .collect(),
+            dv: vec![0.0; q0.len()],
             time_s: 0.0,
         }
     }
@@ -63,16 +66,27 @@ impl SimulatedArm {
     }
 
     /// Advances one period under the command `q_dot_cmd`.
+    ///
+    /// A change of speed beyond the acceleration limits is scaled down as a whole (every joint
+    /// by the same factor) rather than clipped joint by joint: a command along the path's
+    /// tangent then stays along it, so an arm that cannot brake as fast as a stop demands
+    /// slows down along its path instead of leaving it.
     pub fn step(&mut self, q_dot_cmd: &[f64]) {
         let t = self.config.period_s;
         let follow = if self.config.lag_s > 0.0 { 1.0 - (-t / self.config.lag_s).exp() } else { 1.0 };
-        for (j, &(lower, upper, v_max, a_max)) in self.limits.iter().enumerate() {
+        let mut k: f64 = 1.0;
+        for (j, &(_, _, v_max, a_max)) in self.limits.iter().enumerate() {
             // A NaN command is a fault upstream: hold still rather than propagate it.
             let cmd = if q_dot_cmd[j].is_nan() { 0.0 } else { q_dot_cmd[j].clamp(-v_max, v_max) };
-            let target = self.q_dot[j] + follow * (cmd - self.q_dot[j]);
-            let dv = (target - self.q_dot[j]).clamp(-a_max * t, a_max * t);
-            let v_new = self.q_dot[j] + dv;
-            let q_new = (self.q[j] + 0.5 * (self.q_dot[j] + v_new) * t).clamp(lower, upper);
+            let dv = follow * (cmd - self.q_dot[j]);
+            self.dv[j] = dv;
+            if dv.abs() > a_max * t {
+                k = k.min(a_max * t / dv.abs());
+            }
+        }
+        for (j, &(lower, upper, _, _)) in self.limits.iter().enumerate() {
+            let v_new = self.q_dot[j] + k * self.dv[j];
+            let q_new = (self.q[j] + v_new * t).clamp(lower, upper);
             self.q_dot[j] = if q_new == lower || q_new == upper { 0.0 } else { v_new };
             self.q[j] = q_new;
         }
@@ -90,7 +104,10 @@ mod tests {
         let m = UrModel::Ur10e.model();
         let mut arm = SimulatedArm::new(&m, &[0.0; 6], SimConfig::default());
         arm.step(&[10.0, 0.0, 0.0, 0.0, 0.0, -10.0]);
-        assert!((arm.q_dot()[0] - 5.0 * 0.002).abs() < 1e-15, "one period of 5 rad/s^2");
+        // The change keeps the direction of the clamped command (2.09, 0, ..., -3.14 rad/s):
+        // joint 6 changes most and meets 5 rad/s^2, joint 1 in proportion.
+        assert!((arm.q_dot()[5] + 5.0 * 0.002).abs() < 1e-15, "one period of 5 rad/s^2");
+        assert!((arm.q_dot()[0] / arm.q_dot()[5] + 120.0 / 180.0).abs() < 1e-12, "{:?}", arm.q_dot());
         for _ in 0..1000 {
             arm.step(&[10.0, 0.0, 0.0, 0.0, 0.0, -10.0]);
         }

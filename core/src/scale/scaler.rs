@@ -92,6 +92,15 @@ pub struct Scaler {
     q_c: Vec<f64>,
     problem: Problem,
     stats: ScalerStats,
+    /// `s` at the start of the last tick, and what that tick was.
+    s_before: f64,
+    last: LastTick,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct LastTick {
+    s_dot: f64,
+    accel_relaxed: bool,
 }
 
 impl Scaler {
@@ -121,6 +130,8 @@ impl Scaler {
             q_dot_cmd: vec![0.0; n],
             q_c,
             stats: ScalerStats::default(),
+            s_before: 0.0,
+            last: LastTick::default(),
         }
     }
 
@@ -152,6 +163,32 @@ impl Scaler {
         self.s = self.path.s_start();
         self.path.eval(self.s, &mut self.q_c, &mut []);
         self.q_dot_cmd.iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    /// Eq. 19 for a tick the arm could not follow: when the last tick had to give up the
+    /// acceleration limits (safety demanded a slower speed than the arm can brake to), the arm
+    /// moved by what it could, not by the command, and `s` advances by the arm's own progress
+    /// along the path: the joint speed it held over the tick, `q_dot_after`, projected on
+    /// `q'(s)`. Returns the alpha the arm realised. After a tick the arm followed, `s` stays
+    /// where Eq. 19 put it and the commanded alpha is returned.
+    pub fn follow_measured(&mut self, q_dot_after: &[f64], commanded_alpha: f64) -> f64 {
+        let LastTick { s_dot, accel_relaxed } = self.last;
+        if !accel_relaxed || s_dot <= 0.0 {
+            return commanded_alpha;
+        }
+        let (mut along, mut norm2) = (0.0, 0.0);
+        for j in 0..self.dq_ds.len() {
+            along += self.dq_ds[j] * q_dot_after[j];
+            norm2 += self.dq_ds[j] * self.dq_ds[j];
+        }
+        if norm2 <= 0.0 {
+            return commanded_alpha;
+        }
+        let t = self.config.period_s;
+        let ds = (along / norm2).max(0.0) * t;
+        self.s = (self.s_before + ds).min(self.path.s_end());
+        self.path.eval(self.s, &mut self.q_c, &mut []);
+        ds / (s_dot * t)
     }
 
     /// The robot's speed towards the human for joint speeds `q_dot`, at the configuration and
@@ -212,6 +249,8 @@ impl Scaler {
         for j in 0..n {
             self.q_dot_cmd[j] = self.dq_ds[j] * s_dot * alpha;
         }
+        self.s_before = self.s;
+        self.last = LastTick { s_dot, accel_relaxed };
         self.s = (self.s + s_dot * alpha * t).min(self.path.s_end());
         // Snap the last nanosecond: summing periods must not leave a sliver of path behind.
         if self.path.s_end() - self.s < 1e-9 {
