@@ -876,3 +876,38 @@ fn the_demo_session_replays_with_both_schedulers() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Latencies are modelled, not measured: a map reaches the safety layer `latency.map_s` after
+/// its stamp (until the first one does, the watchdog holds the robot), and the assignments of
+/// a reschedule come `latency.reschedule_s` after what triggered it.
+#[test]
+fn modelled_latencies_delay_what_they_model() {
+    let dir = temp_dir("replay-latency");
+    // Below the watchdog's 0.2 s: a map that always arrives older than that stops the robot.
+    let latency = "\n[latency]\nmap_s = 0.1\nreschedule_s = 0.3\n";
+    let base = Spec { job: FAILING_JOB, events: Some(R1_FAILS), ..sweep(nobody, 14.0, Base::Origin) };
+    let late = Spec {
+        cell_rest: sweep_cell() + latency,
+        job: FAILING_JOB,
+        events: Some(R1_FAILS),
+        ..sweep(nobody, 14.0, Base::Origin)
+    };
+    let (s0, s1) = (write_session(&dir.join("s0"), &base), write_session(&dir.join("s1"), &late));
+    let (o0, o1) = (dir.join("run0"), dir.join("run1"));
+    ok(&replay(&dir, &s0, &o0, &["--scheduler", "levels"]));
+    ok(&replay(&dir, &s1, &o1, &["--scheduler", "levels"]));
+    // No map for the first 0.1 s: held, then moving as without latency.
+    let rows = timeline(&o1);
+    let first_move = rows.iter().find(|r| num(r, "alpha").unwrap() > 0.0 && !r["task"].is_empty()).unwrap();
+    assert!((num(first_move, "t_s").unwrap() - 0.1).abs() <= TICK_S + 1e-9, "{first_move:?}");
+    assert!(rows.iter().take_while(|r| num(r, "t_s").unwrap() < 0.1).all(|r| r["stop"] == "true"));
+    let summary = read_json(&o1.join("summary.json"));
+    assert!((f(&summary["safety"]["stop_s"]) - 0.1).abs() <= TICK_S + 1e-9, "{}", summary["safety"]);
+    // The failure comes 0.7 s into r1 either way; the recovery is dispatched 0.3 s after it.
+    let (e0, e1) = (events(&o0), events(&o1));
+    let home = |e: &[Value]| f(&of_kind(e, "dispatch", Some("home"))[0]["t_s"]);
+    let failed = |e: &[Value]| f(&of_kind(e, "task_failed", Some("r1"))[0]["t_s"]);
+    assert!((home(&e0) - failed(&e0)).abs() <= 1e-9, "no latency: at once");
+    assert!((home(&e1) - failed(&e1) - 0.3).abs() <= TICK_S + 1e-9, "{} vs {}", home(&e1), failed(&e1));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

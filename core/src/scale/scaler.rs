@@ -382,17 +382,8 @@ mod tests {
                     assert!(r.v_rh_cmd_mps <= r.v_max_mps + 1e-9, "commanded {} above {}", r.v_rh_cmd_mps, r.v_max_mps);
                     // The arm follows the command exactly when acceleration allowed it.
                     arm.step(sc.q_dot_cmd());
-                    let mut kin = Kinematics::new(&m);
-                    kin.update(&m, &q);
-                    let mut jac = vec![Vector3::zeros(); 6];
-                    let worst = m
-                        .spheres()
-                        .map(|(link, s)| {
-                            let p = kin.pose(link) * s.centre_m;
-                            kin.point_jacobian(&m, link, &p, &mut jac);
-                            (0..6).map(|j| n.dot(&jac[j]) * arm.q_dot()[j]).sum::<f64>()
-                        })
-                        .fold(0.0, f64::max);
+                    // DirectedRows is checked against the point Jacobians in its own tests.
+                    let worst = sc.speed_towards_human_mps(arm.q_dot());
                     assert!(worst <= r.v_max_mps + 1e-9, "measured {worst} above {}", r.v_max_mps);
                     if r.done {
                         break;
