@@ -911,3 +911,23 @@ fn modelled_latencies_delay_what_they_model() {
     assert!((home(&e1) - failed(&e1) - 0.3).abs() <= TICK_S + 1e-9, "{} vs {}", home(&e1), failed(&e1));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A log shorter than the job: by default the watchdog stops the robot after the last map and
+/// what is left is unfinished; with `--after-log empty` the job goes on in an empty cell.
+#[test]
+fn a_short_log_leaves_the_job_unfinished_unless_the_cell_goes_on_empty() {
+    let dir = temp_dir("replay-short");
+    let session = write_session(&dir.join("s"), &sweep(nobody, 1.5, Base::Origin));
+    let (stop, empty) = (dir.join("stop"), dir.join("empty"));
+    let o = replay(&dir, &session, &stop, &["--scheduler", "levels"]);
+    assert_eq!(o.status.code(), Some(3), "stale maps are a gap: {}", stderr(&o));
+    let s = read_json(&stop.join("summary.json"));
+    assert_eq!(s["makespan_s"], Value::Null);
+    assert!(!s["unfinished"].as_array().unwrap().is_empty(), "{s}");
+    assert!(f(&s["session"]["replayed_s"]) < 2.0, "ends once the watchdog holds the robot: {s}");
+    ok(&replay(&dir, &session, &empty, &["--scheduler", "levels", "--after-log", "empty"]));
+    let s = read_json(&empty.join("summary.json"));
+    assert_eq!(s["unfinished"], serde_json::json!([]), "{s}");
+    assert!(s["makespan_s"].is_number() && s["safety"]["stale_maps"] == 0, "{s}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
