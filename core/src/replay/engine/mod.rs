@@ -14,19 +14,24 @@
 //! Nothing here reads the wall clock except to fill [`Timings`], which is never fed back:
 //! planning budgets are counted in samples, latencies are parameters.
 
+mod summarize;
+mod timed;
+
 use std::time::Instant;
 
 use nalgebra::Vector3;
 
+use self::summarize::{Figures, summarize};
+use self::timed::{Timed, timed_inputs};
 use super::ReplayError;
 use super::cell::Cell;
 use super::frames::CellFrame;
 use super::record::{Recorder, TickRecord};
 use super::robot_task::{RobotRun, Stage, Steps, alg2_config};
-use super::session::{TaskEvent, TaskEventKind};
+use super::session::TaskEvent;
 use super::summary::{
-    Busy, Event, EventKind, FailReason, GanttLine, Layers, ProblemFigures, ReplanFigures, ReplayOutput,
-    RescheduleFigures, SCHEMA, SafetyFigures, SessionFigures, Summary, TaskFigures, TimelineRow, Timings, Violations,
+    Event, EventKind, FailReason, Layers, ProblemFigures, ReplanFigures, ReplayOutput, SessionFigures, TimelineRow,
+    Timings, Violations,
 };
 use super::world::{LoggedSpan, World, WorldInput, logged_finish};
 use crate::plan::{Alg2Event, MotionOutcome};
@@ -34,8 +39,7 @@ use crate::robot::{DirectedRows, Kinematics, SimConfig, SimulatedArm};
 use crate::safety::{Capsule, RobotSide, SafetyMonitor, StopCause, VoxelGrid};
 use crate::scale::{Eq17Solver, PathVelocity, Scaler, ScalerConfig};
 use crate::schedule::{
-    Actor, Assignment, Backend, Change, DispatchInput, Dispatcher, Events, FailurePolicy, Job, Plan, SchedulerKind,
-    execute,
+    Actor, Assignment, Backend, DispatchInput, Dispatcher, Events, FailurePolicy, Job, Plan, SchedulerKind, execute,
 };
 
 /// The robot rate: 500 Hz.
@@ -91,20 +95,6 @@ struct HumanRun {
     fails: Option<FailurePolicy>,
 }
 
-/// A change of the job at a time, from the events file or the log.
-#[derive(Debug, Clone)]
-enum Timed {
-    Change(Change),
-    /// The log says the robot's task failed.
-    RobotFailed {
-        task: String,
-    },
-    /// The log says the human's task failed.
-    HumanFailed {
-        task: String,
-    },
-}
-
 fn secs(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
@@ -158,29 +148,7 @@ pub fn run(
     let nominal_gantt = execute(inputs.job, &Events::default(), config.scheduler, config.backend, nominal.clone())?;
     let (mut dispatcher, first) = Dispatcher::new(inputs.job, config.scheduler, config.backend, nominal, 0.0);
 
-    // Everything that happens at a time, from the events file and the log.
-    let mut timed: Vec<(i64, Timed)> =
-        inputs.events.changes.iter().map(|(t, c)| (nanos(*t), Timed::Change(c.clone()))).collect();
-    for (t, e) in inputs.logged {
-        let at = t - start_ns;
-        match &e.kind {
-            TaskEventKind::Added(task) => timed.push((at, Timed::Change(Change::Add(task.clone())))),
-            TaskEventKind::TimeUpdate { time_s } => {
-                if let Some(actor) = e.actor {
-                    timed.push((
-                        at,
-                        Timed::Change(Change::TimeUpdate { task: e.task.clone(), actor, time_s: *time_s, cost: None }),
-                    ));
-                }
-            }
-            TaskEventKind::Failed => match e.actor {
-                Some(Actor::Robot) => timed.push((at, Timed::RobotFailed { task: e.task.clone() })),
-                _ => timed.push((at, Timed::HumanFailed { task: e.task.clone() })),
-            },
-            TaskEventKind::Started | TaskEventKind::Finished => {}
-        }
-    }
-    timed.sort_by_key(|(t, _)| *t);
+    let timed = timed_inputs(inputs.events, inputs.logged, start_ns);
     let mut next_timed = 0;
 
     let mut out = Records::default();
@@ -563,55 +531,10 @@ pub fn run(
     let replayed_s = secs(tick * TICK_NS);
     recorder.finish()?;
 
-    let execution = dispatcher.into_execution();
-    let plans = &execution.plans;
-    let nominal_figures = &plans[0];
-    let unfinished = execution.unfinished.clone();
-    let makespan_s = unfinished.is_empty().then_some(execution.executed_makespan_s);
-    let tasks: Vec<TaskFigures> = execution
-        .gantt
-        .iter()
-        .map(|g| TaskFigures {
-            id: g.task.clone(),
-            actor: g.actor,
-            start_s: g.start_s,
-            end_s: g.end_s,
-            nominal_s: nominal_at_dispatch.get(&(g.task.clone(), g.actor)).copied(),
-            outcome: g.outcome,
-        })
-        .collect();
-    let span_s = makespan_s.unwrap_or(replayed_s);
-    let busy = |a: Actor| {
-        let b: f64 = execution.gantt.iter().filter(|g| g.actor == a).map(|g| g.end_s - g.start_s).sum();
-        Busy { busy_s: b, idle_s: (span_s - b).max(0.0) }
-    };
-    let mut gantt: Vec<GanttLine> = nominal_gantt
-        .gantt
-        .iter()
-        .map(|g| GanttLine {
-            plan: "nominal",
-            task: g.task.clone(),
-            actor: g.actor,
-            level: g.level,
-            start_s: g.start_s,
-            end_s: g.end_s,
-            outcome: None,
-        })
-        .collect();
-    gantt.extend(execution.gantt.iter().map(|g| GanttLine {
-        plan: "executed",
-        task: g.task.clone(),
-        actor: g.actor,
-        level: g.level,
-        start_s: g.start_s,
-        end_s: g.end_s,
-        outcome: Some(g.outcome),
-    }));
-    let problems: Vec<ProblemFigures> = world.problems().iter().map(ProblemFigures::from).collect();
-    let summary = Summary {
-        schema: SCHEMA,
-        scheduler: config.scheduler,
-        cell: cell.name.clone(),
+    let figures = Figures {
+        records: &out,
+        nominal_at_dispatch: &nominal_at_dispatch,
+        accel_relaxed_ticks: scaler.as_ref().map_or(0, |s| s.stats().accel_relaxed_ticks),
         session: SessionFigures {
             bag: inputs.bag_name.to_owned(),
             start_ns,
@@ -619,34 +542,9 @@ pub fn run(
             maps,
             replayed_s,
         },
-        makespan_s,
-        nominal_makespan_s: nominal_figures.makespan_s,
-        nominal_objective: nominal_figures.objective,
-        unfinished,
-        tasks,
-        reschedules: plans[1..]
-            .iter()
-            .map(|r| RescheduleFigures {
-                at_s: r.at_s,
-                cause: r.causes.clone(),
-                objective: r.objective,
-                makespan_s: r.makespan_s,
-            })
-            .collect(),
-        replans: out.replans,
-        safety: SafetyFigures {
-            min_distance_m: out.min_distance_m,
-            min_margin_mps: out.min_margin_mps,
-            violations: out.violations,
-            stop_s: out.stop_s,
-            slowed_s: out.slowed_s,
-            accel_relaxed_ticks: scaler.as_ref().map_or(0, |s| s.stats().accel_relaxed_ticks),
-            stale_maps: out.stale_maps,
-        },
-        robot: busy(Actor::Robot),
-        human: busy(Actor::Human),
-        problems,
+        problems: world.problems().iter().map(ProblemFigures::from).collect(),
     };
+    let (summary, gantt) = summarize(config.scheduler, cell, dispatcher.into_execution(), &nominal_gantt, figures);
     timings.wall_s = began.elapsed().as_secs_f64();
     timings.realtime_factor = if timings.wall_s > 0.0 { replayed_s / timings.wall_s } else { 0.0 };
     timings.layers = layers;
@@ -655,14 +553,14 @@ pub fn run(
 
 /// Figures gathered along the run.
 #[derive(Debug, Default)]
-struct Records {
-    min_distance_m: Option<f64>,
-    min_margin_mps: Option<f64>,
-    violations: Violations,
-    stop_s: f64,
-    slowed_s: f64,
-    stale_maps: u64,
-    replans: ReplanFigures,
+pub(super) struct Records {
+    pub min_distance_m: Option<f64>,
+    pub min_margin_mps: Option<f64>,
+    pub violations: Violations,
+    pub stop_s: f64,
+    pub slowed_s: f64,
+    pub stale_maps: u64,
+    pub replans: ReplanFigures,
     timeline: Vec<TimelineRow>,
     events: Vec<Event>,
 }
