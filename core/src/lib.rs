@@ -15,6 +15,7 @@
 //! - [`replay`]: what needs all of the above together: the audit of a recorded session and
 //!   synthetic sessions.
 //! - [`bench`](mod@bench): the seeded workloads behind `hrc bench`.
+//! - [`check`]: datasets with expected figures (`expect.toml`), compared with their replays.
 //!
 //! The library never prints and never exits the process; time is always an argument, so that a
 //! replay is deterministic and runs as fast as the CPU allows.
@@ -26,6 +27,7 @@
 
 pub mod bag;
 pub mod bench;
+pub mod check;
 pub mod plan;
 pub mod replay;
 pub mod robot;
