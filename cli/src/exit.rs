@@ -21,12 +21,15 @@ pub enum Outcome {
     Complete,
     /// Finished, but parts of the input could not be used (exit code 3).
     Gaps,
+    /// Finished, and what it checked failed; it said so on stdout (exit code 1, no message).
+    Failed,
 }
 
 pub fn report(result: anyhow::Result<Outcome>) -> ExitCode {
     match result {
         Ok(Outcome::Complete) => ExitCode::SUCCESS,
         Ok(Outcome::Gaps) => ExitCode::from(3),
+        Ok(Outcome::Failed) => ExitCode::from(1),
         Err(e) => {
             // A reader that went away (`hrc ... | head`) is not an error of ours.
             if e.downcast_ref::<io::Error>().is_some_and(|io| io.kind() == io::ErrorKind::BrokenPipe) {

@@ -1,6 +1,7 @@
 //! The `hrc` binary: argument parsing and printing over `hrc-core`.
 //!
-//! Exit codes: 0 success, 1 error, 2 usage error, 3 finished but with data gaps.
+//! Exit codes: 0 success, 1 error (or, for `hrc check`, a failed check), 2 usage error, 3
+//! finished but with data gaps.
 
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
@@ -39,6 +40,7 @@ enum Command {
     Schedule(commands::schedule::Args),
     Plan(commands::plan::Args),
     Replay(commands::replay::Args),
+    Check(commands::check::Args),
     Bench(commands::bench::Args),
 }
 
@@ -53,6 +55,7 @@ fn main() -> ExitCode {
         Command::Schedule(args) => commands::schedule::run(&args),
         Command::Plan(args) => commands::plan::run(&args),
         Command::Replay(args) => commands::replay::run(&args),
+        Command::Check(args) => commands::check::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };
     exit::report(result)
