@@ -107,6 +107,24 @@ fn the_bundled_datasets_pass_with_json_lines_of_five_keys_and_a_junit_report() {
 }
 
 #[test]
+fn filter_keeps_the_datasets_whose_directory_matches() {
+    let datasets = |o: &Output| {
+        let mut d: Vec<String> = lines(o).iter().map(|r| r["dataset"].as_str().unwrap().to_owned()).collect();
+        d.dedup();
+        d
+    };
+    // * crosses directories; a relative path to DIR matches exactly.
+    let o = run(&["check", "datasets", "--filter", "*baseline*", "--jobs", "1", "--json"]);
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert_eq!(datasets(&o), ["datasets/sessions/demo-baseline"]);
+    let o = run(&["check", "datasets", "--filter", "sessions/demo", "--json"]);
+    assert_eq!(datasets(&o), ["datasets/sessions/demo"]);
+    let none = run(&["check", "datasets", "--filter", "nothing-like-this"]);
+    assert_eq!(code(&none), Some(2));
+    assert!(stderr(&none).contains("matches none"), "{}", stderr(&none));
+}
+
+#[test]
 fn a_changed_expectation_fails_and_bless_restores_the_file_with_its_tolerances() {
     let dir = temp_dir("check-changed");
     let expect = copy_demo_dataset(&dir.join("demo"));
