@@ -11,6 +11,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::replay::TICK_NS;
+use crate::replay::summary::Layers;
 use crate::robot::{RobotModel, SimConfig, SimulatedArm};
 use crate::scale::{Eq17Solver, JointTrajectory, PathVelocity, SafetyInput, Scaler, ScalerConfig};
 use crate::schedule::{Backend, Events, Job, Plan, SchedulerKind, execute, random_job};
@@ -37,7 +39,46 @@ impl Percentiles {
 }
 
 pub use planner::{FamilyBench, PlannerBench, planner_mbm};
-pub use replan::{ReplanBench, ReplanSetup, replan, replan_cell};
+pub use replan::{
+    BlockedCounts, ReplanBench, ReplanSafety, ReplanSetup, ReplanWorld, replan, replan_cell, replan_session,
+};
+
+/// Each layer's share of a replay's wall time (`Timings.layers` over `Timings.wall_s`);
+/// `other` is the rest: loading the cell, the nominal schedule and the clock reads.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LayerShares {
+    pub world: f64,
+    pub safety: f64,
+    pub planner: f64,
+    pub scheduler: f64,
+    pub scaler: f64,
+    pub arm: f64,
+    pub recorder: f64,
+    pub other: f64,
+}
+
+impl LayerShares {
+    pub fn of(layers: &Layers, wall_s: f64) -> Self {
+        let l = layers;
+        let sum = l.world_s + l.safety_s + l.planner_s + l.scheduler_s + l.scaler_s + l.arm_s + l.recorder_s;
+        let share = |s: f64| if wall_s > 0.0 { s / wall_s } else { 0.0 };
+        Self {
+            world: share(l.world_s),
+            safety: share(l.safety_s),
+            planner: share(l.planner_s),
+            scheduler: share(l.scheduler_s),
+            scaler: share(l.scaler_s),
+            arm: share(l.arm_s),
+            recorder: share(l.recorder_s),
+            other: share((wall_s - sum).max(0.0)),
+        }
+    }
+}
+
+/// Ticks of the engine's clock in `replayed_s`.
+fn ticks_in(replayed_s: f64) -> u64 {
+    (replayed_s * 1e9 / TICK_NS as f64).round() as u64
+}
 
 /// What `hrc bench scaler` reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -121,16 +121,30 @@ fn bench_planner_names_a_missing_benchmark_directory_and_the_flag() {
 }
 
 #[test]
-fn bench_replan_json_reports_replans_and_continuity() {
-    let o = run(&["bench", "replan", "--sim-s", "10", "--seed", "4", "--json"]);
+fn bench_replan_json_reports_the_closed_loop_figures() {
+    let o = run(&["bench", "replan", "--sim-s", "10", "--seed", "5", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
-    for key in ["median_us", "p95_us", "max_us"] {
-        assert!(v["replan_us"][key].as_f64().is_some(), "{key}");
+    assert_eq!((v["maps"].as_u64(), v["ticks"].as_u64()), (Some(151), Some(5001)), "15 Hz and 500 Hz for 10 s");
+    // Seeded, with a sample budget: these counts are the same on any machine.
+    let r = &v["replans"];
+    let counts: Vec<_> = ["count", "solved", "tmp_fails", "retries", "retries_solved", "fails"]
+        .iter()
+        .map(|k| r[k].as_u64().unwrap_or_else(|| panic!("replans.{k}: {v}")))
+        .collect();
+    assert_eq!(counts, [7, 5, 2, 2, 2, 0], "{r}");
+    assert_eq!(v["tmp_fail_why"], serde_json::json!({ "goal": 0, "start": 2, "no_path": 0, "refused": 0 }));
+    assert_eq!((v["motions"].as_u64(), v["motions_failed"].as_u64()), (Some(2), Some(0)));
+    assert_eq!(v["robot_failures"], serde_json::json!([]));
+    assert_eq!(v["safety"]["violations"]["outside_give_ups"], 0);
+    for key in ["median", "p95", "p99", "max"] {
+        assert!(v["replan_us"][key].as_f64().is_some_and(|x| x > 0.0), "replan_us.{key}");
     }
-    assert!(v["replans"].as_u64().is_some() && v["tmp_fails"].as_u64().is_some());
-    assert_eq!(v["continuous"], true);
-    assert_eq!(v["maps"], 150, "15 Hz for 10 s");
+    assert_eq!(v["median_us"], v["replan_us"]["median"]);
+    assert!(v["realtime_factor"].as_f64().is_some_and(|x| x > 0.0));
+    for layer in ["world", "safety", "planner", "scheduler", "scaler", "arm", "recorder", "other"] {
+        assert!(v["layer_shares"][layer].as_f64().is_some_and(|x| (0.0..=1.0).contains(&x)), "{layer}");
+    }
 }
 
 #[test]

@@ -5,7 +5,8 @@ mod replan;
 
 use std::io::Write;
 
-use hrc_core::bench;
+use hrc_core::bench::{self, LayerShares};
+use hrc_core::replay::summary::Layers;
 use serde_json::json;
 
 use super::print_json;
@@ -62,6 +63,26 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         BenchCommand::Planner(a) => planner::run(a),
         BenchCommand::Replan(a) => replan::run(a),
     }
+}
+
+/// The wall seconds of each layer of a replay and their shares of the wall time.
+fn layers_table(out: &mut impl Write, l: &Layers, s: &LayerShares, wall_s: f64) -> std::io::Result<()> {
+    writeln!(out, "{:<10} {:>10} {:>7}", "layer", "wall_s", "share")?;
+    let sum = l.world_s + l.safety_s + l.planner_s + l.scheduler_s + l.scaler_s + l.arm_s + l.recorder_s;
+    let other_s = (wall_s - sum).max(0.0);
+    for (name, secs, share) in [
+        ("world", l.world_s, s.world),
+        ("safety", l.safety_s, s.safety),
+        ("planner", l.planner_s, s.planner),
+        ("scheduler", l.scheduler_s, s.scheduler),
+        ("scaler", l.scaler_s, s.scaler),
+        ("arm", l.arm_s, s.arm),
+        ("recorder", l.recorder_s, s.recorder),
+        ("other", other_s, s.other),
+    ] {
+        writeln!(out, "{name:<10} {secs:>10.4} {:>6.1}%", share * 100.0)?;
+    }
+    Ok(())
 }
 
 fn scaler(args: &ScalerArgs) -> anyhow::Result<Outcome> {

@@ -1,32 +1,35 @@
 //! `hrc bench replan`: Alg. 2 in a UR10e cell with a table and a machine, and a seeded human
-//! walking across the robot's path.
-
-use std::time::Instant;
+//! walking across the robot's path, run through the closed-loop replay engine (safety layer,
+//! scheduler, Alg. 2, the scaler and the simulated arm on one 500 Hz clock).
 
 use nalgebra::Point3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::Percentiles;
-use crate::plan::joint_space::max_abs_diff;
-use crate::plan::{
-    Alg2Config, Alg2Event, Blocked, CollisionChecker, HumanObstacles, Phase, Planner, PlannerConfig, RrtConfig, Scene,
-    TrajectoryPlanner,
-};
+use super::{LayerShares, Percentiles, ticks_in};
+use crate::bag::Problem;
+use crate::plan::{Blocked, CollisionChecker, Scene};
+use crate::replay::summary::{Event, EventKind, Layers, ReplanFigures, Violations};
+use crate::replay::{Cell as CellFile, NullRecorder, ReplayConfig, ReplayError, ReplayInputs, World, WorldInput, run};
 use crate::robot::{Kinematics, RobotModel, UrModel};
-use crate::safety::{Cell, CellState, GridGeometry, HumanSide, Label, VoxelGrid};
+use crate::safety::{Cell, CellState, GridGeometry, Label, VoxelGrid};
+use crate::schedule::{Actor, Events, Job, SchedulerKind, TaskOutcome};
 
 /// The workload.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReplanSetup {
+    /// Simulated time, s (`ReplayConfig::max_duration_s`).
     pub sim_s: f64,
     pub map_rate_hz: f64,
-    pub control_rate_hz: f64,
     pub horizon_steps: usize,
     pub step_s: f64,
     pub d_adm_m: f64,
     pub human_max_speed_mps: f64,
+    /// Samples a plan, replan or retry may draw (`plan.budget` of the cell).
+    pub budget: usize,
+    /// Pick-and-place cycles (two motions each) in one task of the job.
+    pub cycles_per_task: usize,
     pub seed: u64,
 }
 
@@ -35,55 +38,76 @@ impl Default for ReplanSetup {
         Self {
             sim_s: 600.0,
             map_rate_hz: 15.0,
-            control_rate_hz: 500.0,
             horizon_steps: 20,
             step_s: 0.05,
             d_adm_m: 0.1,
             human_max_speed_mps: 2.0,
+            budget: 2000,
+            cycles_per_task: 5,
             seed: 1,
         }
     }
+}
+
+/// Why the replans that found no way failed ([`Blocked`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct BlockedCounts {
+    /// The goal within d_adm of the human.
+    pub goal: u64,
+    /// `q_free` within d_adm (the human came at the robot faster than the horizon).
+    pub start: u64,
+    /// Both ends free, no path within the sample budget.
+    pub no_path: u64,
+    /// The planner refused the query.
+    pub refused: u64,
+}
+
+/// The safety figures of the run (`Summary.safety`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReplanSafety {
+    pub violations: Violations,
+    pub stop_s: f64,
+    pub slowed_s: f64,
+    pub accel_relaxed_ticks: u64,
+    pub min_distance_m: Option<f64>,
+    pub min_margin_mps: Option<f64>,
+    pub stale_maps: u64,
 }
 
 /// What `hrc bench replan` reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReplanBench {
     pub setup: ReplanSetup,
-    pub maps: usize,
-    pub motions_started: usize,
-    pub motions_completed: usize,
-    /// Motions whose start was refused or found no path on the static cell.
-    pub motions_failed: usize,
-    /// Collisions found in the horizon and replanned (successful or not).
-    pub replans: usize,
-    /// Wall time of every replan, us, successful or not (a replan whose goal or start is
-    /// already within d_adm of the human fails at once).
+    /// The job: a chain of robot tasks, each `cycles_per_task` pick-and-place cycles, enough
+    /// to fill `sim_s` at the joints' top speeds.
+    pub tasks: usize,
+    pub tasks_finished: usize,
+    /// The nominal schedule's solve (Eq. 16 over the chain), ms.
+    pub schedule_ms: f64,
+    pub replayed_s: f64,
+    pub ticks: u64,
+    pub maps: u64,
+    /// Motions started (each planned on the static cell), and robot tasks that failed (a
+    /// motion refused or unreachable on the static cell: the rest of the chain is abandoned
+    /// and the run ends), with why.
+    pub motions: u64,
+    pub motions_failed: u64,
+    pub robot_failures: Vec<Event>,
+    /// Static plan of each motion, us.
+    pub plan_us: Percentiles,
+    /// `Summary.replans`: collisions in the horizon (`count`: `solved` + `tmp_fails`), the
+    /// retries after `T`, and motions found unreachable (`fails`).
+    pub replans: ReplanFigures,
+    /// Every replan and retry, us (wall clock, within the sample budget).
     pub replan_us: Percentiles,
-    /// Replans that found a way around the human, and their times.
-    pub replans_solved: usize,
+    /// The replans that found a way around the human, us.
     pub replan_solved_us: Percentiles,
-    pub tmp_fails: usize,
-    /// Why the failed replans failed: the goal within d_adm of the human, `q_free` within it
-    /// (the human came at the robot faster than the horizon), or no path within the limit.
-    pub blocked_goal: usize,
-    pub blocked_start: usize,
-    pub no_path: usize,
-    pub retries: usize,
-    pub retries_solved: usize,
-    pub hard_brakes: usize,
-    /// Largest jump between the old and the merged trajectory at a junction: position (rad),
-    /// velocity (rad/s), acceleration (rad/s^2).
-    pub junction_jump: [f64; 3],
-    /// Largest change between two control ticks of the commanded position (rad) and velocity
-    /// (rad/s) over the whole run, next to what the joint limits allow in one tick.
-    pub max_tick_position_step_rad: f64,
-    pub max_tick_velocity_step_radps: f64,
-    pub tick_position_step_limit_rad: f64,
-    /// Whether every merge kept position, velocity and acceleration continuous (junction jumps
-    /// below 1e-9).
-    pub continuous: bool,
-    /// Time to turn each map into human obstacles, us (not part of the replan times).
-    pub map_us: Percentiles,
+    pub tmp_fail_why: BlockedCounts,
+    pub safety: ReplanSafety,
+    pub wall_s: f64,
+    pub realtime_factor: f64,
+    pub layers: Layers,
+    pub layer_shares: LayerShares,
 }
 
 /// The cell: the robot's base at the origin, a table in front, a machine to the right, the
@@ -120,13 +144,16 @@ fn config_near(
     }
 }
 
-/// A human, 1.8 m tall, radius 0.25 m, walking between seeded waypoints at up to the
-/// setup's speed, sometimes standing still.
+/// A human, 1.75 m tall, radius 0.25 m, walking between seeded waypoints at up to the
+/// setup's speed, sometimes standing still: into the robot's path and away, by turns.
+#[derive(Debug, Clone)]
 struct Walker {
     at: [f64; 2],
     to: [f64; 2],
     speed_mps: f64,
     wait_s: f64,
+    /// Heading for the gap (else away from the robot).
+    into_gap: bool,
 }
 
 impl Walker {
@@ -140,8 +167,15 @@ impl Walker {
         let step = self.speed_mps * dt;
         if len <= step {
             self.at = self.to;
-            // Along the gap between table and machine, which the robot's path crosses.
-            self.to = [rng.random_range(0.65..1.3), rng.random_range(-0.1..0.05)];
+            // Into the gap between table and machine, which the robot's path crosses, and out
+            // again, 1.5 to 2.3 m from the robot's reach: within 1.3 m of the robot the safety
+            // layer holds it (Fig. 4), so a human who stayed in the gap would keep it still.
+            self.into_gap = !self.into_gap;
+            self.to = if self.into_gap {
+                [rng.random_range(0.65..1.3), rng.random_range(-0.1..0.05)]
+            } else {
+                [rng.random_range(2.6..3.3), rng.random_range(-1.5..1.5)]
+            };
             self.speed_mps = rng.random_range(0.3..max_speed);
             self.wait_s = if rng.random_bool(0.3) { rng.random_range(0.0..2.0) } else { 0.0 };
         } else {
@@ -152,7 +186,7 @@ impl Walker {
     fn map(&self, geometry: GridGeometry, stamp_ns: i64) -> VoxelGrid {
         // The geometry is fixed and valid: filling it cannot fail.
         let mut grid =
-            VoxelGrid::filled(stamp_ns, "base", geometry, Cell::FREE).unwrap_or_else(|e| unreachable!("{e}"));
+            VoxelGrid::filled(stamp_ns, "cell", geometry, Cell::FREE).unwrap_or_else(|e| unreachable!("{e}"));
         let human = Cell::new(CellState::Occupied, Label::Human);
         let (r, top) = (0.25, 0.8);
         let lo = Point3::new(self.at[0] - r, self.at[1] - r, geometry.origin_m.z);
@@ -173,140 +207,260 @@ impl Walker {
     }
 }
 
-/// Runs the cell for `setup.sim_s` simulated seconds: the robot goes back and forth between a
-/// pick over the table and a place in front of the machine, each motion planned by Alg. 2 on the
-/// static cell and executed at its nominal timing (the scaler is not in the loop), while the
-/// human's maps arrive at `map_rate_hz`. Replan times are wall-clock.
-pub fn replan(setup: &ReplanSetup) -> ReplanBench {
+/// The walking human's world: a map of the cell (cell frame, 5 cm voxels over 4 x 4 x 2 m)
+/// at `map_rate_hz`, the human moved in 2 ms steps up to each map's stamp. Endless.
+#[derive(Debug, Clone)]
+pub struct ReplanWorld {
+    walker: Walker,
+    rng: ChaCha8Rng,
+    geometry: GridGeometry,
+    max_speed_mps: f64,
+    map_rate_hz: f64,
+    /// The next map's number, and how far the walker has walked, ns.
+    next: i64,
+    walked_ns: i64,
+}
+
+/// The walker's step, ns.
+const WALK_STEP_NS: i64 = 2_000_000;
+
+impl ReplanWorld {
+    fn new(rng: ChaCha8Rng, setup: &ReplanSetup) -> Self {
+        Self {
+            walker: Walker {
+                at: [3.0, 0.0],
+                to: [0.8, 0.0],
+                speed_mps: setup.human_max_speed_mps,
+                wait_s: 0.0,
+                into_gap: true,
+            },
+            rng,
+            // The whole walk is in the map: the human is seen coming from afar, as the cameras
+            // of a cell see them, and the bound falls as they come. As many cells as the demo
+            // session's maps (80 x 80 x 40), the floor 0.95 m below the robot's base.
+            geometry: GridGeometry { origin_m: Point3::new(-0.4, -2.0, -0.95), resolution_m: 0.05, size: [80, 80, 40] },
+            max_speed_mps: setup.human_max_speed_mps,
+            map_rate_hz: setup.map_rate_hz,
+            next: 0,
+            walked_ns: 0,
+        }
+    }
+
+    fn stamp_ns(&self, k: i64) -> i64 {
+        (k as f64 * 1e9 / self.map_rate_hz).round() as i64
+    }
+}
+
+impl World for ReplanWorld {
+    fn start_ns(&self) -> i64 {
+        0
+    }
+
+    fn poll(&mut self, now_ns: i64, latency_ns: i64) -> Option<WorldInput> {
+        let stamp = self.stamp_ns(self.next);
+        if stamp.saturating_add(latency_ns) > now_ns {
+            return None;
+        }
+        while self.walked_ns + WALK_STEP_NS <= stamp {
+            self.walker.step(&mut self.rng, WALK_STEP_NS as f64 * 1e-9, self.max_speed_mps);
+            self.walked_ns += WALK_STEP_NS;
+        }
+        self.next += 1;
+        Some(WorldInput::Map(self.walker.map(self.geometry, stamp)))
+    }
+
+    fn exhausted(&self) -> bool {
+        false
+    }
+
+    fn problems(&self) -> Vec<Problem> {
+        Vec::new()
+    }
+}
+
+/// TOML for a list of joint values (`{:?}` keeps a decimal point, so TOML reads floats).
+fn toml_list(q: &[f64]) -> String {
+    let items: Vec<String> = q.iter().map(|v| format!("{v:?}")).collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// The session of the bench: the cell (pick over the table and place at the machine, drawn by
+/// seeded sampling as free configurations; the robot starts at the place), the job (a chain
+/// of robot tasks, each `cycles_per_task` times pick then place) and the walking human's world.
+pub fn replan_session(setup: &ReplanSetup) -> Result<(CellFile, Job, ReplanWorld), ReplayError> {
     let model: RobotModel = UrModel::Ur10e.model();
     let mut rng = ChaCha8Rng::seed_from_u64(setup.seed);
     let mut checker = CollisionChecker::new(model.clone(), replan_cell(), None);
     let mut kin = Kinematics::new(&model);
     let pick = config_near(&mut checker, &mut kin, &mut rng, [0.55, 0.5, 0.1], [0.95, 0.85, 0.4]);
     let place = config_near(&mut checker, &mut kin, &mut rng, [0.4, -0.7, 0.0], [0.8, -0.55, 0.4]);
-    let goals = [pick, place];
-    let config = PlannerConfig {
-        rrt: RrtConfig { seed: setup.seed, time_limit_s: 0.5, ..RrtConfig::default() },
-        ..PlannerConfig::default()
-    };
-    let planner = Planner::new(checker, config);
-    let alg2 = Alg2Config { horizon_steps: setup.horizon_steps, step_s: setup.step_s, ..Alg2Config::default() };
-    let geometry = GridGeometry { origin_m: Point3::new(-2.0, -2.0, -0.95), resolution_m: 0.05, size: [80, 80, 56] };
-    let mut walker = Walker { at: [1.8, 0.0], to: [0.8, 0.0], speed_mps: setup.human_max_speed_mps, wait_s: 0.0 };
 
-    let dt = 1.0 / setup.control_rate_hz;
-    // A map whenever the map clock ticks over: exactly `map_rate_hz` on average.
-    let map_index = |tick: usize| (tick as f64 * setup.map_rate_hz / setup.control_rate_hz).floor() as i64;
-    let ticks = (setup.sim_s * setup.control_rate_hz).round() as usize;
-    let mut q = goals[1].clone();
-    let mut next_goal = 0;
-    let mut current: Option<(TrajectoryPlanner, f64)> = None;
-    let (mut replan_us, mut solved_us, mut map_us) = (Vec::new(), Vec::new(), Vec::new());
-    let mut out = ReplanBench {
+    // The quickest a motion between them can be: its largest joint move at that joint's top
+    // speed. The chain has enough cycles to fill `sim_s` even at that speed.
+    let motion_s = model
+        .joints
+        .iter()
+        .zip(pick.iter().zip(&place))
+        .map(|(j, (a, b))| (a - b).abs() / j.limits.velocity)
+        .fold(0.0, f64::max);
+    let cycles = setup.cycles_per_task.max(1);
+    let task_s = 2.0 * cycles as f64 * motion_s.max(1e-3);
+    let tasks = (setup.sim_s / task_s).ceil() as usize + 1;
+
+    let mut cell = format!(
+        "name = \"bench-replan\"\n[robot]\nmodel = \"ur10e\"\nhome = {place}\n[poses]\npick = {pick}\nplace = {place}\n",
+        pick = toml_list(&pick),
+        place = toml_list(&place),
+    );
+    let path: Vec<&str> = (0..cycles).flat_map(|_| ["\"pick\"", "\"place\""]).collect();
+    let mut job = String::from("name = \"bench-replan\"\n");
+    for k in 0..tasks {
+        cell += &format!("[[robot_task]]\nid = \"c{k}\"\npath = [{}]\n", path.join(", "));
+        job += &format!("[[task]]\nid = \"c{k}\"\nrobot = {{ time_s = {task_s:?}, cost = 0.1 }}\n");
+        if k > 0 {
+            job += &format!("after = [\"c{}\"]\n", k - 1);
+        }
+    }
+    cell += &format!(
+        "[safety]\nd_adm_m = {:?}\n[plan]\nhorizon_steps = {}\nstep_s = {:?}\nseed = {}\nbudget = {}\n",
+        setup.d_adm_m, setup.horizon_steps, setup.step_s, setup.seed, setup.budget
+    );
+    let mut cell = CellFile::parse(&cell, std::path::Path::new("bench-replan/cell.toml"), &[])?;
+    // The scene is bundled (a cell file names a scene file): the poses were drawn free in it.
+    cell.scene = replan_cell();
+    let job = Job::parse(&job, "bench-replan/job.toml")?;
+    Ok((cell, job, ReplanWorld::new(rng, setup)))
+}
+
+/// Runs the bench's session through the replay engine for `setup.sim_s` simulated seconds
+/// with the levels scheduler and no recorder.
+pub fn replan(setup: &ReplanSetup) -> Result<ReplanBench, ReplayError> {
+    let (cell, job, mut world) = replan_session(setup)?;
+    let events = Events::default();
+    let inputs = ReplayInputs { cell: &cell, job: &job, events: &events, logged: &[], bag_name: "bench-replan" };
+    let config = ReplayConfig {
+        scheduler: SchedulerKind::Levels,
+        max_duration_s: setup.sim_s,
+        // The timeline is not reported: one row a second.
+        timeline_every: 500,
+        ..ReplayConfig::default()
+    };
+    let out = run(&mut world, inputs, &config, &mut NullRecorder)?;
+    let (s, t) = (&out.summary, &out.timings);
+
+    let mut why = BlockedCounts::default();
+    let (mut motions, mut motions_failed) = (0, 0);
+    let mut robot_failures = Vec::new();
+    // `replans_us` holds one time per Replan, TmpFail and Retry event, in their order.
+    let mut solved_us = Vec::new();
+    let mut replan_events = 0;
+    for e in &out.events {
+        match &e.kind {
+            EventKind::Motion { .. } => motions += 1,
+            EventKind::TaskFailed { actor: Actor::Robot, .. } => {
+                motions_failed += 1;
+                robot_failures.push(e.clone());
+            }
+            EventKind::Replan { .. } => {
+                if let Some(us) = t.replans_us.get(replan_events) {
+                    solved_us.push(*us);
+                }
+                replan_events += 1;
+            }
+            EventKind::TmpFail { why: w, .. } => {
+                *match w {
+                    Blocked::Goal => &mut why.goal,
+                    Blocked::Start => &mut why.start,
+                    Blocked::NoPath => &mut why.no_path,
+                    Blocked::Refused(_) => &mut why.refused,
+                } += 1;
+                replan_events += 1;
+            }
+            EventKind::Retry { .. } => replan_events += 1,
+            _ => {}
+        }
+    }
+    if replan_events != t.replans_us.len() {
+        // Not one time per event: the split into solved replans would be wrong.
+        solved_us.clear();
+    }
+    let sf = &s.safety;
+    Ok(ReplanBench {
         setup: setup.clone(),
-        maps: 0,
-        motions_started: 0,
-        motions_completed: 0,
-        motions_failed: 0,
-        replans: 0,
-        replan_us: Percentiles::of(&mut []),
-        replans_solved: 0,
-        replan_solved_us: Percentiles::of(&mut []),
-        tmp_fails: 0,
-        blocked_goal: 0,
-        blocked_start: 0,
-        no_path: 0,
-        retries: 0,
-        retries_solved: 0,
-        hard_brakes: 0,
-        junction_jump: [0.0; 3],
-        max_tick_position_step_rad: 0.0,
-        max_tick_velocity_step_radps: 0.0,
-        tick_position_step_limit_rad: model.joints.iter().map(|j| j.limits.velocity * dt).fold(0.0, f64::max),
-        continuous: true,
-        map_us: Percentiles::of(&mut []),
-    };
-    let (mut qd, mut vd, mut ad) = (vec![0.0; 6], vec![0.0; 6], vec![0.0; 6]);
-    let mut prev: Option<(Vec<f64>, Vec<f64>)> = None;
-    let fold = |out: &mut ReplanBench, alg: &TrajectoryPlanner| {
-        let st = alg.stats();
-        out.hard_brakes += st.hard_brakes;
-        for (o, j) in out.junction_jump.iter_mut().zip(st.junction_jump) {
-            *o = o.max(j);
-        }
-    };
-    for tick in 0..ticks {
-        let now = tick as f64 * dt;
-        walker.step(&mut rng, dt, setup.human_max_speed_mps);
-        if current.is_none() {
-            let goal = goals[next_goal].clone();
-            next_goal = (next_goal + 1) % goals.len();
-            out.motions_started += 1;
-            // The goals were drawn free and the robot only stops at free configurations.
-            match TrajectoryPlanner::start(planner.clone(), alg2.clone(), &q, &goal) {
-                Ok(alg) if alg.phase() == Phase::Executing => current = Some((alg, 0.0)),
-                _ => {
-                    out.motions_failed += 1;
-                    continue;
-                }
-            }
-        }
-        let Some((alg, s)) = current.as_mut() else { continue };
-        if tick == 0 || map_index(tick) > map_index(tick - 1) {
-            let began = Instant::now();
-            let grid = walker.map(geometry, (now * 1e9) as i64);
-            let human = HumanObstacles::from_grid(&grid, HumanSide::default(), setup.d_adm_m);
-            map_us.push(began.elapsed().as_secs_f64() * 1e6);
-            out.maps += 1;
-            let event = match alg.on_map(now, *s, human) {
-                Alg2Event::Clear => alg.on_tick(now, *s),
-                event => event,
-            };
-            match event {
-                Alg2Event::Replanned { planning_us, .. } => {
-                    replan_us.push(planning_us);
-                    solved_us.push(planning_us);
-                }
-                Alg2Event::TmpFail { planning_us, why, .. } => {
-                    replan_us.push(planning_us);
-                    *match why {
-                        Blocked::Goal => &mut out.blocked_goal,
-                        Blocked::Start => &mut out.blocked_start,
-                        Blocked::NoPath | Blocked::Refused(_) => &mut out.no_path,
-                    } += 1;
-                }
-                Alg2Event::Retried { solved, .. } => {
-                    out.retries += 1;
-                    out.retries_solved += usize::from(solved);
-                }
-                Alg2Event::Finished => {
-                    out.motions_completed += 1;
-                    fold(&mut out, alg);
-                    current = None;
-                    continue;
-                }
-                Alg2Event::Clear => {}
-            }
-        }
-        let Some(traj) = alg.trajectory() else { continue };
-        *s = (*s + dt).min(traj.end_s());
-        traj.eval(*s, &mut qd, &mut vd, &mut ad);
-        if let Some((pq, pv)) = &prev {
-            out.max_tick_position_step_rad = out.max_tick_position_step_rad.max(max_abs_diff(&qd, pq));
-            out.max_tick_velocity_step_radps = out.max_tick_velocity_step_radps.max(max_abs_diff(&vd, pv));
-        }
-        prev = Some((qd.clone(), vd.clone()));
-        q.clone_from(&qd);
+        tasks: job.tasks.len(),
+        tasks_finished: s.tasks.iter().filter(|t| t.outcome == TaskOutcome::Finished).count(),
+        schedule_ms: t.reschedules_ms.first().copied().unwrap_or(0.0),
+        replayed_s: s.session.replayed_s,
+        ticks: ticks_in(s.session.replayed_s),
+        maps: s.session.maps,
+        motions,
+        motions_failed,
+        robot_failures,
+        plan_us: Percentiles::of(&mut t.plans_us.clone()),
+        replans: s.replans,
+        replan_us: Percentiles::of(&mut t.replans_us.clone()),
+        replan_solved_us: Percentiles::of(&mut solved_us),
+        tmp_fail_why: why,
+        safety: ReplanSafety {
+            violations: sf.violations,
+            stop_s: sf.stop_s,
+            slowed_s: sf.slowed_s,
+            accel_relaxed_ticks: sf.accel_relaxed_ticks,
+            min_distance_m: sf.min_distance_m,
+            min_margin_mps: sf.min_margin_mps,
+            stale_maps: sf.stale_maps,
+        },
+        wall_s: t.wall_s,
+        realtime_factor: t.realtime_factor,
+        layers: t.layers,
+        layer_shares: LayerShares::of(&t.layers, t.wall_s),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_seeded_short_run_keeps_its_invariants_and_counts() {
+        let setup = ReplanSetup { sim_s: 20.0, seed: 5, ..ReplanSetup::default() };
+        let a = replan(&setup).unwrap();
+        let r = &a.replans;
+        assert_eq!(r.count, r.solved + r.tmp_fails);
+        assert!(r.retries >= r.retries_solved);
+        let why = a.tmp_fail_why;
+        assert_eq!(why.goal + why.start + why.no_path + why.refused, r.tmp_fails);
+        assert_eq!(a.safety.violations.outside_give_ups, 0);
+        assert!(a.realtime_factor > 0.0 && a.wall_s > 0.0);
+        // 15 Hz for 20 s, the first map at 0 and one at 20 s; the engine's last tick is at 20 s.
+        assert_eq!((a.maps, a.ticks), (301, 10_001));
+        // Seeded, with a sample budget: the same counts on any machine.
+        let expected = ReplanFigures { count: 20, solved: 17, tmp_fails: 3, retries: 3, retries_solved: 2, fails: 0 };
+        assert_eq!(a.replans, expected);
+        assert_eq!(why, BlockedCounts { start: 3, ..BlockedCounts::default() });
+        assert_eq!((a.motions, a.motions_failed, a.tasks_finished), (2, 0, 0));
+        assert!(a.replan_solved_us.median > 0.0);
+        let b = replan(&setup).unwrap();
+        assert_eq!((a.replans, a.motions, a.tmp_fail_why, a.safety), (b.replans, b.motions, b.tmp_fail_why, b.safety));
     }
-    if let Some((alg, _)) = &current {
-        fold(&mut out, alg);
+
+    #[test]
+    fn the_chain_fills_the_time_and_the_world_is_on_the_map_clock() {
+        let setup = ReplanSetup { sim_s: 600.0, ..ReplanSetup::default() };
+        let (cell, job, mut world) = replan_session(&setup).unwrap();
+        assert_eq!(cell.robot_tasks.len(), job.tasks.len());
+        assert_eq!(cell.robot_tasks[0].path.len(), 2 * setup.cycles_per_task);
+        // Each task at the joints' top speeds is at most sim_s / (tasks - 1).
+        let nominal: f64 = job.tasks.iter().map(|t| t.robot.as_ref().unwrap().time_s).sum();
+        assert!(nominal >= setup.sim_s, "{nominal}");
+        // Maps at k / 15 s, each due when its stamp is.
+        let stamps: Vec<i64> = (0..100_000_000)
+            .step_by(2_000_000)
+            .filter_map(|t| match world.poll(t, 0) {
+                Some(WorldInput::Map(m)) => Some(m.stamp_ns()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(stamps, [0, 66_666_667]);
     }
-    out.continuous = out.junction_jump.iter().all(|j| *j < 1e-9);
-    out.replans = replan_us.len();
-    out.replans_solved = solved_us.len();
-    out.tmp_fails = out.blocked_goal + out.blocked_start + out.no_path;
-    out.replan_us = Percentiles::of(&mut replan_us);
-    out.replan_solved_us = Percentiles::of(&mut solved_us);
-    out.map_us = Percentiles::of(&mut map_us);
-    out
 }
