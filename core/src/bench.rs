@@ -3,6 +3,7 @@
 
 mod planner;
 mod replan;
+mod replay;
 
 use std::time::Instant;
 
@@ -42,6 +43,7 @@ pub use planner::{FamilyBench, PlannerBench, planner_mbm};
 pub use replan::{
     BlockedCounts, ReplanBench, ReplanSafety, ReplanSetup, ReplanWorld, replan, replan_cell, replan_session,
 };
+pub use replay::{RecordingCost, ReplayBench, replay};
 
 /// Each layer's share of a replay's wall time (`Timings.layers` over `Timings.wall_s`);
 /// `other` is the rest: loading the cell, the nominal schedule and the clock reads.

@@ -1,4 +1,4 @@
-//! `hrc plan`, `hrc bench planner` and `hrc bench replan` end to end.
+//! `hrc plan`, `hrc bench planner`, `hrc bench replan` and `hrc bench replay` end to end.
 
 use hrc_tests::{json, run, run_in, stderr, workspace_root};
 
@@ -145,6 +145,36 @@ fn bench_replan_json_reports_the_closed_loop_figures() {
     for layer in ["world", "safety", "planner", "scheduler", "scaler", "arm", "recorder", "other"] {
         assert!(v["layer_shares"][layer].as_f64().is_some_and(|x| (0.0..=1.0).contains(&x)), "{layer}");
     }
+}
+
+#[test]
+fn bench_replay_times_the_bundled_demo_session() {
+    // Without SESSION, the bundled demo from the repository's root.
+    let o = run(&["bench", "replay", "--repeat", "1", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!((v["session"].as_str(), v["scheduler"].as_str()), (Some("demo"), Some("levels")));
+    assert_eq!((v["maps"].as_u64(), v["ticks"].as_u64()), (Some(584), Some(17_501)));
+    assert_eq!(v["deterministic"], true);
+    assert_eq!(v["realtime_factors"].as_array().map(Vec::len), Some(1));
+    for key in ["realtime_factor", "wall_s", "session_wall_s", "tick_us"] {
+        assert!(v[key].as_f64().is_some_and(|x| x > 0.0), "{key}: {v}");
+    }
+    for key in ["world_s", "safety_s", "planner_s", "scheduler_s", "scaler_s", "arm_s", "recorder_s"] {
+        assert!(v["layers"][key].as_f64().is_some(), "layers.{key}");
+    }
+    assert!(v["recording"]["bytes"].as_u64().is_some_and(|b| b > 0));
+    let text = hrc_tests::stdout(&run(&["bench", "replay", "--repeat", "1", "--scheduler", "baseline"]));
+    assert!(text.starts_with("demo (baseline): ") && text.contains("realtime factor"), "{text}");
+}
+
+#[test]
+fn bench_replay_names_a_missing_session() {
+    let dir = hrc_tests::temp_dir("bench-replay-nowhere");
+    let o = run_in(Some(&dir), &["bench", "replay"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("no session directory ") && e.contains("/datasets/sessions/demo (the default"), "{e}");
 }
 
 #[test]

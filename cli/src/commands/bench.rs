@@ -2,6 +2,7 @@
 
 mod planner;
 mod replan;
+mod replay;
 
 use std::io::Write;
 
@@ -30,6 +31,7 @@ enum BenchCommand {
     Read(ReadArgs),
     Planner(planner::Args),
     Replan(replan::Args),
+    Replay(replay::Args),
 }
 
 /// The trajectory scaler's tick (Alg. 3): FK, the modified Jacobians of every speed point, the
@@ -62,6 +64,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         BenchCommand::Read(a) => read(a),
         BenchCommand::Planner(a) => planner::run(a),
         BenchCommand::Replan(a) => replan::run(a),
+        BenchCommand::Replay(a) => replay::run(a),
     }
 }
 
