@@ -1,12 +1,15 @@
-//! The disjunctive baseline after Lippi & Marino (RO-MAN 2021, the paper's ref. [62]): a
-//! start-time MILP with big-M non-overlap per actor. Its text is not available here; this is
-//! the model the paper map describes, with the same cost trade-off as Eq. 16.
+//! The tight disjunctive baseline after Lippi & Marino (RO-MAN 2021, the paper's ref. [62]): a
+//! start-time MILP with big-M non-overlap per actor, tightened (order binaries only where no
+//! precedence orders a pair, one per pair shared by the actors, big-M the horizon). Its text is
+//! not available here; this is the model the paper map describes, with the same cost trade-off
+//! as Eq. 16. The model as such models are usually written is [`solve_literal`](super::solve_literal).
 
 use std::time::Instant;
 
 use good_lp::{Expression, ProblemVariables, Variable, constraint, variable};
 
-use super::solver::{Milp, solve};
+use super::check::verify_sequences;
+use super::solver::{Milp, ModelSize, solve};
 use super::{Actor, Backend, Dag, Job, ScheduleError};
 
 /// A task of an actor's sequence.
@@ -27,6 +30,8 @@ pub struct SequencePlan {
     pub makespan_s: f64,
     pub solve_ms: f64,
     pub backend: Backend,
+    /// The MILP handed to the solver.
+    pub model_size: ModelSize,
 }
 
 impl SequencePlan {
@@ -50,16 +55,13 @@ impl SequencePlan {
 /// - the same job-quality bounds as Eq. 16 on the human's tasks.
 ///
 /// The start times are then compacted (each task as early as its actor and predecessors allow,
-/// in the solver's order), which never lengthens the schedule.
+/// in the solver's order), which never lengthens the schedule, and the result is checked (no
+/// overlap on an actor, precedences met) before it is returned.
 pub fn solve_baseline(job: &Job, backend: Backend, limit_s: Option<f64>) -> Result<SequencePlan, ScheduleError> {
     let dag = Dag::new(job)?;
     let n = job.tasks.len();
     let t_max = job.t_max();
-    let big_m: f64 = job
-        .tasks
-        .iter()
-        .map(|t| Actor::BOTH.iter().filter_map(|&a| t.capability(a)).map(|c| c.time_s).fold(0.0, f64::max))
-        .sum();
+    let big_m = job.horizon_s();
     let mut vars = ProblemVariables::new();
     // y_iH where both actors can do the task (y_iR = 1 - y_iH); a constant otherwise.
     let y_human: Vec<Option<Variable>> = job
@@ -135,8 +137,10 @@ pub fn solve_baseline(job: &Job, backend: Backend, limit_s: Option<f64>) -> Resu
     let both: Vec<(usize, Variable)> = y_human.iter().enumerate().filter_map(|(i, v)| v.map(|v| (i, v))).collect();
     let mut read: Vec<Variable> = both.iter().map(|&(_, v)| v).collect();
     read.extend(&s);
+    let milp = Milp { vars, objective, constraints };
+    let model_size = milp.size();
     let start = Instant::now();
-    let values = solve(Milp { vars, objective, constraints }, backend, &read, limit_s)?;
+    let values = solve(milp, backend, &read, limit_s)?;
     let solve_ms = start.elapsed().as_secs_f64() * 1e3;
     let mut actor: Vec<Actor> =
         job.tasks.iter().map(|t| if t.human.is_some() { Actor::Human } else { Actor::Robot }).collect();
@@ -146,14 +150,17 @@ pub fn solve_baseline(job: &Job, backend: Backend, limit_s: Option<f64>) -> Resu
     let starts = &values[both.len()..];
     let plan = compact(job, &dag, &actor, starts);
     let cost: f64 = (0..n).map(|i| job.tasks[i].capability(actor[i]).map_or(0.0, |c| c.cost)).sum();
-    Ok(SequencePlan {
+    let plan = SequencePlan {
         objective: cost + plan.2 / t_max,
         human: plan.0,
         robot: plan.1,
         makespan_s: plan.2,
         solve_ms,
         backend,
-    })
+        model_size,
+    };
+    verify_sequences(job, &dag, &plan, "tight")?;
+    Ok(plan)
 }
 
 /// Schedules each task as early as its actor and its predecessors allow, taking tasks in the

@@ -89,10 +89,7 @@ impl Dispatcher {
         now_s: f64,
     ) -> (Dispatcher, Vec<Assignment>) {
         let n = job.tasks.len();
-        let of_kind = matches!(
-            (kind, &nominal),
-            (SchedulerKind::Levels, Plan::Levels(_)) | (SchedulerKind::Baseline, Plan::Sequence(_))
-        );
+        let of_kind = kind.is_levels() == matches!(nominal, Plan::Levels(_));
         assert!(of_kind, "Dispatcher::new: the nominal plan is not one of the {} scheduler", kind.name());
         assert!(now_s.is_finite(), "Dispatcher::new: start time {now_s} s is not finite");
         let mut d = Dispatcher {
@@ -249,10 +246,7 @@ impl Dispatcher {
     }
 
     fn level_of(&self, slot: usize) -> Option<usize> {
-        match self.kind {
-            SchedulerKind::Levels => Some(self.level_base + slot + 1),
-            SchedulerKind::Baseline => None,
-        }
+        self.kind.is_levels().then(|| self.level_base + slot + 1)
     }
 
     /// Solves the chosen model (Eq. 16 or the baseline) over the remaining tasks and makes it
@@ -278,10 +272,11 @@ impl Dispatcher {
     /// dispatch, and records it.
     fn install(&mut self, plan: Plan, tasks: &[usize], at_s: f64, causes: Vec<Cause>) {
         let (objective, makespan_s, solve_ms) = plan.figures();
+        let model_size = plan.model_size();
         // An index outside `tasks` (only a caller's nominal plan can have one) maps outside
         // the job, for `new` to refuse.
         self.queues = Queues::of(&plan, |k| tasks.get(k).copied().unwrap_or(usize::MAX), self.level_base);
-        self.plans.push(Reschedule { at_s, solve_ms, objective, makespan_s, causes });
+        self.plans.push(Reschedule { at_s, solve_ms, objective, makespan_s, model_size, causes });
     }
 
     /// The job over `remaining`: precedences on finished or running tasks dropped (dispatch

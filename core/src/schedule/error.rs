@@ -20,4 +20,9 @@ pub enum ScheduleError {
     Unavailable(String, String),
     #[error("solver {solver} failed: {message}")]
     Solver { solver: String, message: String },
+    /// The solver returned a schedule that does not hold once checked (tasks overlapping on an
+    /// actor, a precedence broken, binaries rounded to an inconsistent order): it is refused
+    /// rather than used. The message names the tasks and the amount.
+    #[error("schedule rejected: {0}")]
+    Rejected(String),
 }

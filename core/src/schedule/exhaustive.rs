@@ -183,7 +183,7 @@ mod tests {
             for kind in [SchedulerKind::Levels, SchedulerKind::Baseline] {
                 let nominal = match kind {
                     SchedulerKind::Levels => Plan::Levels(levels.clone()),
-                    SchedulerKind::Baseline => Plan::Sequence(baseline.clone()),
+                    _ => Plan::Sequence(baseline.clone()),
                 };
                 let ex = execute(&job, &Events::default(), kind, Backend::Microlp, nominal).unwrap();
                 assert!(ex.unfinished.is_empty());

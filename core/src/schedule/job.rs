@@ -147,6 +147,16 @@ impl Job {
             .fold(0.0, f64::max)
     }
 
+    /// The horizon `H`, s: the sum over the tasks of the longest time of the actors able to do
+    /// them. No schedule that starts every task as early as its actor and its predecessors
+    /// allow ends later, so `H` is a valid big-M for the disjunctive models.
+    pub fn horizon_s(&self) -> f64 {
+        self.tasks
+            .iter()
+            .map(|t| Actor::BOTH.iter().filter_map(|&a| t.capability(a)).map(|c| c.time_s).fold(0.0, f64::max))
+            .sum()
+    }
+
     /// Checks everything that does not need a solver. Errors name the task and the field.
     pub fn validate(&self) -> Result<(), ScheduleError> {
         let invalid = |m: String| Err(ScheduleError::Invalid(m));

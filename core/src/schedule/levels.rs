@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use good_lp::{Expression, ProblemVariables, Variable, constraint, variable};
 
-use super::solver::{Milp, solve};
+use super::solver::{Milp, ModelSize, solve};
 use super::{Actor, Backend, Dag, Job, ScheduleError};
 
 /// The result of Eq. 16: per level, the tasks of each actor (task indices in job order).
@@ -19,6 +19,8 @@ pub struct LevelPlan {
     pub makespan_s: f64,
     pub solve_ms: f64,
     pub backend: Backend,
+    /// The MILP handed to the solver.
+    pub model_size: ModelSize,
 }
 
 impl LevelPlan {
@@ -74,14 +76,15 @@ pub fn solve_levels(job: &Job, backend: Backend, limit_s: Option<f64>) -> Result
             }
         }
     }
-    let c: Vec<Variable> = (0..=n_levels).map(|_| vars.add(variable().min(0.0))).collect();
+    // c[l - 1] is c_l, the span of level l.
+    let c: Vec<Variable> = (0..n_levels).map(|_| vars.add(variable().min(0.0))).collect();
     let mut objective = Expression::default();
     for (i, t) in job.tasks.iter().enumerate() {
         for &(a, _, v) in &x[i] {
             objective += t.capability(a).map_or(0.0, |c| c.cost) * v;
         }
     }
-    for &cl in &c[1..] {
+    for &cl in &c {
         objective += cl * (1.0 / t_max);
     }
     let mut constraints = Vec::new();
@@ -102,7 +105,7 @@ pub fn solve_levels(job: &Job, backend: Backend, limit_s: Option<f64>) -> Result
                 }
             }
             if any {
-                constraints.push(constraint!(load <= c[l]));
+                constraints.push(constraint!(load <= c[l - 1]));
             }
         }
     }
@@ -126,8 +129,10 @@ pub fn solve_levels(job: &Job, backend: Backend, limit_s: Option<f64>) -> Result
         }
     }
     let read: Vec<Variable> = x.iter().flatten().map(|&(_, _, v)| v).collect();
+    let milp = Milp { vars, objective, constraints };
+    let model_size = milp.size();
     let start = Instant::now();
-    let values = solve(Milp { vars, objective, constraints }, backend, &read, limit_s)?;
+    let values = solve(milp, backend, &read, limit_s)?;
     let solve_ms = start.elapsed().as_secs_f64() * 1e3;
     let mut by_level = vec![(Vec::new(), Vec::new()); n_levels + 1];
     let mut k = 0;
@@ -144,7 +149,7 @@ pub fn solve_levels(job: &Job, backend: Backend, limit_s: Option<f64>) -> Result
     }
     let levels: Vec<_> = by_level.into_iter().filter(|(h, r)| !h.is_empty() || !r.is_empty()).collect();
     let (cost, makespan_s) = evaluate(job, &levels);
-    Ok(LevelPlan { levels, objective: cost + makespan_s / t_max, makespan_s, solve_ms, backend })
+    Ok(LevelPlan { levels, objective: cost + makespan_s / t_max, makespan_s, solve_ms, backend, model_size })
 }
 
 #[cfg(test)]
@@ -176,7 +181,7 @@ mod tests {
 #[cfg(test)]
 mod quality_tests {
     use super::*;
-    use crate::schedule::solve_baseline;
+    use crate::schedule::{DEFAULT_BIG_M, solve_baseline, solve_literal};
 
     /// Without bounds the human takes both "a" and "b" (cheaper); the fatigue bounds forbid it.
     const JOB: &str = r#"
@@ -202,7 +207,10 @@ mod quality_tests {
     }
 
     fn human_tasks_baseline(job: &Job) -> usize {
-        solve_baseline(job, Backend::Microlp, None).unwrap().human.len()
+        let tight = solve_baseline(job, Backend::Microlp, None).unwrap().human.len();
+        let literal = solve_literal(job, DEFAULT_BIG_M, Backend::Microlp, None).unwrap().human.len();
+        assert_eq!(tight, literal, "the literal model meets the bounds as the tight one");
+        tight
     }
 
     #[test]

@@ -7,7 +7,10 @@
 //! - [`Dag`]: topological order, depths, the longest path and the number of levels L = LP + 1.
 //! - [`solve_levels`]: Eq. 16 as a MILP, the model written once for every `good_lp` backend.
 //! - [`solve_baseline`]: the start-time, big-M disjunctive MILP ("disjunctive baseline after
-//!   Lippi & Marino").
+//!   Lippi & Marino"), tightened.
+//! - [`solve_literal`]: the same baseline as such models are usually written ("literal
+//!   disjunctive model after Lippi & Marino"): every order binary, a big-M of 1e6; its answers
+//!   are checked for overlaps and broken precedences before they are used.
 //! - [`Dispatcher`]: Alg. 1 (or the baseline's sequence dispatch) as a state machine driven
 //!   from outside: told when tasks end or fail and when the job changes, it re-solves what is
 //!   left and says which tasks to start. A closed-loop replay drives it with observed ends.
@@ -15,6 +18,7 @@
 //!   durations, failures with their recovery policies, tasks added, times changed).
 
 mod baseline;
+mod check;
 mod dag;
 mod dispatcher;
 mod error;
@@ -22,6 +26,7 @@ mod events;
 mod execute;
 mod job;
 mod levels;
+mod literal;
 mod plan;
 mod queues;
 mod random;
@@ -39,7 +44,8 @@ pub use events::{Change, Events, Failure, FailurePolicy};
 pub use execute::execute;
 pub use job::{Actor, Capability, Job, QualityBound, Task};
 pub use levels::{LevelPlan, solve_levels};
-pub use plan::{Plan, SchedulerKind};
+pub use literal::{DEFAULT_BIG_M, solve_literal};
+pub use plan::{BaselineModel, Plan, SchedulerKind};
 pub use random::random_job;
 pub use record::{Cause, Execution, GanttRow, Outcome as TaskOutcome, Reschedule};
-pub use solver::Backend;
+pub use solver::{Backend, ModelSize};

@@ -22,9 +22,10 @@ pub(super) enum Queues {
 impl Queues {
     /// Nothing to do, for `kind`.
     pub(super) fn empty(kind: SchedulerKind, base: usize) -> Queues {
-        match kind {
-            SchedulerKind::Levels => Queues::Levels { queues: Vec::new(), current: 0, base },
-            SchedulerKind::Baseline => Queues::Sequences { queues: [VecDeque::new(), VecDeque::new()] },
+        if kind.is_levels() {
+            Queues::Levels { queues: Vec::new(), current: 0, base }
+        } else {
+            Queues::Sequences { queues: [VecDeque::new(), VecDeque::new()] }
         }
     }
 

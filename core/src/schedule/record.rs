@@ -4,7 +4,7 @@ use std::fmt;
 
 use serde::Serialize;
 
-use super::{Actor, Job};
+use super::{Actor, Job, ModelSize};
 
 /// How an executed task ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -60,6 +60,8 @@ pub struct Reschedule {
     pub objective: f64,
     /// The new plan's nominal makespan over the tasks left, s.
     pub makespan_s: f64,
+    /// The MILP solved for it.
+    pub model_size: ModelSize,
     /// What triggered it: everything that happened at `at_s`, in the order applied.
     pub causes: Vec<Cause>,
 }

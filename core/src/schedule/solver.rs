@@ -5,6 +5,8 @@ use good_lp::{
     Constraint, Expression, ProblemVariables, ResolutionError, Solution, SolverModel, Variable, WithTimeLimit,
 };
 
+use serde::Serialize;
+
 use super::ScheduleError;
 
 /// A MILP backend.
@@ -55,6 +57,22 @@ pub(super) struct Milp {
     pub vars: ProblemVariables,
     pub objective: Expression,
     pub constraints: Vec<Constraint>,
+}
+
+/// The size of a MILP as handed to the solver (before any presolve): its columns, split into
+/// binaries and continuous variables, and its rows (bounds on a single variable are not rows).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct ModelSize {
+    pub binaries: usize,
+    pub continuous: usize,
+    pub rows: usize,
+}
+
+impl Milp {
+    pub fn size(&self) -> ModelSize {
+        let binaries = self.vars.iter_variables_with_def().filter(|(_, d)| d.is_integer()).count();
+        ModelSize { binaries, continuous: self.vars.len() - binaries, rows: self.constraints.len() }
+    }
 }
 
 /// Solves and returns the values of `read`, in order. With `limit_s`, the solver stops after
