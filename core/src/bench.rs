@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::robot::{RobotModel, SimConfig, SimulatedArm};
 use crate::scale::{Eq17Solver, JointTrajectory, PathVelocity, SafetyInput, Scaler, ScalerConfig};
-use crate::schedule::{Backend, Events, Job, Plan, SchedulerKind, execute, random_job};
+use crate::schedule::{Backend, Events, Job, ModelSize, Plan, SchedulerKind, execute, random_job};
 
 /// Median, 99th percentile and maximum of a set of durations, ns.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -125,24 +125,87 @@ pub fn scaler(model: &RobotModel, ticks: u64, reference_ticks: u64, seed: u64) -
 pub struct ScheduleCase {
     pub case: String,
     pub tasks: usize,
+    /// How the plan is dispatched: `levels` (Eq. 16) or `baseline`.
     pub model: &'static str,
+    /// The baseline's MILP, `tight` or `literal`; `None` for Eq. 16.
+    pub baseline_model: Option<&'static str>,
+    /// The literal model's big-M.
+    pub big_m: Option<f64>,
     pub solver: &'static str,
     /// Median over the runs, ms.
     pub solve_ms: f64,
     pub runs: usize,
     pub objective: Option<f64>,
+    /// The MILP handed to the solver (`None` when no solve returned).
+    pub model_size: Option<ModelSize>,
     /// `optimal`, `time_limit` (stopped with the best schedule found),
     /// `time_limit_no_schedule` (stopped before finding any) or the error.
     pub status: String,
 }
 
-/// Solve times of both models with every backend built in: the mock-up's nominal plan and
+impl ScheduleCase {
+    /// `levels`, `tight` or `literal`: the MILP this case solved, for tables.
+    pub fn milp(&self) -> &'static str {
+        self.baseline_model.unwrap_or("eq16")
+    }
+}
+
+/// The paper's headline pair on one backend: the literal baseline's reschedule of the mock-up
+/// after the T3 failure against Eq. 16's.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReschedulePair {
+    pub solver: &'static str,
+    pub literal_ms: f64,
+    pub eq16_ms: f64,
+    /// `literal_ms / eq16_ms`; `None` unless both solved.
+    pub ratio: Option<f64>,
+    pub literal_status: String,
+    pub eq16_status: String,
+}
+
+/// The paper's figures for the pair, CBC (Sec. VII-B): 31.6 s against 0.03 s.
+pub const PAPER_RESCHEDULE_S: (f64, f64) = (31.6, 0.03);
+
+/// The mock-up reschedule pair of every backend in `cases` that has both models.
+pub fn reschedule_pairs(cases: &[ScheduleCase]) -> Vec<ReschedulePair> {
+    let find = |solver: &str, milp: &str| {
+        cases.iter().find(|c| c.case == "mockup-reschedule" && c.solver == solver && c.milp() == milp)
+    };
+    let mut solvers: Vec<&'static str> = cases.iter().map(|c| c.solver).collect();
+    solvers.dedup();
+    solvers
+        .into_iter()
+        .filter_map(|solver| {
+            let (l, e) = (find(solver, "literal")?, find(solver, "eq16")?);
+            let solved = |c: &ScheduleCase| c.status == "optimal" && c.runs > 0;
+            Some(ReschedulePair {
+                solver,
+                literal_ms: l.solve_ms,
+                eq16_ms: e.solve_ms,
+                ratio: (solved(l) && solved(e)).then(|| l.solve_ms / e.solve_ms.max(1e-9)),
+                literal_status: l.status.clone(),
+                eq16_status: e.status.clone(),
+            })
+        })
+        .collect()
+}
+
+/// A solver's error as a status: a time limit reached before any schedule, or the error.
+fn error_status(e: &crate::schedule::ScheduleError) -> String {
+    let text = e.to_string();
+    if text.contains("ime limit") { "time_limit_no_schedule".to_owned() } else { text }
+}
+
+/// Solve times of the `models` with every backend built in: the mock-up's nominal plan and
 /// its reschedule after the T3 failure (from an execution under `t3_events`), and seeded
 /// random jobs of `sizes` tasks. Each case runs `repeat` times (once when a run takes over a
-/// second); `limit_s` bounds every solve. `progress` hears of each case as it starts.
+/// second); `limit_s` bounds every solve but the reschedule's (the dispatcher solves it
+/// without a limit). `progress` hears of each case as it starts.
+#[allow(clippy::too_many_arguments)]
 pub fn schedule(
     mockup: &Job,
     t3_events: &Events,
+    models: &[SchedulerKind],
     sizes: &[usize],
     repeat: usize,
     limit_s: f64,
@@ -150,28 +213,36 @@ pub fn schedule(
     mut progress: impl FnMut(&str),
 ) -> Vec<ScheduleCase> {
     let mut cases = Vec::new();
-    let models = [SchedulerKind::Levels, SchedulerKind::Baseline];
     let median = |mut v: Vec<f64>| Percentiles::of(&mut v).median;
     for backend in Backend::available() {
-        for kind in models {
+        for &kind in models {
             let model = kind.name();
+            let baseline_model = kind.baseline_model().map(|m| m.name());
+            let big_m = kind.big_m();
+            let milp = kind.model_name();
             let solver = backend.name();
-            progress(&format!("mock-up, {model}, {solver}"));
+            progress(&format!("mock-up, {milp}, {solver}"));
             let (mut nominal, mut resched) = (Vec::new(), Vec::new());
             let mut figures = (None, None, String::from("optimal"));
+            let mut sizes_seen = (None, None);
             for _ in 0..repeat.max(1) {
-                match Plan::solve(mockup, kind, backend, Some(limit_s))
-                    .and_then(|p| execute(mockup, t3_events, kind, backend, p))
-                {
+                let start = Instant::now();
+                let plan = Plan::solve(mockup, kind, backend, Some(limit_s));
+                if plan.is_err() {
+                    // No plan: the time it took to find none.
+                    nominal.push(start.elapsed().as_secs_f64() * 1e3);
+                }
+                match plan.and_then(|p| execute(mockup, t3_events, kind, backend, p)) {
                     Ok(ex) => {
                         nominal.push(ex.plans[0].solve_ms);
                         if let Some(r) = ex.plans.get(1) {
                             resched.push(r.solve_ms);
                         }
                         figures = (Some(ex.plans[0].objective), ex.plans.get(1).map(|r| r.objective), "optimal".into());
+                        sizes_seen = (Some(ex.plans[0].model_size), ex.plans.get(1).map(|r| r.model_size));
                     }
                     Err(e) => {
-                        figures.2 = e.to_string();
+                        figures.2 = error_status(&e);
                         break;
                     }
                 }
@@ -189,27 +260,34 @@ pub fn schedule(
                 case: "mockup-nominal".into(),
                 tasks: n,
                 model,
+                baseline_model,
+                big_m,
                 solver,
                 solve_ms: nominal_ms,
                 runs: nominal.len(),
                 objective: figures.0,
+                model_size: sizes_seen.0,
                 status: status(nominal_ms, &figures.2),
             });
             cases.push(ScheduleCase {
                 case: "mockup-reschedule".into(),
                 tasks: n + 1 - 10,
                 model,
+                baseline_model,
+                big_m,
                 solver,
                 solve_ms: resched_ms,
                 runs: resched.len(),
                 objective: figures.1,
+                model_size: sizes_seen.1,
                 status: status(resched_ms, &figures.2),
             });
             for &size in sizes {
-                progress(&format!("random {size} tasks, {model}, {solver}"));
+                progress(&format!("random {size} tasks, {milp}, {solver}"));
                 let job = random_job(size, seed.wrapping_add(size as u64));
                 let mut times = Vec::new();
                 let mut objective = None;
+                let mut model_size = None;
                 let mut error = None;
                 for _ in 0..repeat.max(1) {
                     let start = Instant::now();
@@ -217,14 +295,12 @@ pub fn schedule(
                     let ms = start.elapsed().as_secs_f64() * 1e3;
                     times.push(ms);
                     match result {
-                        Ok(p) => objective = Some(p.figures().0),
+                        Ok(p) => {
+                            objective = Some(p.figures().0);
+                            model_size = Some(p.model_size());
+                        }
                         Err(e) => {
-                            let text = e.to_string();
-                            error = Some(if text.contains("ime limit") {
-                                "time_limit_no_schedule".to_owned()
-                            } else {
-                                text
-                            });
+                            error = Some(error_status(&e));
                             break;
                         }
                     }
@@ -238,10 +314,13 @@ pub fn schedule(
                     case: format!("random-{size}"),
                     tasks: size,
                     model,
+                    baseline_model,
+                    big_m,
                     solver,
                     solve_ms: ms,
                     runs: times.len(),
                     objective,
+                    model_size,
                     status,
                 });
             }

@@ -36,6 +36,9 @@ pub fn hrc_path() -> &'static Path {
             if cfg!(feature = "highs") {
                 build.args(["--features", "highs"]);
             }
+            if cfg!(feature = "cbc") {
+                build.args(["--features", "cbc"]);
+            }
             let status = build.status().expect("running cargo build for hrc");
             assert!(status.success(), "cargo build -p hrc-cli failed");
         }

@@ -123,4 +123,99 @@ fn bench_schedule_json() {
         && c["model"] == "baseline"
         && (c["objective"].as_f64().unwrap() - 11.2).abs() < 1e-6));
     assert!(cases.iter().all(|c| c["solve_ms"].is_number()));
+    // Eq. 16, tight and literal on every case, with their sizes when they solved.
+    for model in ["tight", "literal"] {
+        let random = cases.iter().find(|c| c["case"] == "random-10" && c["baseline_model"] == model).unwrap();
+        assert_eq!(random["status"], "optimal", "{random}");
+        assert!(random["model_size"]["binaries"].as_u64().unwrap() > 0, "{random}");
+    }
+    let pair = &v["paper_pair"];
+    assert_eq!(pair["paper"]["literal_s"], 31.6);
+    assert_eq!(pair["measured"].as_array().unwrap().len(), v["backends"].as_array().unwrap().len());
+}
+
+/// a (both actors), b (both, after a), c (the human only): the sizes counted by hand in
+/// core/src/schedule/literal.rs.
+const THREE: &str = "name = \"three\"\n[[task]]\nid = \"a\"\nhuman = { time_s = 4.0, cost = 0.5 }\nrobot = { time_s = 5.0, cost = 0.2 }\n[[task]]\nid = \"b\"\nhuman = { time_s = 3.0, cost = 0.4 }\nrobot = { time_s = 6.0, cost = 0.3 }\nafter = [\"a\"]\n[[task]]\nid = \"c\"\nhuman = { time_s = 2.0, cost = 0.1 }\n";
+
+#[test]
+fn baseline_models_and_their_sizes() {
+    let dir = std::env::temp_dir().join(format!("hrc-e2e-literal-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("three.toml");
+    std::fs::write(&file, THREE).unwrap();
+    let job = file.to_str().unwrap();
+    let size = |v: &serde_json::Value| {
+        let m = &v["model_size"];
+        [&m["binaries"], &m["continuous"], &m["rows"]].map(|x| x.as_u64().unwrap())
+    };
+    for (flags, model, expected) in [
+        (&["--scheduler", "levels"][..], None, [11, 3, 10]),
+        (&["--scheduler", "baseline"][..], Some("tight"), [4, 4, 8]),
+        (&["--scheduler", "baseline", "--baseline-model", "tight"][..], Some("tight"), [4, 4, 8]),
+        (&["--scheduler", "baseline", "--baseline-model", "literal"][..], Some("literal"), [9, 7, 18]),
+        (&["--scheduler", "baseline", "--baseline-model", "literal", "--big-m", "13"][..], Some("literal"), [9, 7, 18]),
+    ] {
+        let o = run(&[&["schedule", job, "--json"][..], flags].concat());
+        assert_eq!(o.status.code(), Some(0), "{flags:?}: {}", stderr(&o));
+        let v = json(&o);
+        assert_eq!(size(&v), expected, "{flags:?}");
+        assert_eq!(v["baseline_model"].as_str(), model, "{flags:?}");
+        assert!((v["objective"].as_f64().unwrap() - (0.7 + 8.0 / 6.0)).abs() < 1e-9, "{flags:?}: {v}");
+        if model == Some("literal") {
+            assert!(v["big_m"].as_f64().unwrap() == 1e6 || v["big_m"] == 13.0, "{v}");
+        } else {
+            assert!(v.get("big_m").is_none());
+        }
+    }
+    let o = run(&["schedule", job, "--scheduler", "baseline", "--baseline-model", "literal"]);
+    assert!(
+        stdout(&o).contains("baseline (literal model, big-M 1000000)")
+            && stdout(&o).contains("9 binaries, 7 continuous, 18 rows"),
+        "{}",
+        stdout(&o)
+    );
+    // Flags that cannot apply are usage errors; a big-M below the horizon cuts optima.
+    let o = run(&["schedule", job, "--baseline-model", "literal"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("add --scheduler baseline"), "{}", stderr(&o));
+    let o = run(&["schedule", job, "--scheduler", "baseline", "--big-m", "100"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--big-m is the literal model's"), "{}", stderr(&o));
+    let o = run(&["schedule", job, "--scheduler", "baseline", "--baseline-model", "literal", "--big-m", "12"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("below the horizon") && stderr(&o).contains("13 s"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The literal model needs CBC or HiGHS on the mock-up: microlp finds no schedule of it.
+#[test]
+#[cfg_attr(not(any(feature = "cbc", feature = "highs")), ignore = "needs hrc built with cbc or highs")]
+fn literal_baseline_on_the_mockup_t3_failure() {
+    let solver = if cfg!(feature = "cbc") { "cbc" } else { "highs" };
+    let o = run(&[
+        "schedule",
+        "datasets/jobs/mockup.toml",
+        "--scheduler",
+        "baseline",
+        "--baseline-model",
+        "literal",
+        "--solver",
+        solver,
+        "--events",
+        "datasets/jobs/mockup-t3-fails.toml",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["baseline_model"], "literal");
+    assert!((v["objective"].as_f64().unwrap() - 17.6).abs() < 1e-6, "{v}");
+    assert!((v["executed_makespan_s"].as_f64().unwrap() - 176.0).abs() < 1e-6);
+    let r = &v["reschedules"][0];
+    assert!((r["objective"].as_f64().unwrap() - 11.2).abs() < 1e-6, "{r}");
+    assert!((r["makespan_s"].as_f64().unwrap() - 108.0).abs() < 1e-6);
+    // 22 tasks, 16 the human can do and 10 the robot, 37 precedences: binaries 16 + 10 + C(16,2)
+    // + C(10,2) = 191, continuous 2 * 22 + 1 = 45, rows 3 * 22 + 37 + 2 * 165 = 433.
+    assert_eq!(v["model_size"], serde_json::json!({ "binaries": 191, "continuous": 45, "rows": 433 }));
+    assert_eq!(r["model_size"], serde_json::json!({ "binaries": 66, "continuous": 27, "rows": 172 }));
 }

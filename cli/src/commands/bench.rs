@@ -114,12 +114,13 @@ fn scaler(args: &ScalerArgs) -> anyhow::Result<Outcome> {
     Ok(Outcome::Complete)
 }
 
-/// Solve times of the two scheduling models (Eq. 16 and the disjunctive baseline) with every
-/// MILP backend built in: the mock-up's nominal plan and its reschedule after the T3 failure,
-/// and seeded random jobs. The paper reports 0.03 s for the Eq. 16 reschedule and 31.6 s for
-/// its baseline, with CBC.
+/// Solve times of the scheduling models (Eq. 16, the tight disjunctive baseline and the
+/// literal disjunctive model after Lippi & Marino) with every MILP backend built in: the
+/// mock-up's nominal plan and its reschedule after the T3 failure, and seeded random jobs.
+/// The paper reports 0.03 s for the Eq. 16 reschedule and 31.6 s for its baseline, with CBC;
+/// the same pair is reported for every backend (paper_pair), CBC's being the paper's.
 ///
-///   cargo run --release -p hrc-cli --features highs -- bench schedule --json
+///   cargo run --release -p hrc-cli --features cbc -- bench schedule --json
 #[derive(Debug, clap::Args)]
 pub struct ScheduleArgs {
     /// Sizes of the random jobs, tasks.
@@ -129,10 +130,18 @@ pub struct ScheduleArgs {
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
     repeat: u64,
     /// Time limit of every solve, s: a case that reaches it reports status "time_limit".
+    /// The mock-up's reschedule is solved without one, as the dispatcher does.
     #[arg(long, default_value_t = 10.0)]
     time_limit_s: f64,
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// The baseline MILPs measured beside Eq. 16 (comma-separated): tight, literal. Both by
+    /// default, the literal one being the paper's comparison.
+    #[arg(long, value_enum, value_delimiter = ',', value_name = "MODEL", default_value = "tight,literal")]
+    baseline_model: Vec<super::schedule::BaselineModelArg>,
+    /// The literal model's big-M.
+    #[arg(long, value_name = "M", default_value_t = hrc_core::schedule::DEFAULT_BIG_M, value_parser = super::positive)]
+    big_m: f64,
     #[arg(long)]
     json: bool,
 }
@@ -141,31 +150,81 @@ const MOCKUP: &str = include_str!("../../../datasets/jobs/mockup.toml");
 const MOCKUP_T3: &str = include_str!("../../../datasets/jobs/mockup-t3-fails.toml");
 
 pub fn schedule(args: &ScheduleArgs) -> anyhow::Result<Outcome> {
+    use hrc_core::schedule::{BaselineModel, SchedulerKind};
     let mockup = hrc_core::schedule::Job::parse(MOCKUP, "datasets/jobs/mockup.toml")?;
     let events = hrc_core::schedule::Events::parse(MOCKUP_T3, "datasets/jobs/mockup-t3-fails.toml", &mockup)?;
-    let cases =
-        bench::schedule(&mockup, &events, &args.sizes, args.repeat as usize, args.time_limit_s, args.seed, |what| {
-            eprintln!("hrc: bench schedule: {what}")
-        });
+    let mut models = vec![SchedulerKind::Levels];
+    for &m in &args.baseline_model {
+        let kind = SchedulerKind::baseline(BaselineModel::from(m), args.big_m);
+        if !models.contains(&kind) {
+            models.push(kind);
+        }
+    }
+    let cases = bench::schedule(
+        &mockup,
+        &events,
+        &models,
+        &args.sizes,
+        args.repeat as usize,
+        args.time_limit_s,
+        args.seed,
+        |what| eprintln!("hrc: bench schedule: {what}"),
+    );
+    let pairs = bench::reschedule_pairs(&cases);
+    let (paper_literal_s, paper_eq16_s) = bench::PAPER_RESCHEDULE_S;
     if args.json {
         let backends: Vec<&str> = hrc_core::schedule::Backend::available().iter().map(|b| b.name()).collect();
-        print_json(
-            &json!({ "backends": backends, "time_limit_s": args.time_limit_s, "seed": args.seed, "cases": serde_json::to_value(&cases)? }),
-        )?;
+        let paper_pair = json!({
+            "case": "mockup-reschedule",
+            "paper": { "solver": "cbc", "literal_s": paper_literal_s, "eq16_s": paper_eq16_s, "ratio": paper_literal_s / paper_eq16_s },
+            "measured": serde_json::to_value(&pairs)?,
+        });
+        print_json(&json!({
+            "backends": backends,
+            "time_limit_s": args.time_limit_s,
+            "seed": args.seed,
+            "big_m": args.big_m,
+            "cases": serde_json::to_value(&cases)?,
+            "paper_pair": paper_pair,
+        }))?;
     } else {
         let mut out = std::io::stdout().lock();
         writeln!(
             out,
-            "{:<18} {:>5} {:<9} {:<8} {:>12} {:>5} {:>10}  status",
-            "case", "tasks", "model", "solver", "solve_ms", "runs", "objective"
+            "{:<18} {:>5} {:<9} {:<8} {:>12} {:>5} {:>10} {:>18}  status",
+            "case", "tasks", "model", "solver", "solve_ms", "runs", "objective", "bin/cont/rows"
         )?;
         for c in &cases {
             let obj = c.objective.map_or("-".to_owned(), |o| format!("{o:.4}"));
+            let size = c.model_size.map_or("-".to_owned(), |m| format!("{}/{}/{}", m.binaries, m.continuous, m.rows));
             writeln!(
                 out,
-                "{:<18} {:>5} {:<9} {:<8} {:>12.3} {:>5} {:>10}  {}",
-                c.case, c.tasks, c.model, c.solver, c.solve_ms, c.runs, obj, c.status
+                "{:<18} {:>5} {:<9} {:<8} {:>12.3} {:>5} {:>10} {:>18}  {}",
+                c.case,
+                c.tasks,
+                c.milp(),
+                c.solver,
+                c.solve_ms,
+                c.runs,
+                obj,
+                size,
+                c.status
             )?;
+        }
+        writeln!(
+            out,
+            "mock-up reschedule, literal / Eq. 16: paper (cbc) {paper_literal_s} s / {paper_eq16_s} s = {:.0}x",
+            paper_literal_s / paper_eq16_s
+        )?;
+        for p in &pairs {
+            let ratio = p.ratio.map_or_else(
+                || format!("- (literal {}, eq16 {})", p.literal_status, p.eq16_status),
+                |r| format!("{r:.0}x"),
+            );
+            writeln!(out, "  {:<8} {:.1} ms / {:.3} ms = {ratio}", p.solver, p.literal_ms, p.eq16_ms)?;
+        }
+        if !pairs.iter().any(|p| p.solver == "cbc") {
+            writeln!(out, "  cbc      not built in (the paper's solver): rebuild with --features hrc-cli/cbc")?;
         }
     }
     Ok(Outcome::Complete)

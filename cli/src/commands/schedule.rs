@@ -5,7 +5,9 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use hrc_core::schedule::{Actor, Backend, Events, Execution, Job, Plan, SchedulerKind, execute};
+use hrc_core::schedule::{
+    Actor, Backend, BaselineModel, DEFAULT_BIG_M, Events, Execution, Job, ModelSize, Plan, SchedulerKind, execute,
+};
 use hrc_reports::{Table, write_atomically};
 use serde_json::json;
 
@@ -16,7 +18,9 @@ use crate::exit::{Outcome, UsageError};
 ///
 /// `levels` (default) solves the level-based assignment of Eq. 16 and dispatches it with the
 /// dynamic scheduler of Alg. 1; `baseline` solves the disjunctive start-time MILP after
-/// Lippi & Marino and starts each actor's next task as soon as its predecessors are done.
+/// Lippi & Marino and starts each actor's next task as soon as its predecessors are done, in
+/// its tight form (default) or with --baseline-model literal as such models are usually
+/// written (every order binary, big-M --big-m), the model the paper's timing compares with.
 /// With --events the job is executed: failures (with their recovery policy), tasks added and
 /// times changed trigger a reschedule of what is left.
 ///
@@ -27,12 +31,16 @@ use crate::exit::{Outcome, UsageError};
 ///   hrc schedule datasets/jobs/mockup.toml --events datasets/jobs/mockup-t3-fails.toml --json
 ///
 ///   hrc schedule datasets/jobs/mockup.toml --scheduler baseline --gantt gantt.csv
+///
+///   hrc schedule datasets/jobs/mockup.toml --scheduler baseline --baseline-model literal --solver cbc
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The job (TOML: [[task]] with id, human/robot = { time_s, cost }, after).
     job: PathBuf,
     #[arg(long, value_enum, default_value_t = Scheduler::Levels)]
     scheduler: Scheduler,
+    #[command(flatten)]
+    baseline: BaselineArgs,
     /// MILP backend; microlp is always built in, highs and cbc with the cargo features of
     /// the same names.
     #[arg(long, default_value = "microlp", value_parser = ["microlp", "highs", "cbc"])]
@@ -54,6 +62,62 @@ enum Scheduler {
     Baseline,
 }
 
+/// Which MILP the baseline scheduler solves: the flags of every command that runs it.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BaselineArgs {
+    /// The baseline's MILP: tight (order binaries only for pairs no precedence orders, one per
+    /// pair, big-M the job's horizon) or literal (the literal disjunctive model after Lippi &
+    /// Marino: both assignment binaries, one order binary per actor and pair, big-M --big-m).
+    /// [default: tight]
+    #[arg(long, value_enum, value_name = "MODEL")]
+    baseline_model: Option<BaselineModelArg>,
+    /// The literal model's big-M, s; at least the job's horizon (the sum of each task's
+    /// longest time). [default: 1e6]
+    #[arg(long, value_name = "M", value_parser = super::positive)]
+    big_m: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BaselineModelArg {
+    Tight,
+    Literal,
+}
+
+impl From<BaselineModelArg> for BaselineModel {
+    fn from(m: BaselineModelArg) -> BaselineModel {
+        match m {
+            BaselineModelArg::Tight => BaselineModel::Tight,
+            BaselineModelArg::Literal => BaselineModel::Literal,
+        }
+    }
+}
+
+impl BaselineArgs {
+    /// The baseline scheduler the flags choose. --big-m without the literal model is a usage
+    /// error.
+    pub fn kind(&self) -> anyhow::Result<SchedulerKind> {
+        let model = self.baseline_model.map_or(BaselineModel::Tight, BaselineModel::from);
+        if self.big_m.is_some() && model != BaselineModel::Literal {
+            return Err(UsageError(
+                "--big-m is the literal model's: add --baseline-model literal (the tight model takes the horizon)"
+                    .into(),
+            )
+            .into());
+        }
+        Ok(SchedulerKind::baseline(model, self.big_m.unwrap_or(DEFAULT_BIG_M)))
+    }
+
+    /// Whether any of the flags was given.
+    pub fn given(&self) -> bool {
+        self.baseline_model.is_some() || self.big_m.is_some()
+    }
+}
+
+/// `model_size` in the JSON outputs.
+pub fn model_size_json(m: ModelSize) -> serde_json::Value {
+    json!({ "binaries": m.binaries, "continuous": m.continuous, "rows": m.rows })
+}
+
 /// Parses `--solver` against the backends built in: one that is not is a usage error.
 pub fn backend(name: &str) -> anyhow::Result<Backend> {
     let b = Backend::from_name(name).ok_or_else(|| UsageError(format!("--solver: unknown solver {name:?}")))?;
@@ -71,8 +135,14 @@ pub fn backend(name: &str) -> anyhow::Result<Backend> {
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let backend = backend(&args.solver)?;
     let kind = match args.scheduler {
+        Scheduler::Levels if args.baseline.given() => {
+            return Err(UsageError(
+                "--baseline-model and --big-m choose the baseline's MILP: add --scheduler baseline".into(),
+            )
+            .into());
+        }
         Scheduler::Levels => SchedulerKind::Levels,
-        Scheduler::Baseline => SchedulerKind::Baseline,
+        Scheduler::Baseline => args.baseline.kind()?,
     };
     let job = Job::load(&args.job)?;
     let events = match &args.events {
@@ -101,7 +171,14 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "objective": objective,
             "makespan_s": makespan_s,
             "solve_ms": solve_ms,
+            "model_size": model_size_json(plan.model_size()),
         });
+        if let Some(m) = kind.baseline_model() {
+            v["baseline_model"] = json!(m.name());
+        }
+        if let Some(m) = kind.big_m() {
+            v["big_m"] = json!(m);
+        }
         match &plan {
             Plan::Levels(p) => {
                 v["levels"] = p.levels.iter().map(|(h, r)| json!({ "human": h.iter().map(|&i| id(i)).collect::<Vec<_>>(), "robot": r.iter().map(|&i| id(i)).collect::<Vec<_>>() })).collect();
@@ -120,19 +197,29 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             v["executed_makespan_s"] = json!(ex.executed_makespan_s);
             v["reschedules"] = ex.plans[1..]
                 .iter()
-                .map(|r| json!({ "at_s": r.at_s, "solve_ms": r.solve_ms, "objective": r.objective, "makespan_s": r.makespan_s, "cause": r.cause_text() }))
+                .map(|r| json!({ "at_s": r.at_s, "solve_ms": r.solve_ms, "objective": r.objective, "makespan_s": r.makespan_s, "model_size": model_size_json(r.model_size), "cause": r.cause_text() }))
                 .collect();
             v["unfinished"] = json!(ex.unfinished);
         }
         print_json(&v)?;
     } else {
         let mut out = std::io::stdout().lock();
+        let model = match (kind.baseline_model(), kind.big_m()) {
+            (Some(m), Some(big_m)) => format!(" ({} model, big-M {big_m})", m.name()),
+            (Some(m), None) => format!(" ({} model)", m.name()),
+            _ => String::new(),
+        };
+        let size = plan.model_size();
         writeln!(
             out,
-            "{} with {} ({}): objective {objective:.4}, nominal makespan {makespan_s} s, solved in {solve_ms:.1} ms",
+            "{} with {}{model} ({}): objective {objective:.4}, nominal makespan {makespan_s} s, solved in {solve_ms:.1} ms \
+             ({} binaries, {} continuous, {} rows)",
             job.name,
             kind.name(),
-            backend.name()
+            backend.name(),
+            size.binaries,
+            size.continuous,
+            size.rows
         )?;
         match &plan {
             Plan::Levels(p) => {
