@@ -198,9 +198,10 @@ fn error_status(e: &crate::schedule::ScheduleError) -> String {
 
 /// Solve times of the `models` with every backend built in: the mock-up's nominal plan and
 /// its reschedule after the T3 failure (from an execution under `t3_events`), and seeded
-/// random jobs of `sizes` tasks. Each case runs `repeat` times (once when a run takes over a
-/// second); `limit_s` bounds every solve but the reschedule's (the dispatcher solves it
-/// without a limit). `progress` hears of each case as it starts.
+/// random jobs of `sizes` tasks. Each case runs `repeat` times (a random job once when a run
+/// takes over a second, the mock-up until it has taken 30 s); `limit_s` bounds every solve but
+/// the reschedule's (the dispatcher solves it without a limit). `progress` hears of each case
+/// as it starts.
 #[allow(clippy::too_many_arguments)]
 pub fn schedule(
     mockup: &Job,
@@ -225,6 +226,7 @@ pub fn schedule(
             let (mut nominal, mut resched) = (Vec::new(), Vec::new());
             let mut figures = (None, None, String::from("optimal"));
             let mut sizes_seen = (None, None);
+            let case_start = Instant::now();
             for _ in 0..repeat.max(1) {
                 let start = Instant::now();
                 let plan = Plan::solve(mockup, kind, backend, Some(limit_s));
@@ -246,12 +248,15 @@ pub fn schedule(
                         break;
                     }
                 }
-                if nominal.last().is_some_and(|&ms| ms > 1e3) {
+                // The reschedule is the paper's figure: runs go on while the case has taken
+                // under 30 s, so that a nominal solve of seconds still gives a median of it.
+                if nominal.last().is_some_and(|&ms| ms > 1e3) && case_start.elapsed().as_secs_f64() > 30.0 {
                     break;
                 }
             }
+            // An error (no schedule) says more than the time it took.
             let status = |ms: f64, base: &str| {
-                if ms >= 0.98 * limit_s * 1e3 { "time_limit".to_owned() } else { base.to_owned() }
+                if base == "optimal" && ms >= 0.98 * limit_s * 1e3 { "time_limit".to_owned() } else { base.to_owned() }
             };
             let n = mockup.tasks.len();
             let nominal_ms = median(nominal.clone());

@@ -126,7 +126,8 @@ pub struct ScheduleArgs {
     /// Sizes of the random jobs, tasks.
     #[arg(long, value_delimiter = ',', default_value = "10,20,40,80")]
     sizes: Vec<usize>,
-    /// Runs per case (the median is reported; one run when a solve takes over a second).
+    /// Runs per case (the median is reported; a random job runs once when a solve takes over a
+    /// second, the mock-up as long as it has taken under 30 s).
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
     repeat: u64,
     /// Time limit of every solve, s: a case that reaches it reports status "time_limit".
