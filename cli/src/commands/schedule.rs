@@ -107,6 +107,13 @@ impl BaselineArgs {
         Ok(SchedulerKind::baseline(model, self.big_m.unwrap_or(DEFAULT_BIG_M)))
     }
 
+    /// `kind` solving the MILP the flags choose: a baseline kind becomes the chosen baseline,
+    /// Eq. 16 stays. For commands that pick the scheduler first (hrc replay: `scheduler:
+    /// args.baseline.apply(kind)?`).
+    pub fn apply(&self, kind: SchedulerKind) -> anyhow::Result<SchedulerKind> {
+        if kind.is_levels() { Ok(kind) } else { self.kind() }
+    }
+
     /// Whether any of the flags was given.
     pub fn given(&self) -> bool {
         self.baseline_model.is_some() || self.big_m.is_some()
@@ -142,7 +149,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             .into());
         }
         Scheduler::Levels => SchedulerKind::Levels,
-        Scheduler::Baseline => args.baseline.kind()?,
+        Scheduler::Baseline => args.baseline.apply(SchedulerKind::Baseline)?,
     };
     let job = Job::load(&args.job)?;
     let events = match &args.events {
