@@ -58,7 +58,7 @@ pub const DEFAULT_BIG_M: f64 = 1e6;
 /// fractional values `M / H` times larger.
 ///
 /// To the integrality tolerance: a solver accepts a binary within its tolerance `eps` of 0 or 1
-/// (1e-6 for HiGHS's `mip_feasibility_tolerance`, 1e-7 for CBC's `integerTolerance`). In a
+/// (1e-6 by default for both CBC's `integerTolerance` and HiGHS's `mip_feasibility_tolerance`). In a
 /// big-M row that binary moves the right-hand side by `eps M`: 1e-6 at M = 1e6 is 1 s, enough
 /// for two tasks to overlap by 1 s on an actor, or for a task to start 1 s before its
 /// predecessor ends, in a solution the solver calls optimal; the same goes for the rows'
