@@ -53,6 +53,8 @@ pub struct Args {
     events: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = Which::Both)]
     scheduler: Which,
+    #[command(flatten)]
+    baseline: super::schedule::BaselineArgs,
     /// MILP backend: microlp (always built in), highs, cbc (cargo features).
     #[arg(long, default_value = "microlp", value_parser = ["microlp", "highs", "cbc"])]
     solver: String,
@@ -116,7 +118,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             let run_dir = if kinds.len() > 1 { dir.join(kind.name()) } else { dir.to_path_buf() };
             std::fs::create_dir_all(&run_dir)?;
             let config = ReplayConfig {
-                scheduler: kind,
+                scheduler: args.baseline.apply(kind)?,
                 backend,
                 timeline_every: args.timeline_every as usize,
                 ..ReplayConfig::default()

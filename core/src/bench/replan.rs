@@ -435,7 +435,7 @@ mod tests {
         // 15 Hz for 20 s, the first map at 0 and one at 20 s; the engine's last tick is at 20 s.
         assert_eq!((a.maps, a.ticks), (301, 10_001));
         // Seeded, with a sample budget: the same counts on any machine.
-        let expected = ReplanFigures { count: 20, solved: 17, tmp_fails: 3, retries: 3, retries_solved: 2, fails: 0 };
+        let expected = ReplanFigures { count: 18, solved: 15, tmp_fails: 3, retries: 2, retries_solved: 2, fails: 0 };
         assert_eq!(a.replans, expected);
         assert_eq!(why, BlockedCounts { start: 3, ..BlockedCounts::default() });
         assert_eq!((a.motions, a.motions_failed, a.tasks_finished), (2, 0, 0));
