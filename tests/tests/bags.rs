@@ -387,6 +387,14 @@ fn damaged_logs_are_reported_and_read_past() {
     let dir = temp_dir("damaged");
     let good = std::fs::read(small_session(&dir)).unwrap();
     let count = |o: &std::process::Output| json(o)["message_count"].as_u64().unwrap();
+    let kinds = |o: &std::process::Output| -> Vec<String> {
+        let v = json(o);
+        let problems = v["problems"].as_array().unwrap();
+        for p in problems {
+            assert!(p["file"].is_string() && p["detail"].is_string() && p["lost"].is_u64(), "{p}");
+        }
+        problems.iter().map(|p| p["kind"].as_str().unwrap().to_owned()).collect()
+    };
 
     // Truncated: what is before the cut is read, exit 3.
     let cut = dir.join("truncated.mcap");
@@ -394,6 +402,7 @@ fn damaged_logs_are_reported_and_read_past() {
     let o = run(&["info", cut.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(3));
     assert!(stderr(&o).contains("truncated.mcap") && stderr(&o).contains("truncated"), "{}", stderr(&o));
+    assert_eq!(kinds(&o), ["truncated"], "{}", stderr(&o));
     let n = count(&o);
     assert!(n > 500 && n < 3000, "{n}");
 
@@ -408,6 +417,7 @@ fn damaged_logs_are_reported_and_read_past() {
     let o = run(&["info", crc.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(3));
     assert!(stderr(&o).contains(&format!("chunk at byte {at}")), "{}", stderr(&o));
+    assert_eq!(kinds(&o), ["chunk_not_decompressible"], "{}", stderr(&o));
     let n = count(&o);
     assert!(
         n < 3000 && n > 3000 - 3000 / chunks.len() as u64 * 2,
@@ -469,6 +479,9 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
         "{}",
         stderr(&o)
     );
+    let v = json(&run(&["info", p.to_str().unwrap(), "--json"]));
+    assert_eq!(v["problems"][0]["kind"], "out_of_order", "{v}");
+    assert_eq!(v["problems"].as_array().unwrap().len(), 1, "{v}");
 
     // A map topic whose schema does not parse, and joint states that do not decode.
     let p = dir.join("badschema.mcap");
@@ -497,6 +510,9 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
     assert_eq!(v["joint_states"], 1);
     assert_eq!(v["frames"], 0);
     assert_eq!(v["lost_messages"], 1, "the joint state that does not decode");
+    let kinds: Vec<(serde_json::Value, serde_json::Value)> =
+        v["problems"].as_array().unwrap().iter().map(|p| (p["kind"].clone(), p["lost"].clone())).collect();
+    assert_eq!(kinds, [("schema_mismatch".into(), 0.into()), ("undecodable_message".into(), 1.into())], "{v}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

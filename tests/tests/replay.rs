@@ -842,7 +842,11 @@ fn a_truncated_log_replays_what_it_can_and_exits_3() {
     assert!(e.contains(&bag.display().to_string()) && e.contains("truncated"), "{e}");
     let s = read_json(&out.join("summary.json"));
     let problems = s["problems"].as_array().unwrap();
-    assert!(!problems.is_empty() && problems.iter().any(|p| p["what"].as_str().unwrap().contains("truncated")), "{s}");
+    assert!(
+        !problems.is_empty()
+            && problems.iter().any(|p| p["kind"] == "truncated" && p["detail"].as_str().unwrap().contains("truncated")),
+        "{s}"
+    );
     assert_eq!(s["session"]["maps"].as_u64().unwrap(), readable, "every map before the cut is replayed");
     let last_map_s = (readable - 1) as f64 * MAP_PERIOD_NS as f64 * 1e-9;
     assert!((f(&s["session"]["duration_s"]) - last_map_s).abs() < 1e-9, "{s}");

@@ -113,7 +113,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             ]);
         }
     })
-    .map_err(|e| anyhow::anyhow!("{}: {e}", args.bag.display()))?;
+    .with_context(|| args.bag.display().to_string())?;
     if let (Some(path), Some(t)) = (&args.csv, &table) {
         write_atomically(path, |w| t.write_csv(w)).with_context(|| format!("writing {}", path.display()))?;
         eprintln!("hrc: wrote {} ({} rows)", path.display(), t.rows().len());
@@ -131,7 +131,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "stop_duration_s": summary.stop_duration_s,
             "stale_maps": summary.stale_maps,
             "recorded_safety": recorded,
-            "problems": summary.problems.iter().map(|p| p.to_string()).collect::<Vec<_>>(),
+            "problems": summary.problems,
             "lost_messages": super::lost_messages(&summary.problems),
             "params": params_json(&ssm),
         }))?;

@@ -37,7 +37,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "duration_s": i.duration_s(),
             "message_count": i.message_count,
             "topics": i.topics.iter().map(|t| json!({ "name": t.name, "type": t.type_name, "encoding": t.encoding, "count": t.count, "hz": t.hz })).collect::<Vec<_>>(),
-            "problems": i.problems.iter().map(|p| p.to_string()).collect::<Vec<_>>(),
+            "problems": i.problems,
             "lost_messages": super::lost_messages(&i.problems),
         }))?;
     } else {

@@ -148,7 +148,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     }
     let gaps = outputs.iter().any(|o| !o.summary.problems.is_empty() || o.summary.safety.stale_maps > 0);
     for p in outputs.first().map(|o| o.summary.problems.as_slice()).unwrap_or_default() {
-        eprintln!("hrc: warning: {}: {}", p.file, p.what);
+        eprintln!("hrc: warning: {}: {}", p.file, p.detail);
     }
     Ok(if gaps { Outcome::Gaps } else { Outcome::Complete })
 }

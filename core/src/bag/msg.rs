@@ -373,9 +373,19 @@ pub fn definition(type_name: &str) -> Option<String> {
     Some(out)
 }
 
-/// The field names of the main section of a `ros2msg` schema text, or a description of the
-/// first line that is not a field, a constant or a comment.
-pub fn parse_fields(schema: &str) -> Result<Vec<String>, String> {
+/// Why a `ros2msg` schema text is not one: the first line that is not a field, a constant or a
+/// comment, or no field at all.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SchemaParseError {
+    #[error("line {line}: {text:?} is not `type name`")]
+    NotAField { line: usize, text: String },
+    #[error("no fields")]
+    NoFields,
+}
+
+/// The field names of the main section of a `ros2msg` schema text.
+pub fn parse_fields(schema: &str) -> Result<Vec<String>, SchemaParseError> {
     let mut names = Vec::new();
     for (n, raw) in schema.lines().enumerate() {
         let line = raw.split('#').next().unwrap_or("").trim();
@@ -387,13 +397,13 @@ pub fn parse_fields(schema: &str) -> Result<Vec<String>, String> {
         }
         let mut parts = line.split_whitespace();
         let (Some(ty), Some(name)) = (parts.next(), parts.next()) else {
-            return Err(format!("line {}: {raw:?} is not `type name`", n + 1));
+            return Err(SchemaParseError::NotAField { line: n + 1, text: raw.to_owned() });
         };
         let type_ok = valid_type(ty);
         let name = name.split('=').next().unwrap_or(name);
         let name_ok = !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
         if !type_ok || !name_ok {
-            return Err(format!("line {}: {raw:?} is not `type name`", n + 1));
+            return Err(SchemaParseError::NotAField { line: n + 1, text: raw.to_owned() });
         }
         // Constants (`uint8 A=1`) are not fields.
         if !line.contains('=') {
@@ -401,7 +411,7 @@ pub fn parse_fields(schema: &str) -> Result<Vec<String>, String> {
         }
     }
     if names.is_empty() {
-        return Err("no fields".into());
+        return Err(SchemaParseError::NoFields);
     }
     Ok(names)
 }

@@ -15,7 +15,7 @@ use std::sync::Arc;
 use mcap::records::Record;
 use memmap2::Mmap;
 
-use super::BagError;
+use super::{BagError, Problem, ProblemKind};
 
 /// The largest chunk (uncompressed) a reader accepts: far above any writer's chunk size.
 const MAX_CHUNK_BYTES: u64 = 1 << 30;
@@ -81,21 +81,6 @@ pub struct RawMessage {
     pub file: usize,
 }
 
-/// What went wrong while reading, and what was lost.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Problem {
-    pub file: String,
-    pub what: String,
-    /// Messages known to be lost (0 when unknown or none).
-    pub lost: u64,
-}
-
-impl std::fmt::Display for Problem {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.file, self.what)
-    }
-}
-
 /// Which messages to read.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Filter {
@@ -133,10 +118,9 @@ impl Bag {
         };
         let mut maps = Vec::with_capacity(files.len());
         for f in &files {
-            let file =
-                File::open(f).map_err(|e| BagError::Io { path: f.display().to_string(), message: e.to_string() })?;
-            let map =
-                map_file(&file).map_err(|e| BagError::Io { path: f.display().to_string(), message: e.to_string() })?;
+            let io = |source| BagError::Io { path: f.display().to_string(), source };
+            let file = File::open(f).map_err(io)?;
+            let map = map_file(&file).map_err(io)?;
             maps.push(map);
         }
         Ok(Bag { storage, files, maps })
@@ -249,7 +233,7 @@ fn rosbag2_files(dir: &Path) -> Result<Vec<PathBuf>, BagError> {
     }
     if files.is_empty() {
         let mut found: Vec<String> = std::fs::read_dir(dir)
-            .map_err(|e| BagError::Io { path: dir.display().to_string(), message: e.to_string() })?
+            .map_err(|source| BagError::Io { path: dir.display().to_string(), source })?
             .filter_map(|e| e.ok())
             .map(|e| e.file_name().to_string_lossy().into_owned())
             .filter(|n| n.ends_with(".mcap"))
@@ -339,7 +323,7 @@ impl<'a> FileCursor<'a> {
             unknown_channels: 0,
         };
         if buf.len() < mcap::MAGIC.len() || &buf[..mcap::MAGIC.len()] != mcap::MAGIC {
-            c.problem("does not start with the MCAP magic bytes: not an MCAP file".into(), 0);
+            c.problem(ProblemKind::NotMcap, "does not start with the MCAP magic bytes: not an MCAP file".into(), 0);
             c.done = true;
         } else {
             c.pos = mcap::MAGIC.len();
@@ -347,8 +331,8 @@ impl<'a> FileCursor<'a> {
         c
     }
 
-    fn problem(&mut self, what: String, lost: u64) {
-        self.problems.push(Problem { file: self.name.clone(), what, lost });
+    fn problem(&mut self, kind: ProblemKind, detail: String, lost: u64) {
+        self.problems.push(Problem::new(self.name.clone(), kind, detail, lost));
     }
 
     fn next_message(&mut self) -> Option<RawMessage> {
@@ -360,7 +344,7 @@ impl<'a> FileCursor<'a> {
                         "topic {}: message at {} ns after one at {} ns (out of time order)",
                         m.channel.topic, m.log_time_ns, *last
                     );
-                    self.problem(what, 0);
+                    self.problem(ProblemKind::OutOfOrder, what, 0);
                 } else {
                     *last = m.log_time_ns;
                 }
@@ -370,7 +354,11 @@ impl<'a> FileCursor<'a> {
                 if self.unknown_channels > 0 {
                     let n = self.unknown_channels;
                     self.unknown_channels = 0;
-                    self.problem(format!("{n} messages on channels never defined were skipped"), n);
+                    self.problem(
+                        ProblemKind::UnknownChannel,
+                        format!("{n} messages on channels never defined were skipped"),
+                        n,
+                    );
                 }
                 return None;
             }
@@ -382,12 +370,16 @@ impl<'a> FileCursor<'a> {
     fn step(&mut self) {
         let rest = &self.buf[self.pos..];
         if rest.is_empty() {
-            self.problem(format!("ends at byte {} without a footer (truncated?)", self.pos), 0);
+            self.problem(ProblemKind::Truncated, format!("ends at byte {} without a footer (truncated?)", self.pos), 0);
             self.done = true;
             return;
         }
         if rest.len() < 9 {
-            self.problem(format!("truncated: {} stray bytes at byte {}", rest.len(), self.pos), 0);
+            self.problem(
+                ProblemKind::Truncated,
+                format!("truncated: {} stray bytes at byte {}", rest.len(), self.pos),
+                0,
+            );
             self.done = true;
             return;
         }
@@ -396,6 +388,7 @@ impl<'a> FileCursor<'a> {
         let at = self.pos;
         let Some(body) = usize::try_from(len).ok().and_then(|l| rest.get(9..9usize.checked_add(l)?)) else {
             self.problem(
+                ProblemKind::Truncated,
                 format!(
                     "truncated: the record at byte {at} (opcode {op:#04x}) claims {len} bytes, the file has {} left",
                     rest.len() - 9
@@ -412,7 +405,11 @@ impl<'a> FileCursor<'a> {
         }
         if op == mcap::records::op::MESSAGE {
             if !self.message(body, |r| Payload::copy_of(&body[r])) {
-                self.problem(format!("message record at byte {at} is shorter than its header"), 1);
+                self.problem(
+                    ProblemKind::MalformedRecord,
+                    format!("message record at byte {at} is shorter than its header"),
+                    1,
+                );
             }
             return;
         }
@@ -425,6 +422,7 @@ impl<'a> FileCursor<'a> {
             Ok(Record::DataEnd(_)) => {}
             Ok(r) => self.record(r, at),
             Err(e) => self.problem(
+                ProblemKind::MalformedRecord,
                 format!("record at byte {at} (opcode {op:#04x}) does not parse: {e}"),
                 u64::from(op == mcap::records::op::MESSAGE),
             ),
@@ -475,6 +473,7 @@ impl<'a> FileCursor<'a> {
                         Some(s) => s.clone(),
                         None => {
                             self.problem(
+                                ProblemKind::UnknownSchema,
                                 format!(
                                     "channel {} ({}) at byte {at} names schema {} which is not defined",
                                     c.id, c.topic, c.schema_id
@@ -525,13 +524,14 @@ impl<'a> FileCursor<'a> {
                 header.uncompressed_size,
                 data.len()
             );
-            self.problem(what, 0);
+            self.problem(ProblemKind::MalformedChunk, what, 0);
             return;
         }
         let content = match decompress(&header, data) {
             Ok(c) => c,
             Err(e) => {
-                self.problem(format!("chunk at byte {at} (messages from {} to {} ns) skipped: {e}", span.0, span.1), 0);
+                let what = format!("chunk at byte {at} (messages from {} to {} ns) skipped: {e}", span.0, span.1);
+                self.problem(e.kind(), what, 0);
                 return;
             }
         };
@@ -548,6 +548,7 @@ impl<'a> FileCursor<'a> {
                 .and_then(|l| rest.get(9..9usize.checked_add(l)?));
             let Some(body) = body else {
                 self.problem(
+                    ProblemKind::MalformedChunk,
                     format!("chunk at byte {at} skipped: a record at byte {pos} of its contents overruns them"),
                     0,
                 );
@@ -555,7 +556,7 @@ impl<'a> FileCursor<'a> {
             };
             if rest[0] == mcap::records::op::MESSAGE {
                 if body.len() < 22 {
-                    self.problem(format!("chunk at byte {at} skipped: a message record at byte {pos} of its contents is shorter than its header"), 0);
+                    self.problem(ProblemKind::MalformedChunk, format!("chunk at byte {at} skipped: a message record at byte {pos} of its contents is shorter than its header"), 0);
                     return;
                 }
                 messages.push((records.len(), pos + 9..pos + 9 + body.len()));
@@ -566,6 +567,7 @@ impl<'a> FileCursor<'a> {
                 Ok(r) => records.push(r),
                 Err(e) => {
                     self.problem(
+                        ProblemKind::MalformedChunk,
                         format!("chunk at byte {at} skipped: record at byte {pos} of its contents does not parse: {e}"),
                         0,
                     );
@@ -608,7 +610,7 @@ impl<'a> FileCursor<'a> {
             *l = (*l).max(m.log_time_ns);
         }
         for (topic, n) in disordered {
-            self.problem(format!("topic {topic}: {n} messages stored out of time order in the chunk at byte {at} (read in log-time order)"), 0);
+            self.problem(ProblemKind::OutOfOrder, format!("topic {topic}: {n} messages stored out of time order in the chunk at byte {at} (read in log-time order)"), 0);
         }
         self.pending.make_contiguous()[first..].sort_by_key(|(_, m)| m.log_time_ns);
     }
@@ -620,34 +622,63 @@ impl<'a> FileCursor<'a> {
 /// Done here rather than through `mcap::read::ChunkReader`, which sizes its buffers from record
 /// lengths inside the decompressed stream: in a damaged chunk those are garbage, and one can ask
 /// for more memory than the machine has.
-fn decompress(header: &mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<u8>, String> {
-    let size =
-        usize::try_from(header.uncompressed_size).map_err(|_| "uncompressed size does not fit in memory".to_owned())?;
+fn decompress(header: &mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<u8>, ChunkError> {
+    let size = usize::try_from(header.uncompressed_size)
+        .map_err(|_| ChunkError::Decompress("uncompressed size does not fit in memory".to_owned()))?;
     let content = match header.compression.as_str() {
         "" => data.to_vec(),
-        "zstd" => zstd::bulk::decompress(data, size).map_err(|e| format!("zstd: {e}"))?,
+        "zstd" => zstd::bulk::decompress(data, size).map_err(|e| ChunkError::Decompress(format!("zstd: {e}")))?,
         "lz4" => {
             use std::io::Read;
+            let lz4 = |e: std::io::Error| ChunkError::Decompress(format!("lz4: {e}"));
             let mut out = Vec::with_capacity(size);
-            let decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;
-            decoder.take(size as u64 + 1).read_to_end(&mut out).map_err(|e| format!("lz4: {e}"))?;
+            let decoder = lz4::Decoder::new(data).map_err(lz4)?;
+            decoder.take(size as u64 + 1).read_to_end(&mut out).map_err(lz4)?;
             out
         }
-        other => return Err(format!("compression {other:?} is not supported (zstd, lz4 or none)")),
+        other => return Err(ChunkError::Compression(other.to_owned())),
     };
     if content.len() != size {
-        return Err(format!("decompresses to {} bytes, its header says {size}", content.len()));
+        return Err(ChunkError::Decompress(format!("decompresses to {} bytes, its header says {size}", content.len())));
     }
     if header.uncompressed_crc != 0 {
         let crc = crc32fast::hash(&content);
         if crc != header.uncompressed_crc {
-            return Err(format!(
-                "CRC {crc:#010x} of its contents differs from the stored {:#010x}",
-                header.uncompressed_crc
-            ));
+            return Err(ChunkError::Crc { found: crc, stored: header.uncompressed_crc });
         }
     }
     Ok(content)
+}
+
+/// Why a chunk's contents cannot be used. Private: it becomes the detail of a [`Problem`] of
+/// its [`kind`](Self::kind), and the decompressors' errors are only text to that problem.
+#[derive(Debug)]
+enum ChunkError {
+    Decompress(String),
+    Compression(String),
+    Crc { found: u32, stored: u32 },
+}
+
+impl ChunkError {
+    fn kind(&self) -> ProblemKind {
+        match self {
+            ChunkError::Decompress(_) => ProblemKind::ChunkNotDecompressible,
+            ChunkError::Compression(_) => ProblemKind::UnsupportedCompression,
+            ChunkError::Crc { .. } => ProblemKind::ChunkCrc,
+        }
+    }
+}
+
+impl std::fmt::Display for ChunkError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ChunkError::Decompress(what) => f.write_str(what),
+            ChunkError::Compression(c) => write!(f, "compression {c:?} is not supported (zstd, lz4 or none)"),
+            ChunkError::Crc { found, stored } => {
+                write!(f, "CRC {found:#010x} of its contents differs from the stored {stored:#010x}")
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -723,6 +754,66 @@ mod tests {
             n += 1;
         }
         assert_eq!(n, 5);
+    }
+
+    /// The offsets of the top-level chunk records of an MCAP file.
+    fn chunk_offsets(buf: &[u8]) -> Vec<usize> {
+        let mut out = Vec::new();
+        let mut pos = mcap::MAGIC.len();
+        while pos + 9 <= buf.len() {
+            let len = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().unwrap()) as usize;
+            if buf[pos] == mcap::records::op::CHUNK {
+                out.push(pos);
+            }
+            if buf[pos] == mcap::records::op::FOOTER {
+                break;
+            }
+            pos += 9 + len;
+        }
+        out
+    }
+
+    #[test]
+    fn a_missing_log_keeps_its_io_error() {
+        let e = Bag::open(Path::new("/nonexistent/hrc.mcap")).unwrap_err();
+        let BagError::Io { path, source } = &e else { panic!("{e:?}") };
+        assert_eq!(path, "/nonexistent/hrc.mcap");
+        assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+        let source = std::error::Error::source(&e).and_then(|s| s.downcast_ref::<std::io::Error>());
+        assert_eq!(source.map(std::io::Error::kind), Some(std::io::ErrorKind::NotFound));
+        let BagError::Io { source, .. } = &e else { unreachable!() };
+        assert_eq!(e.to_string(), "/nonexistent/hrc.mcap", "the cause is a source, not in the message");
+        assert_eq!(crate::bag::error_chain(&e), format!("/nonexistent/hrc.mcap: {source}"));
+    }
+
+    #[test]
+    fn damage_is_reported_by_kind() {
+        let bytes = sample_bag();
+        let kinds = |b: &[u8]| read_all(b).1.iter().map(|p| p.kind).collect::<Vec<_>>();
+        assert_eq!(kinds(b"not an mcap file"), [ProblemKind::NotMcap]);
+
+        let (msgs, problems) = read_all(&bytes[..bytes.len() / 2]);
+        assert_eq!(problems.iter().map(|p| p.kind).collect::<Vec<_>>(), [ProblemKind::Truncated], "{problems:?}");
+        assert!(!msgs.is_empty() && msgs.len() < 220);
+
+        // The stored CRC of the second chunk (after start, end and uncompressed size).
+        let chunks = chunk_offsets(&bytes);
+        assert!(chunks.len() > 2);
+        let mut b = bytes.clone();
+        b[chunks[1] + 9 + 24] ^= 0x01;
+        let (msgs, problems) = read_all(&b);
+        assert_eq!(problems.len(), 1, "{problems:?}");
+        assert_eq!(problems[0].kind, ProblemKind::ChunkCrc);
+        assert!(problems[0].detail.starts_with(&format!("chunk at byte {} ", chunks[1])), "{}", problems[0]);
+        assert!(msgs.len() < 220, "the chunk's messages are skipped");
+
+        // Compressed bytes that zstd refuses.
+        let mut b = bytes.clone();
+        let len = u64::from_le_bytes(bytes[chunks[1] + 1..chunks[1] + 9].try_into().unwrap()) as usize;
+        for x in &mut b[chunks[1] + 9 + len - 16..chunks[1] + 9 + len] {
+            *x ^= 0xa5;
+        }
+        assert_eq!(kinds(&b), [ProblemKind::ChunkNotDecompressible]);
     }
 
     /// A bounded fuzz: seeded mutations of a valid log (flipped bytes, truncations, inserted

@@ -43,17 +43,16 @@ impl Default for WriteSettings {
 
 impl BagWriter {
     pub fn create(path: &Path, settings: WriteSettings) -> Result<Self, BagError> {
-        let io = |e: std::io::Error| BagError::Io { path: path.display().to_string(), message: e.to_string() };
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out.mcap".into());
         let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-        let file = File::create(&tmp).map_err(io)?;
+        let file = File::create(&tmp).map_err(|source| BagError::Io { path: path.display().to_string(), source })?;
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("hrc ", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(settings.chunk_size))
             .create(BufWriter::new(file))
-            .map_err(|e| BagError::Write { path: path.display().to_string(), message: e.to_string() })?;
+            .map_err(|source| BagError::Write { path: path.display().to_string(), source })?;
         Ok(Self {
             path: path.to_path_buf(),
             tmp,
@@ -63,25 +62,31 @@ impl BagWriter {
         })
     }
 
-    fn err(&self, e: impl std::fmt::Display) -> BagError {
-        BagError::Write { path: self.path.display().to_string(), message: e.to_string() }
+    fn path(&self) -> String {
+        self.path.display().to_string()
+    }
+
+    fn mcap(&self, source: mcap::McapError) -> BagError {
+        BagError::Write { path: self.path(), source }
+    }
+
+    fn io(&self, source: std::io::Error) -> BagError {
+        BagError::Finish { path: self.path(), source }
     }
 
     fn channel(&mut self, topic: &str, type_name: &str) -> Result<u16, BagError> {
         if let Some(&id) = self.channels.get(topic) {
             return Ok(id);
         }
-        let def = definition(type_name).ok_or_else(|| self.err(format!("no definition for type {type_name}")))?;
-        let w = self
-            .writer
-            .as_mut()
-            .ok_or_else(|| BagError::Write { path: String::new(), message: "writer finished".into() })?;
+        let def = definition(type_name)
+            .ok_or_else(|| BagError::UnknownType { path: self.path(), type_name: type_name.to_owned() })?;
+        let path = self.path();
+        let w = self.writer.as_mut().ok_or_else(|| BagError::Finished { path: path.clone() })?;
         let schema = w
             .add_schema(type_name, "ros2msg", def.as_bytes())
-            .map_err(|e| BagError::Write { path: String::new(), message: e.to_string() })?;
-        let id = w
-            .add_channel(schema, topic, "cdr", &BTreeMap::new())
-            .map_err(|e| BagError::Write { path: String::new(), message: e.to_string() })?;
+            .map_err(|source| BagError::Write { path: path.clone(), source })?;
+        let id =
+            w.add_channel(schema, topic, "cdr", &BTreeMap::new()).map_err(|source| BagError::Write { path, source })?;
         self.channels.insert(topic.to_owned(), id);
         Ok(id)
     }
@@ -93,21 +98,20 @@ impl BagWriter {
         *seq += 1;
         let header = MessageHeader { channel_id: id, sequence: *seq, log_time: log_time_ns, publish_time: log_time_ns };
         let data = msg.encode();
-        let result = match self.writer.as_mut() {
-            Some(w) => w.write_to_known_channel(&header, &data).map_err(|e| e.to_string()),
-            None => Err("writer finished".into()),
-        };
-        result.map_err(|e| self.err(e))
+        match self.writer.as_mut() {
+            Some(w) => w.write_to_known_channel(&header, &data).map_err(|e| self.mcap(e)),
+            None => Err(BagError::Finished { path: self.path() }),
+        }
     }
 
     /// Writes the summary and moves the file into place.
     pub fn finish(mut self) -> Result<PathBuf, BagError> {
-        let mut w = self.writer.take().ok_or_else(|| self.err("writer finished"))?;
-        w.finish().map_err(|e| self.err(e))?;
+        let mut w = self.writer.take().ok_or_else(|| BagError::Finished { path: self.path() })?;
+        w.finish().map_err(|e| self.mcap(e))?;
         let buf = w.into_inner();
-        let file = buf.into_inner().map_err(|e| self.err(e.error()))?;
-        file.sync_all().map_err(|e| self.err(e))?;
-        std::fs::rename(&self.tmp, &self.path).map_err(|e| self.err(e))?;
+        let file = buf.into_inner().map_err(|e| self.io(e.into_error()))?;
+        file.sync_all().map_err(|e| self.io(e))?;
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| self.io(e))?;
         Ok(self.path.clone())
     }
 }

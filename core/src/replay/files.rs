@@ -138,7 +138,7 @@ impl LoadedSession {
         };
         let mut out = run(&mut world, inputs, config, recorder)?;
         // Damage in the events topic counts like damage anywhere else, once.
-        event_problems.retain(|p| !out.summary.problems.iter().any(|q| q.what == p.what));
+        event_problems.retain(|p| !out.summary.problems.iter().any(|q| q.detail == p.detail));
         out.summary.problems.extend(event_problems.iter().map(Into::into));
         Ok(out)
     }

@@ -31,6 +31,9 @@ pub use error::ReplayError;
 pub use files::{LoadedSession, SessionFiles};
 pub use frames::CellFrame;
 pub use record::{BagRecorder, NullRecorder, Recorder};
-pub use session::{MapSource, SessionError, SessionItem, SessionReader, TaskEvent, TaskEventKind};
+pub use session::{
+    MapError, MapSource, SessionError, SessionItem, SessionReader, TaskEvent, TaskEventError, TaskEventFault,
+    TaskEventKind,
+};
 pub use summary::{ReplayOutput, Summary, Timings};
 pub use world::{AfterLog, LoggedWorld, World, WorldInput, logged_task_events};

@@ -10,9 +10,11 @@ use std::collections::BTreeSet;
 use nalgebra::Point3;
 
 use crate::bag::msg::{JointState, PointCloud2, SafetyStateMsg, TaskEventMsg, VoxelGridMsg, header_stamp_ns};
-use crate::bag::{Bag, Filter, Messages, Problem, RawMessage, check_schema, decode, topics};
+use crate::bag::{
+    Bag, DecodeError, Filter, Messages, Problem, ProblemKind, RawMessage, check_schema, decode, error_chain, topics,
+};
 use crate::robot::RobotModel;
-use crate::safety::{Cell, GridGeometry, VoxelGrid, fuse};
+use crate::safety::{Cell, GridGeometry, SafetyError, VoxelGrid, fuse};
 use crate::schedule::{Actor, Task};
 
 /// What happened to a task, as `/job/events` says (`hrc_msgs/msg/TaskEvent`).
@@ -191,19 +193,20 @@ impl<'a> SessionReader<'a> {
         self.bag.files[m.file].display().to_string()
     }
 
-    fn lost(&mut self, m: &RawMessage, what: String) {
+    fn lost(&mut self, m: &RawMessage, kind: ProblemKind, detail: String) {
         let file = self.file(m);
-        self.problems.push(Problem { file, what, lost: 1 });
+        self.problems.push(Problem::new(file, kind, detail, 1));
     }
 
     /// Turns one raw message into items (none, one, or a fused set and more).
     fn take(&mut self, m: RawMessage) {
         let topic = m.channel.topic.clone();
         if self.checked.insert(topic.clone())
-            && let Some(p) = check_schema(&m.channel)
+            && let Err(p) = check_schema(&m.channel)
         {
             let file = self.file(&m);
-            self.problems.push(Problem { file, what: format!("{p}; its messages are skipped"), lost: 0 });
+            let detail = format!("{}; its messages are skipped", error_chain(&p));
+            self.problems.push(Problem::new(file, ProblemKind::SchemaMismatch, detail, 0));
             self.bad_channels.insert(topic.clone());
         }
         if self.bad_channels.contains(&topic) {
@@ -212,15 +215,15 @@ impl<'a> SessionReader<'a> {
         let stamp_ns = message_time_ns(&m);
         match topic.as_str() {
             topics::JOINT_STATES => self.joints(&m, stamp_ns),
-            topics::JOB_EVENTS => match decode::<TaskEventMsg>(&m).and_then(|e| task_event(&e, &m)) {
+            topics::JOB_EVENTS => match read_task_event(&m) {
                 Ok(event) => self.ready.push_back(SessionItem::Task { stamp_ns, event }),
-                Err(e) => self.lost(&m, e),
+                Err(e) => self.lost(&m, e.kind(), error_chain(&e)),
             },
             topics::SAFETY => match decode::<SafetyStateMsg>(&m) {
                 Ok(s) => {
                     self.ready.push_back(SessionItem::RecordedSafety { stamp_ns, v_max_mps: s.v_max, stop: s.stop })
                 }
-                Err(e) => self.lost(&m, e),
+                Err(e) => self.lost(&m, e.kind(), error_chain(&e)),
             },
             _ => self.map(&m, stamp_ns),
         }
@@ -230,7 +233,7 @@ impl<'a> SessionReader<'a> {
         let Some(model) = &self.robot else { return };
         let js: JointState = match decode(m) {
             Ok(j) => j,
-            Err(e) => return self.lost(m, e),
+            Err(e) => return self.lost(m, e.kind(), error_chain(&e)),
         };
         let map = self.joint_map.get_or_insert_with(|| map_joints(model, &js.name));
         let (Some(q), Some(q_dot)) = (pick(&js.position, map), pick(&js.velocity, map)) else {
@@ -243,22 +246,23 @@ impl<'a> SessionReader<'a> {
                 js.position.len(),
                 js.velocity.len()
             );
-            return self.lost(m, what);
+            return self.lost(m, ProblemKind::MalformedJointState, what);
         };
         self.ready.push_back(SessionItem::Joints { stamp_ns, q, q_dot });
     }
 
     fn map(&mut self, m: &RawMessage, stamp_ns: i64) {
         let decoded = if m.channel.topic == topics::MAP_POINTS {
-            decode::<PointCloud2>(m).and_then(|p| grid_of_points(p, m, stamp_ns))
+            decode::<PointCloud2>(m).map_err(MapError::from).and_then(|p| grid_of_points(p, m, stamp_ns))
         } else {
-            decode::<VoxelGridMsg>(m).and_then(|g| grid_of(g, m, stamp_ns))
+            decode::<VoxelGridMsg>(m).map_err(MapError::from).and_then(|g| grid_of(g, m, stamp_ns))
         };
         let grid = match decoded {
             Ok(g) => g,
             Err(e) => {
-                self.lost(m, format!("{e}; counted as a stop"));
-                self.ready.push_back(SessionItem::BadMap { stamp_ns, reason: e });
+                let reason = error_chain(&e);
+                self.lost(m, e.kind(), format!("{reason}; counted as a stop"));
+                self.ready.push_back(SessionItem::BadMap { stamp_ns, reason });
                 return;
             }
         };
@@ -288,7 +292,7 @@ impl<'a> SessionReader<'a> {
                 let stamp_ns = set[0].stamp_ns();
                 let file = self.file(m);
                 let what = format!("sensor maps at {stamp_ns} ns not fused: {e}; counted as a stop");
-                self.problems.push(Problem { file, what, lost: set.len() as u64 });
+                self.problems.push(Problem::new(file, ProblemKind::UnfusedMaps, what, set.len() as u64));
                 self.ready.push_back(SessionItem::BadMap { stamp_ns, reason: e.to_string() });
             }
         }
@@ -332,26 +336,74 @@ pub fn message_time_ns(m: &RawMessage) -> i64 {
     header_stamp_ns(&m.data).unwrap_or_else(|| i64::try_from(m.log_time_ns).unwrap_or(i64::MAX))
 }
 
-fn grid_of(msg: VoxelGridMsg, m: &RawMessage, stamp_ns: i64) -> Result<VoxelGrid, String> {
+/// Why a map message cannot be used as a map. Met in a log, it is a problem of its
+/// [`kind`](Self::kind).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum MapError {
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    /// A voxel grid whose geometry or cells are not valid.
+    #[error("topic {topic}: map at {stamp_ns} ns")]
+    Grid {
+        topic: String,
+        stamp_ns: i64,
+        #[source]
+        source: SafetyError,
+    },
+    #[error("topic {topic}: cloud at {stamp_ns} ns: needs float32 fields x, y, z and a uint8 field label")]
+    CloudFields { topic: String, stamp_ns: i64 },
+    #[error(
+        "topic {topic}: cloud at {stamp_ns} ns: {points} points of {step} bytes do not fit its {bytes} bytes of little-endian data"
+    )]
+    CloudLayout { topic: String, stamp_ns: i64, points: usize, step: usize, bytes: usize },
+    #[error("topic {topic}: cloud at {stamp_ns} ns: state/label byte {byte:#04x} is not a VoxelGrid cell code")]
+    CloudCell { topic: String, stamp_ns: i64, byte: u8 },
+    /// A cloud whose cell centres do not make a valid grid.
+    #[error("topic {topic}: cloud at {stamp_ns} ns")]
+    CloudGrid {
+        topic: String,
+        stamp_ns: i64,
+        #[source]
+        source: SafetyError,
+    },
+}
+
+impl MapError {
+    /// [`ProblemKind::MalformedMap`], or the kind of the decoding error.
+    pub fn kind(&self) -> ProblemKind {
+        match self {
+            MapError::Decode(e) => e.kind(),
+            _ => ProblemKind::MalformedMap,
+        }
+    }
+}
+
+/// The grid of a `/rs4/voxels` (or fused) map message.
+fn grid_of(msg: VoxelGridMsg, m: &RawMessage, stamp_ns: i64) -> Result<VoxelGrid, MapError> {
     let geometry = GridGeometry {
         origin_m: Point3::new(msg.origin.x, msg.origin.y, msg.origin.z),
         resolution_m: f64::from(msg.resolution),
         size: msg.size,
     };
-    VoxelGrid::new(stamp_ns, msg.header.frame_id, geometry, msg.cells)
-        .map_err(|e| format!("topic {}: map at {stamp_ns} ns: {e}", m.channel.topic))
+    VoxelGrid::new(stamp_ns, msg.header.frame_id, geometry, msg.cells).map_err(|source| MapError::Grid {
+        topic: m.channel.topic.clone(),
+        stamp_ns,
+        source,
+    })
 }
 
 /// The grid of a `/rs4/points` cloud: float32 `x`, `y`, `z` and uint8 `label` (and
 /// optionally uint8 `state`, else occupied) per cell centre, the codes of VoxelGrid.
-fn grid_of_points(msg: PointCloud2, m: &RawMessage, stamp_ns: i64) -> Result<VoxelGrid, String> {
-    let what = |e: String| format!("topic {}: cloud at {stamp_ns} ns: {e}", m.channel.topic);
+fn grid_of_points(msg: PointCloud2, m: &RawMessage, stamp_ns: i64) -> Result<VoxelGrid, MapError> {
+    let topic = || m.channel.topic.clone();
+    let grid = |source| MapError::CloudGrid { topic: topic(), stamp_ns, source };
     let field = |name: &str, datatype: u8| {
         msg.fields.iter().find(|f| f.name == name && f.datatype == datatype).map(|f| f.offset as usize)
     };
     let (Some(x), Some(y), Some(z), Some(label)) = (field("x", 7), field("y", 7), field("z", 7), field("label", 2))
     else {
-        return Err(what("needs float32 fields x, y, z and a uint8 field label".into()));
+        return Err(MapError::CloudFields { topic: topic(), stamp_ns });
     };
     let state = field("state", 2);
     let step = msg.point_step as usize;
@@ -363,58 +415,106 @@ fn grid_of_points(msg: PointCloud2, m: &RawMessage, stamp_ns: i64) -> Result<Vox
         || label >= step
         || state.is_some_and(|s| s >= step)
     {
-        return Err(what(format!(
-            "{n} points of {step} bytes do not fit its {} bytes of little-endian data",
-            msg.data.len()
-        )));
+        return Err(MapError::CloudLayout { topic: topic(), stamp_ns, points: n, step, bytes: msg.data.len() });
     }
     if n == 0 {
         // Nothing occupied anywhere: a map with no human (as an all-free grid would be).
         let g = GridGeometry { origin_m: Point3::origin(), resolution_m: 0.05, size: [1, 1, 1] };
-        return VoxelGrid::filled(stamp_ns, msg.header.frame_id, g, Cell::FREE).map_err(|e| what(e.to_string()));
+        return VoxelGrid::filled(stamp_ns, msg.header.frame_id, g, Cell::FREE).map_err(grid);
     }
     let f32_at = |p: &[u8], o: usize| f64::from(f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]));
     let mut cells = Vec::with_capacity(n);
     for p in msg.data.chunks_exact(step).take(n) {
         let byte = state.map_or(1, |s| p[s]) | (p[label] << 2);
-        let cell = Cell::from_byte(byte)
-            .ok_or_else(|| what(format!("state/label byte {byte:#04x} is not a VoxelGrid cell code")))?;
+        let cell = Cell::from_byte(byte).ok_or_else(|| MapError::CloudCell { topic: topic(), stamp_ns, byte })?;
         // float32 centres: round to the micrometre so that the lattice is found.
         let c = [f32_at(p, x), f32_at(p, y), f32_at(p, z)].map(|v| (v * 1e6).round() / 1e6);
         cells.push((Point3::new(c[0], c[1], c[2]), cell));
     }
-    VoxelGrid::from_cell_centres(stamp_ns, msg.header.frame_id, &cells, 0.05, 64_000_000)
-        .map_err(|e| what(e.to_string()))
+    VoxelGrid::from_cell_centres(stamp_ns, msg.header.frame_id, &cells, 0.05, 64_000_000).map_err(grid)
 }
 
-pub(crate) fn task_event(e: &TaskEventMsg, m: &RawMessage) -> Result<TaskEvent, String> {
-    let bad = |what: String| format!("topic {} at {} ns: task {:?}: {what}", m.channel.topic, m.log_time_ns, e.task_id);
+/// Why a `/job/events` message is not a task event. Met in a log, it is a problem of its
+/// [`kind`](Self::kind).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TaskEventError {
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    /// The message decodes but does not say a valid event: the topic, time and task, and what.
+    #[error("topic {topic} at {log_time_ns} ns: task {task:?}")]
+    Invalid {
+        topic: String,
+        log_time_ns: u64,
+        task: String,
+        #[source]
+        fault: TaskEventFault,
+    },
+}
+
+impl TaskEventError {
+    /// [`ProblemKind::MalformedTaskEvent`], or the kind of the decoding error.
+    pub fn kind(&self) -> ProblemKind {
+        match self {
+            TaskEventError::Decode(e) => e.kind(),
+            TaskEventError::Invalid { .. } => ProblemKind::MalformedTaskEvent,
+        }
+    }
+}
+
+/// What is wrong in a decoded task event.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TaskEventFault {
+    #[error("actor {0:?}, expected \"human\", \"robot\" or empty")]
+    Actor(String),
+    #[error("ADDED payload is not a task")]
+    Added(#[source] serde_json::Error),
+    #[error("TIME_UPDATE payload, expected {{\"time\": s}}")]
+    TimeUpdatePayload(#[source] serde_json::Error),
+    #[error("TIME_UPDATE time {0}, expected > 0 s")]
+    TimeUpdateTime(f64),
+    #[error("kind {0}, expected 0-4 (STARTED..TIME_UPDATE)")]
+    Kind(u8),
+}
+
+/// Decodes a `/job/events` message into a task event.
+pub(crate) fn read_task_event(m: &RawMessage) -> Result<TaskEvent, TaskEventError> {
+    task_event(&decode::<TaskEventMsg>(m)?, m)
+}
+
+/// The task event a decoded `/job/events` message says.
+fn task_event(e: &TaskEventMsg, m: &RawMessage) -> Result<TaskEvent, TaskEventError> {
+    let bad = |fault: TaskEventFault| TaskEventError::Invalid {
+        topic: m.channel.topic.clone(),
+        log_time_ns: m.log_time_ns,
+        task: e.task_id.clone(),
+        fault,
+    };
     let actor = match e.actor.as_str() {
         "" => None,
         "human" => Some(Actor::Human),
         "robot" => Some(Actor::Robot),
-        other => return Err(bad(format!("actor {other:?}, expected \"human\", \"robot\" or empty"))),
+        other => return Err(bad(TaskEventFault::Actor(other.to_owned()))),
     };
     let kind = match e.kind {
         0 => TaskEventKind::Started,
         1 => TaskEventKind::Finished,
         2 => TaskEventKind::Failed,
-        3 => TaskEventKind::Added(
-            serde_json::from_str(&e.payload).map_err(|err| bad(format!("ADDED payload is not a task: {err}")))?,
-        ),
+        3 => TaskEventKind::Added(serde_json::from_str(&e.payload).map_err(|err| bad(TaskEventFault::Added(err)))?),
         4 => {
             #[derive(serde::Deserialize)]
             struct Update {
                 time: f64,
             }
-            let u: Update = serde_json::from_str(&e.payload)
-                .map_err(|err| bad(format!("TIME_UPDATE payload, expected {{\"time\": s}}: {err}")))?;
+            let u: Update =
+                serde_json::from_str(&e.payload).map_err(|err| bad(TaskEventFault::TimeUpdatePayload(err)))?;
             if !(u.time.is_finite() && u.time > 0.0) {
-                return Err(bad(format!("TIME_UPDATE time {}, expected > 0 s", u.time)));
+                return Err(bad(TaskEventFault::TimeUpdateTime(u.time)));
             }
             TaskEventKind::TimeUpdate { time_s: u.time }
         }
-        k => return Err(bad(format!("kind {k}, expected 0-4 (STARTED..TIME_UPDATE)"))),
+        k => return Err(bad(TaskEventFault::Kind(k))),
     };
     Ok(TaskEvent { task: e.task_id.clone(), actor, kind })
 }
@@ -427,4 +527,71 @@ fn map_joints(model: &RobotModel, names: &[String]) -> Vec<usize> {
 
 fn pick(v: &[f64], map: &[usize]) -> Option<Vec<f64>> {
     map.iter().map(|&i| v.get(i).copied()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bag::msg::{Header, Time};
+    use crate::bag::{BagWriter, WriteSettings};
+
+    /// A map whose cells do not fill its grid, a task event of an unknown kind and one whose
+    /// payload is not a task: each is a problem of its kind with the text it always had, and
+    /// the bad map is a stop.
+    #[test]
+    fn unusable_messages_are_problems_of_their_kind() {
+        let dir = std::env::temp_dir().join(format!("hrc-session-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("s.mcap");
+        let header = |t: i64| Header { stamp: Time::from_ns(t), frame_id: "cell".into() };
+        let mut w = BagWriter::create(&path, WriteSettings::default()).unwrap();
+        let map = |t: i64, cells: usize| VoxelGridMsg {
+            header: header(t),
+            resolution: 0.1,
+            size: [2, 2, 2],
+            cells: vec![0; cells],
+            ..VoxelGridMsg::default()
+        };
+        w.write(topics::FUSED_MAP, 10, &map(10, 8)).unwrap();
+        w.write(topics::FUSED_MAP, 20, &map(20, 7)).unwrap();
+        let event = |kind: u8, payload: &str| TaskEventMsg {
+            header: header(30),
+            task_id: "h1".into(),
+            actor: "human".into(),
+            kind,
+            payload: payload.into(),
+        };
+        w.write(topics::JOB_EVENTS, 30, &event(9, "")).unwrap();
+        w.write(topics::JOB_EVENTS, 31, &event(3, "{")).unwrap();
+        w.finish().unwrap();
+
+        let bag = Bag::open(&path).unwrap();
+        let mut reader = SessionReader::new(&bag, None, 1_000_000).unwrap();
+        let items: Vec<_> = reader.by_ref().collect();
+        assert!(matches!(items[0], SessionItem::Map(_)), "{items:?}");
+        let SessionItem::BadMap { stamp_ns: 20, reason } = &items[1] else { panic!("{items:?}") };
+        assert_eq!(reason, "topic /rs4/voxels: map at 20 ns: cells: expected size_x*size_y*size_z = 8 bytes, got 7");
+        assert_eq!(items.len(), 2);
+        let problems = reader.problems();
+        let kinds: Vec<_> = problems.iter().map(|p| (p.kind, p.lost)).collect();
+        assert_eq!(
+            kinds,
+            [
+                (ProblemKind::MalformedMap, 1),
+                (ProblemKind::MalformedTaskEvent, 1),
+                (ProblemKind::MalformedTaskEvent, 1)
+            ]
+        );
+        assert_eq!(problems[0].detail, format!("{reason}; counted as a stop"));
+        assert_eq!(
+            problems[1].detail,
+            "topic /job/events at 30 ns: task \"h1\": kind 9, expected 0-4 (STARTED..TIME_UPDATE)"
+        );
+        assert!(
+            problems[2].detail.starts_with("topic /job/events at 31 ns: task \"h1\": ADDED payload is not a task: EOF"),
+            "{}",
+            problems[2].detail
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

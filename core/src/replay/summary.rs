@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use crate::bag::Problem;
+use crate::bag::{Problem, ProblemKind};
 use crate::plan::Blocked;
 use crate::safety::StopCause;
 use crate::schedule::{Actor, Cause, SchedulerKind, TaskOutcome};
@@ -113,16 +113,19 @@ pub struct Busy {
     pub idle_s: f64,
 }
 
+/// A problem met reading the log: the file, its kind (`"truncated"`, `"chunk_crc"`, ...: see
+/// [`ProblemKind`]), what was found and the messages lost, as `hrc info --json` gives it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ProblemFigures {
     pub file: String,
-    pub what: String,
+    pub kind: ProblemKind,
+    pub detail: String,
     pub lost: u64,
 }
 
 impl From<&Problem> for ProblemFigures {
     fn from(p: &Problem) -> Self {
-        Self { file: p.file.clone(), what: p.what.clone(), lost: p.lost }
+        Self { file: p.file.clone(), kind: p.kind, detail: p.detail.clone(), lost: p.lost }
     }
 }
 

@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use crate::bag::msg::{Header, JointState, Time, VoxelGridMsg, Xyz};
 use crate::bag::{BagError, BagWriter, WriteSettings};
 use crate::robot::{Kinematics, RobotModel};
-use crate::safety::{Cell, CellState, GridGeometry, Label, VoxelGrid};
+use crate::safety::{Cell, CellState, GridGeometry, Label, SafetyError, VoxelGrid};
 
 /// What to synthesise.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,8 +74,23 @@ pub fn human_x_at(config: &SynthConfig, t: f64) -> f64 {
     config.human_far_m + (config.human_near_m - config.human_far_m) * tri
 }
 
+/// What stops a synthetic session from being written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SynthError {
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// The monitored volume of the settings is not a valid grid.
+    #[error("{path}: writing failed")]
+    Grid {
+        path: String,
+        #[source]
+        source: SafetyError,
+    },
+}
+
 /// Writes a synthetic session to `path`.
-pub fn write_session(path: &Path, model: &RobotModel, config: &SynthConfig) -> Result<SynthReport, BagError> {
+pub fn write_session(path: &Path, model: &RobotModel, config: &SynthConfig) -> Result<SynthReport, SynthError> {
     let mut w = BagWriter::create(path, WriteSettings::default())?;
     let geometry =
         GridGeometry { origin_m: Point3::from(config.origin_m), resolution_m: config.resolution_m, size: config.size };
@@ -94,7 +109,7 @@ pub fn write_session(path: &Path, model: &RobotModel, config: &SynthConfig) -> R
         let (q, qd) = arm_at(config, model.dof(), t);
         if k % map_every == 0 {
             let mut grid = VoxelGrid::filled(t_ns, "cell", geometry, Cell::FREE)
-                .map_err(|e| BagError::Write { path: path.display().to_string(), message: e.to_string() })?;
+                .map_err(|source| SynthError::Grid { path: path.display().to_string(), source })?;
             // The floor.
             grid.fill_box(&Point3::new(-10.0, -10.0, -1.0), &Point3::new(10.0, 10.0, 0.05), static_cell);
             let hx = config.base_m[0] + human_x_at(config, t);

@@ -8,8 +8,7 @@
 use nalgebra::Point3;
 
 use super::session::{SessionItem, SessionReader, TaskEvent, TaskEventKind};
-use crate::bag::msg::TaskEventMsg;
-use crate::bag::{Bag, Filter, Problem, check_schema, decode, topics};
+use crate::bag::{Bag, Filter, Problem, ProblemKind, check_schema, error_chain, topics};
 use crate::safety::{Cell, GridGeometry, VoxelGrid};
 
 /// An input from the world, due at `due_ns` (its stamp plus the modelled delivery latency).
@@ -164,15 +163,16 @@ pub fn logged_task_events(bag: &Bag) -> (Vec<(i64, TaskEvent)>, Vec<Problem>) {
     for m in messages.by_ref() {
         if !checked {
             checked = true;
-            if let Some(p) = check_schema(&m.channel) {
+            if let Err(p) = check_schema(&m.channel) {
                 let file = bag.files[m.file].display().to_string();
-                problems.push(Problem { file, what: format!("{p}; its messages are skipped"), lost: 0 });
+                let detail = format!("{}; its messages are skipped", error_chain(&p));
+                problems.push(Problem::new(file, ProblemKind::SchemaMismatch, detail, 0));
                 break;
             }
         }
-        match decode::<TaskEventMsg>(&m).and_then(|e| super::session::task_event(&e, &m)) {
+        match super::session::read_task_event(&m) {
             Ok(event) => out.push((super::session::message_time_ns(&m), event)),
-            Err(what) => problems.push(Problem { file: bag.files[m.file].display().to_string(), what, lost: 1 }),
+            Err(e) => problems.push(Problem::of_error(bag.files[m.file].display().to_string(), e.kind(), &e, 1)),
         }
     }
     out.sort_by_key(|(t, _)| *t);
