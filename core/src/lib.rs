@@ -32,3 +32,16 @@ pub mod robot;
 pub mod safety;
 pub mod scale;
 pub mod schedule;
+
+/// An error and its sources, joined by `": "` (as `anyhow` prints `{:#}`): the errors of this
+/// crate keep their cause as a source, never in their own message.
+pub fn error_chain(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut source = error.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
+}

@@ -91,9 +91,12 @@ enum After {
 /// Input errors are the user's to fix: usage (exit 2); the rest are errors (exit 1).
 fn classify(e: ReplayError) -> anyhow::Error {
     match e {
-        ReplayError::Input { .. } | ReplayError::Schedule(_) | ReplayError::Session(_) => {
-            UsageError(e.to_string()).into()
-        }
+        ReplayError::Input { .. }
+        | ReplayError::Read { .. }
+        | ReplayError::Model { .. }
+        | ReplayError::Plan { .. }
+        | ReplayError::Schedule(_)
+        | ReplayError::Session(_) => UsageError(hrc_core::error_chain(&e)).into(),
         other => anyhow::Error::new(other),
     }
 }

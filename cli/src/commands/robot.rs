@@ -1,10 +1,9 @@
 //! `hrc robot`: the robot models — forward kinematics of a configuration.
 
 use std::io::Write;
-use std::path::Path;
 
 use anyhow::Context;
-use hrc_core::robot::{Kinematics, RobotError, RobotModel, UrModel, UrdfOptions, load_urdf};
+use hrc_core::robot::{self, Kinematics, RobotError, RobotModel, UrdfOptions};
 use nalgebra::Isometry3;
 use serde_json::json;
 
@@ -54,21 +53,18 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     }
 }
 
-/// Loads a model named on the command line: an unknown name is a usage error, a URDF that
-/// does not load an error naming the file.
+/// Loads a model named on the command line with [`hrc_core::robot::load`], the one rule for
+/// naming a robot: an unknown name, or a tip on a built-in model, is a usage error; a URDF
+/// that does not load an error naming the file.
 pub fn load_model(spec: &str, tip: Option<&str>) -> anyhow::Result<RobotModel> {
-    if let Some(ur) = UrModel::from_name(spec) {
-        if tip.is_some() {
-            return Err(UsageError(format!("--tip applies to URDF models; {spec} ends at its DH flange")).into());
-        }
-        return Ok(ur.model());
-    }
-    let path = Path::new(spec);
-    if !path.exists() {
-        return Err(UsageError(RobotError::UnknownRobot(spec.to_owned()).to_string()).into());
-    }
     let options = UrdfOptions { tip: tip.map(str::to_owned), ..UrdfOptions::default() };
-    Ok(load_urdf(path, &options)?)
+    robot::load(spec, None, &options).map_err(|e| match e {
+        RobotError::TipOnBuiltIn { robot } => {
+            UsageError(format!("--tip applies to URDF models; {robot} ends at its DH flange")).into()
+        }
+        RobotError::UnknownRobot(_) => UsageError(e.to_string()).into(),
+        other => other.into(),
+    })
 }
 
 /// Parses `q1,...,qn` for a model: wrong count, a non-number or a value outside the joint

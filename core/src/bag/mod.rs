@@ -11,7 +11,7 @@ pub mod topics;
 mod write;
 
 pub use info::{BagInfo, TopicInfo, info};
-pub use problem::{Problem, ProblemKind, error_chain};
+pub use problem::{Problem, ProblemKind};
 pub use read::{Bag, ChannelInfo, Filter, Messages, Payload, RawMessage, Storage};
 pub use write::{BagWriter, WriteSettings};
 
@@ -22,7 +22,7 @@ use thiserror::Error;
 ///
 /// The cause (an I/O error, the MCAP writer's error) is kept as the [`source`]
 /// (std::error::Error::source), not in the message: print the chain (`anyhow`'s `{:#}`, or
-/// [`error_chain`]) to see it.
+/// [`error_chain`](crate::error_chain)) to see it.
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum BagError {

@@ -92,7 +92,7 @@ impl Problem {
 
     /// A problem whose detail is `error` with its sources, joined by `": "`.
     pub fn of_error(file: impl Into<String>, kind: ProblemKind, error: &dyn std::error::Error, lost: u64) -> Self {
-        Self::new(file, kind, error_chain(error), lost)
+        Self::new(file, kind, crate::error_chain(error), lost)
     }
 }
 
@@ -100,19 +100,6 @@ impl std::fmt::Display for Problem {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{}: {}", self.file, self.detail)
     }
-}
-
-/// An error and its sources, joined by `": "` (as `anyhow` prints `{:#}`): the errors of this
-/// crate keep their cause as a source, never in their own message.
-pub fn error_chain(error: &dyn std::error::Error) -> String {
-    let mut text = error.to_string();
-    let mut source = error.source();
-    while let Some(s) = source {
-        text.push_str(": ");
-        text.push_str(&s.to_string());
-        source = s.source();
-    }
-    text
 }
 
 #[cfg(test)]

@@ -783,7 +783,7 @@ mod tests {
         assert_eq!(source.map(std::io::Error::kind), Some(std::io::ErrorKind::NotFound));
         let BagError::Io { source, .. } = &e else { unreachable!() };
         assert_eq!(e.to_string(), "/nonexistent/hrc.mcap", "the cause is a source, not in the message");
-        assert_eq!(crate::bag::error_chain(&e), format!("/nonexistent/hrc.mcap: {source}"));
+        assert_eq!(crate::error_chain(&e), format!("/nonexistent/hrc.mcap: {source}"));
     }
 
     #[test]

@@ -54,7 +54,7 @@ struct JointConstraint {
 /// and number; only `family` if given. An unknown family is an error that lists the known.
 pub fn load_problems(dir: &Path, model: &RobotModel, family: Option<&str>) -> Result<Vec<Problem>, PlanError> {
     let root = if dir.join("problems").is_dir() { dir.join("problems") } else { dir.to_path_buf() };
-    let io = |p: &Path, e: std::io::Error| PlanError::Request { file: p.display().to_string(), message: e.to_string() };
+    let io = |p: &Path, source: std::io::Error| PlanError::Io { file: p.display().to_string(), source };
     let mut families: Vec<(String, PathBuf)> = std::fs::read_dir(&root)
         .map_err(|e| io(&root, e))?
         .filter_map(Result::ok)
@@ -96,7 +96,7 @@ pub fn load_problems(dir: &Path, model: &RobotModel, family: Option<&str>) -> Re
 pub fn load_request(path: &Path, model: &RobotModel) -> Result<(Vec<f64>, Vec<f64>), PlanError> {
     let file = path.display().to_string();
     let err = |message: String| PlanError::Request { file: file.clone(), message };
-    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+    let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io { file: file.clone(), source })?;
     let r: Request = serde_norway::from_str(&text).map_err(|e| err(format!("not a motion-plan request: {e}")))?;
     let js = &r.start_state.joint_state;
     if js.name.len() != js.position.len() {

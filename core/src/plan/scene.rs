@@ -137,8 +137,7 @@ impl Scene {
     /// Reads a MoveIt planning-scene YAML file.
     pub fn load(path: &Path) -> Result<Self, PlanError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| PlanError::Scene { file: file.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io { file: file.clone(), source })?;
         Self::parse(&text, &file)
     }
 

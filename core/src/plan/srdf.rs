@@ -16,8 +16,7 @@ pub struct AllowedPairs {
 impl AllowedPairs {
     pub fn load(path: &Path) -> Result<Self, PlanError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| PlanError::Srdf { file: file.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io { file: file.clone(), source })?;
         Self::parse(&text, &file)
     }
 

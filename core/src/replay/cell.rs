@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::ReplayError;
 use crate::plan::{AllowedPairs, Budget, CollisionChecker, Planner, PlannerConfig, RrtConfig, Scene};
-use crate::robot::{RobotModel, UrModel, UrdfOptions, load_urdf};
+use crate::robot::{self, RobotModel, UrdfOptions};
 use crate::safety::{ForbiddenZone, HumanSide, SafetyConfig, SsmParams};
 use crate::schedule::{Actor, Job};
 
@@ -210,14 +210,23 @@ pub struct Override {
     pub value: toml::Value,
 }
 
+/// A `--set` argument that is not `KEY=VALUE`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum OverrideError {
+    #[error("{0:?}: expected KEY=VALUE, e.g. safety.a_max_mps2=5")]
+    NoValue(String),
+    #[error("{0:?}: expected a key path such as plan.horizon_steps")]
+    BadKey(String),
+}
+
 impl Override {
     /// Parses `KEY=VALUE`; a value that is not TOML (`ur5e`) is taken as a string.
-    pub fn parse(text: &str) -> Result<Override, String> {
-        let (key, value) =
-            text.split_once('=').ok_or_else(|| format!("{text:?}: expected KEY=VALUE, e.g. safety.a_max_mps2=5"))?;
+    pub fn parse(text: &str) -> Result<Override, OverrideError> {
+        let (key, value) = text.split_once('=').ok_or_else(|| OverrideError::NoValue(text.to_owned()))?;
         let key = key.trim();
         if key.is_empty() || key.split('.').any(str::is_empty) {
-            return Err(format!("{text:?}: expected a key path such as plan.horizon_steps"));
+            return Err(OverrideError::BadKey(text.to_owned()));
         }
         let value = value.trim();
         let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
@@ -235,7 +244,8 @@ fn input(file: &Path, key: impl Into<String>, message: impl Into<String>) -> Rep
 impl Cell {
     /// Reads `path`, applies `overrides`, and checks the result (robot, poses, scene).
     pub fn load(path: &Path, overrides: &[Override]) -> Result<Cell, ReplayError> {
-        let text = std::fs::read_to_string(path).map_err(|e| input(path, "(file)", format!("cannot read: {e}")))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ReplayError::Read { file: path.display().to_string(), source })?;
         Cell::parse(&text, path, overrides)
     }
 
@@ -251,18 +261,18 @@ impl Cell {
         })?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let model_name = file.robot.model.clone();
-        let model = match UrModel::from_name(&model_name) {
-            Some(ur) => ur.model(),
-            None => load_urdf(&dir.join(&model_name), &UrdfOptions::default()).map_err(|e| {
-                input(path, "robot.model", format!("expected ur3e, ur5e, ur10e, ur16e or a URDF path: {e}"))
-            })?,
+        // A URDF path is relative to the cell file.
+        let model = robot::load(&model_name, Some(dir), &UrdfOptions::default())
+            .map_err(|source| ReplayError::Model { file: path.display().to_string(), source })?;
+        let plan = |key: &'static str| {
+            move |source| ReplayError::Plan { context: format!("{}: {key}", path.display()), source }
         };
         let scene = match &file.robot.scene {
-            Some(s) => Scene::load(&dir.join(s)).map_err(|e| input(path, "robot.scene", e.to_string()))?,
+            Some(s) => Scene::load(&dir.join(s)).map_err(plan("robot.scene"))?,
             None => Scene::default(),
         };
         let allowed = match &file.robot.srdf {
-            Some(s) => Some(AllowedPairs::load(&dir.join(s)).map_err(|e| input(path, "robot.srdf", e.to_string()))?),
+            Some(s) => Some(AllowedPairs::load(&dir.join(s)).map_err(plan("robot.srdf"))?),
             None => None,
         };
         let base_in_cell = file.robot.base.map_or_else(Isometry3::identity, |b| b.isometry());
@@ -310,7 +320,9 @@ impl Cell {
         }
         let mut planner = self.planner();
         let mut check = |key: String, q: &[f64], what: &'static str| {
-            planner.check_endpoint(what, q, false).map_err(|e| input(f, key, e.to_string()))
+            planner
+                .check_endpoint(what, q, false)
+                .map_err(|source| ReplayError::Plan { context: format!("{}: {key}", f.display()), source })
         };
         check("robot.home".into(), &self.home, "home")?;
         for (name, q) in &self.poses {
@@ -446,6 +458,41 @@ mod tests {
             let e = parse(&text, &overrides).unwrap_err().to_string();
             assert!(e.starts_with("cell.toml: ") && e.contains(needle), "{e:?} should name {needle:?}");
         }
+    }
+
+    /// Files that cannot be read keep their I/O error as the source, under the file and key.
+    #[test]
+    fn unreadable_files_keep_their_io_error() {
+        let not_found = |e: &dyn std::error::Error| {
+            let mut s = e.source();
+            while let Some(x) = s {
+                if let Some(io) = x.downcast_ref::<std::io::Error>() {
+                    return io.kind() == std::io::ErrorKind::NotFound;
+                }
+                s = x.source();
+            }
+            false
+        };
+        let e = Cell::load(Path::new("/nonexistent/cell.toml"), &[]).unwrap_err();
+        assert!(matches!(e, ReplayError::Read { .. }) && not_found(&e), "{e:?}");
+        assert_eq!(e.to_string(), "/nonexistent/cell.toml: (file): cannot read");
+
+        let e = parse(&CELL.replace("model = \"ur10e\"", "model = \"ur10e\"\nscene = \"none.yaml\""), &[]).unwrap_err();
+        let ReplayError::Plan { context, source: crate::plan::PlanError::Io { file, .. } } = &e else {
+            panic!("{e:?}")
+        };
+        assert_eq!((context.as_str(), file.as_str()), ("cell.toml: robot.scene", "none.yaml"));
+        assert!(not_found(&e));
+        assert!(crate::error_chain(&e).starts_with("cell.toml: robot.scene: none.yaml: "), "{e}");
+
+        // A URDF path is relative to the cell file's directory.
+        let e = parse(&CELL.replace("ur10e", "ur99.urdf"), &[]).unwrap_err();
+        let ReplayError::Model { source: robot::RobotError::UnknownRobot(name), .. } = &e else { panic!("{e:?}") };
+        assert_eq!(name, "ur99.urdf");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
+        let text = CELL.replace("ur10e", "ur5_spherized.urdf");
+        let c = Cell::parse(&text, &dir.join("cell.toml"), &[]).unwrap();
+        assert_eq!((c.model.dof(), c.model_name.as_str()), (6, "ur5_spherized.urdf"));
     }
 
     #[test]

@@ -9,11 +9,14 @@ use crate::schedule::ScheduleError;
 
 /// What stops a replay or an audit before it produces figures. Damage inside a log is not
 /// one of these: it is a problem recorded in the results while the run goes on.
+///
+/// The cause is kept as the [`source`](std::error::Error::source), not repeated in the
+/// message: print the chain (`anyhow`'s `{:#}`, or [`crate::error_chain`]).
 #[derive(Debug, Error)]
 pub enum ReplayError {
     #[error(transparent)]
     Session(#[from] SessionError),
-    #[error("safety layer: {0}")]
+    #[error("safety layer")]
     Safety(#[from] SafetyError),
     #[error(transparent)]
     Schedule(#[from] ScheduleError),
@@ -21,12 +24,27 @@ pub enum ReplayError {
     Robot(#[from] RobotError),
     #[error(transparent)]
     Bag(#[from] BagError),
-    /// A planning input that cannot be used (a scene, a pose in collision), named.
-    #[error("{context}: {source}")]
+    /// A planning input that cannot be used (a scene, a pose in collision), named by the file
+    /// and key it comes from.
+    #[error("{context}")]
     Plan {
         context: String,
         #[source]
         source: PlanError,
+    },
+    /// A cell file's `robot.model` that does not load.
+    #[error("{file}: robot.model")]
+    Model {
+        file: String,
+        #[source]
+        source: RobotError,
+    },
+    /// A cell file that cannot be read.
+    #[error("{file}: (file): cannot read")]
+    Read {
+        file: String,
+        #[source]
+        source: std::io::Error,
     },
     /// A cell, job or session file that is wrong: the file, the key and what was expected.
     #[error("{file}: {key}: {message}")]

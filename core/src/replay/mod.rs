@@ -25,7 +25,7 @@ pub mod synth;
 pub mod world;
 
 pub use audit::{AuditConfig, AuditRow, AuditSummary, RecordedSafety, RobotGeometry, Violations, audit};
-pub use cell::{Cell, Override};
+pub use cell::{Cell, Override, OverrideError};
 pub use engine::{ReplayConfig, ReplayInputs, TICK_NS, run};
 pub use error::ReplayError;
 pub use files::{LoadedSession, SessionFiles};

@@ -10,9 +10,8 @@ use std::collections::BTreeSet;
 use nalgebra::Point3;
 
 use crate::bag::msg::{JointState, PointCloud2, SafetyStateMsg, TaskEventMsg, VoxelGridMsg, header_stamp_ns};
-use crate::bag::{
-    Bag, DecodeError, Filter, Messages, Problem, ProblemKind, RawMessage, check_schema, decode, error_chain, topics,
-};
+use crate::bag::{Bag, DecodeError, Filter, Messages, Problem, ProblemKind, RawMessage, check_schema, decode, topics};
+use crate::error_chain;
 use crate::robot::RobotModel;
 use crate::safety::{Cell, GridGeometry, SafetyError, VoxelGrid, fuse};
 use crate::schedule::{Actor, Task};

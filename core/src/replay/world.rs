@@ -8,7 +8,8 @@
 use nalgebra::Point3;
 
 use super::session::{SessionItem, SessionReader, TaskEvent, TaskEventKind};
-use crate::bag::{Bag, Filter, Problem, ProblemKind, check_schema, error_chain, topics};
+use crate::bag::{Bag, Filter, Problem, ProblemKind, check_schema, topics};
+use crate::error_chain;
 use crate::safety::{Cell, GridGeometry, VoxelGrid};
 
 /// An input from the world, due at `due_ns` (its stamp plus the modelled delivery latency).

@@ -21,13 +21,43 @@ pub use sim::{SimConfig, SimulatedArm};
 pub use ur::UrModel;
 pub use urdf::{UrdfOptions, load_urdf, parse_urdf};
 
-/// Builds a model from a name (`ur3e`, `ur5e`, `ur10e`, `ur16e`) or a path to a URDF file.
-pub fn load(spec: &str) -> Result<RobotModel, RobotError> {
-    match UrModel::from_name(spec) {
-        Some(m) => Ok(m.model()),
-        None if spec.ends_with(".urdf") || std::path::Path::new(spec).exists() => {
-            load_urdf(std::path::Path::new(spec), &UrdfOptions::default())
+/// The one way a robot is named, on the command line and in a cell file: a built-in model
+/// (`ur3e`, `ur5e`, `ur10e`, `ur16e`) or the path of a URDF file, relative to `base_dir` when
+/// given (a cell file's directory) and to the working directory otherwise.
+///
+/// `options` apply to a URDF; a built-in model takes none but a tip link
+/// ([`RobotError::TipOnBuiltIn`]). A name that is neither a built-in model nor an existing file
+/// is [`RobotError::UnknownRobot`].
+///
+/// ```
+/// use hrc_core::robot::{RobotError, UrdfOptions, load};
+///
+/// let ur10e = load("ur10e", None, &UrdfOptions::default())?;
+/// assert_eq!((ur10e.name.as_str(), ur10e.dof()), ("ur10e", 6));
+///
+/// // A relative URDF path is found from the base directory.
+/// let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
+/// let ur5 = load("ur5_spherized.urdf", Some(&dir), &UrdfOptions::default())?;
+/// assert_eq!(ur5.dof(), 6);
+///
+/// assert!(matches!(load("ur11", None, &UrdfOptions::default()), Err(RobotError::UnknownRobot(_))));
+/// let tip = UrdfOptions { tip: Some("tool0".into()), ..UrdfOptions::default() };
+/// assert!(matches!(load("ur5e", None, &tip), Err(RobotError::TipOnBuiltIn { .. })));
+/// # Ok::<(), RobotError>(())
+/// ```
+pub fn load(spec: &str, base_dir: Option<&std::path::Path>, options: &UrdfOptions) -> Result<RobotModel, RobotError> {
+    if let Some(ur) = UrModel::from_name(spec) {
+        if options.tip.is_some() {
+            return Err(RobotError::TipOnBuiltIn { robot: spec.to_owned() });
         }
-        None => Err(RobotError::UnknownRobot(spec.to_owned())),
+        return Ok(ur.model());
     }
+    let path = match base_dir {
+        Some(dir) => dir.join(spec),
+        None => std::path::PathBuf::from(spec),
+    };
+    if !path.exists() {
+        return Err(RobotError::UnknownRobot(spec.to_owned()));
+    }
+    load_urdf(&path, options)
 }

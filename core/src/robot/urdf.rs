@@ -49,8 +49,7 @@ impl Default for UrdfOptions {
 /// Loads a URDF file.
 pub fn load_urdf(path: &Path, options: &UrdfOptions) -> Result<RobotModel, RobotError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| RobotError::Urdf { file: file.clone(), message: format!("cannot read: {e}") })?;
+    let text = std::fs::read_to_string(path).map_err(|source| RobotError::Read { file: file.clone(), source })?;
     parse_urdf(&text, &file, options)
 }
 

@@ -1,8 +1,15 @@
 use thiserror::Error;
 
 /// What can be wrong with a job, an events file, or a solve.
-#[derive(Debug, Clone, PartialEq, Error)]
+#[derive(Debug, Error)]
 pub enum ScheduleError {
+    /// A job or events file that cannot be read.
+    #[error("{file}: cannot read")]
+    Read {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
     /// The file does not parse; the message says where.
     #[error("{file}: {message}")]
     Parse { file: String, message: String },

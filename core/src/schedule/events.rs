@@ -111,8 +111,8 @@ fn default_task(id: String, name: &str, time_s: f64) -> Task {
 impl Events {
     pub fn load(path: &Path, job: &Job) -> Result<Events, ScheduleError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScheduleError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ScheduleError::Read { file: file.clone(), source })?;
         Events::parse(&text, &file, job)
     }
 

@@ -101,8 +101,8 @@ impl Job {
     /// Reads and validates a job file.
     pub fn load(path: &Path) -> Result<Job, ScheduleError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScheduleError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ScheduleError::Read { file: file.clone(), source })?;
         Job::parse(&text, &file)
     }
 
