@@ -516,6 +516,41 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `hrc bench read` on the bundled session: its known counts (every one of its 10304 messages,
+/// 80485888 payload bytes, decoded), rates that are those counts over the reported time, and
+/// the median of the runs reported; a truncated copy reads fewer messages and counts its
+/// problem.
+#[test]
+fn bench_read_of_the_demo_session_has_its_known_counts() {
+    let o = run(&["bench", "read", "datasets/bags/demo.mcap", "--repeat", "3", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    let n = |k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k}: {v}"));
+    assert_eq!([n("messages"), n("decoded"), n("bytes"), n("problems")], [10304, 10304, 80485888, 0], "{v}");
+    let all: Vec<f64> = v["seconds_all"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    assert_eq!(all.len(), 3);
+    assert!(all.windows(2).all(|w| w[0] <= w[1]) && all[0] > 0.0, "{all:?}");
+    let seconds = v["seconds"].as_f64().unwrap();
+    assert_eq!(seconds, all[1], "the median run");
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs();
+    assert!(close(v["messages_per_s"].as_f64().unwrap(), 10304.0 / seconds), "{v}");
+    assert!(close(v["mb_per_s"].as_f64().unwrap(), 80485888.0 / 1e6 / seconds), "{v}");
+    assert_eq!(
+        (v["rosbags"].clone(), v["speedup_vs_rosbags"].clone()),
+        (serde_json::Value::Null, serde_json::Value::Null)
+    );
+
+    let dir = temp_dir("bench-read");
+    let cut = dir.join("cut.mcap");
+    let bytes = std::fs::read(workspace_root().join("datasets/bags/demo.mcap")).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let v = json(&run(&["bench", "read", cut.to_str().unwrap(), "--repeat", "1", "--json"]));
+    assert_eq!(v["problems"], 1, "{v}");
+    let read = v["messages"].as_u64().unwrap();
+    assert!(read > 0 && read < 10304 && v["decoded"] == read, "{v}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// The bundled session and its expected audit: a regression of the whole safety path.
 #[test]
 fn demo_session_audits_to_its_expected_figures() {

@@ -16,18 +16,54 @@ fn plan(extra: &[&str]) -> std::process::Output {
     run(&args)
 }
 
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+/// Seed 3 on box_ur5 problem 1 has a known result (measured once: 37 samples, 17 raw waypoints
+/// shortcut to 3, 18.193 s timed); whatever the seed, the path must start and end at the query,
+/// stay within the joint limits, be free when re-checked every millimetre, and be timed as the
+/// library times it.
 #[test]
-fn plan_json_has_the_documented_keys_and_is_reproducible() {
+fn plan_of_a_seeded_query_has_its_known_path_and_keeps_the_invariants() {
     let o = plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
-    assert_eq!(v["solved"], true);
-    for key in ["planning_us", "simplify_us", "duration_s"] {
-        assert!(v[key].as_f64().is_some_and(|x| x >= 0.0), "{key}: {v}");
+    assert_eq!(
+        (v["solved"].clone(), v["seed"].clone(), v["robot"].clone()),
+        (true.into(), 3.into(), "ur5_robotiq85".into())
+    );
+    assert_eq!((v["samples"].as_u64(), v["raw_waypoints"].as_u64()), (Some(37), Some(17)), "{v}");
+    let path: Vec<Vec<f64>> = v["waypoints"].as_array().unwrap().iter().map(floats).collect();
+    assert_eq!(path.len(), 3, "{v}");
+    let via = [
+        -1.071954633570101,
+        -1.521634777203538,
+        1.2703519211792673,
+        -0.16815890301946992,
+        -1.4674136992969498,
+        0.30530343183251096,
+    ];
+    assert!(path[1].iter().zip(via).all(|(a, b)| (a - b).abs() < 1e-9), "{:?}", path[1]);
+    assert!((v["duration_s"].as_f64().unwrap() - 18.192937508957595).abs() < 1e-9, "{v}");
+    for key in ["planning_us", "simplify_us"] {
+        assert!(v[key].as_f64().is_some_and(|x| x > 0.0), "{key}: {v}");
     }
-    let w = v["waypoints"].as_array().unwrap();
-    assert!(w.len() >= 2 && w.iter().all(|q| q.as_array().unwrap().len() == 6));
-    assert!(v["duration_s"].as_f64().unwrap() > 0.0);
+
+    // The invariants, checked with the library on the same model, scene and SRDF.
+    let parse = |s: &str| -> Vec<f64> { s.split(',').map(|x| x.parse().unwrap()).collect() };
+    assert_eq!(path[0], parse(START));
+    assert_eq!(path[2], parse(GOAL));
+    let model = hrc_core::robot::load(&mbm("ur5_spherized.urdf"), None, &Default::default()).unwrap();
+    assert!(path.iter().all(|q| model.check_q(q).is_ok()));
+    let duration = hrc_core::plan::time_parametrize(&model, &path).unwrap().duration_s();
+    assert!((v["duration_s"].as_f64().unwrap() - duration).abs() < 1e-9, "{duration}");
+    let scene = hrc_core::plan::Scene::load(std::path::Path::new(&mbm("problems/box_ur5/scene0001.yaml"))).unwrap();
+    let srdf = hrc_core::plan::AllowedPairs::load(std::path::Path::new(&mbm("ur5.srdf"))).unwrap();
+    let checker = hrc_core::plan::CollisionChecker::new(model, scene, Some(&srdf));
+    let mut planner = hrc_core::plan::Planner::new(checker, Default::default());
+    assert!(planner.path_is_free(&path, 1e-3, false), "the path is free sampled every millimetre");
+
     let again = json(&plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--json"]));
     assert_eq!(again["waypoints"], v["waypoints"], "same seed, same path");
 }
@@ -81,23 +117,31 @@ fn plan_refuses_bad_starts_goals_and_scenes() {
     );
 }
 
+/// The first three table_pick problems with seed 0 (measured once: all valid, all solved, a
+/// median of 4 waypoints); every run keeps its counts consistent (solved + unsolved = valid <=
+/// problems, the family's figures are the totals' with one family) and its percentiles
+/// ordered.
 #[test]
-fn bench_planner_json_has_the_documented_keys() {
+fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     // Without --mbm, the bundled set from the repository's root.
     let o = run(&["bench", "planner", "--family", "table_pick", "--first", "3", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
-    assert_eq!(v["problems"], 3);
-    for key in ["valid", "solved", "invalid_paths"] {
-        assert!(v[key].as_u64().is_some(), "{key}");
-    }
-    assert_eq!(v["invalid_paths"], 0);
+    let count = |key: &str| v[key].as_u64().unwrap_or_else(|| panic!("{key}: {v}"));
+    assert_eq!([count("problems"), count("valid"), count("solved"), count("invalid_paths")], [3, 3, 3, 0], "{v}");
+    assert_eq!((v["seed"].clone(), v["waypoints_median"].clone()), (0.into(), 4.0.into()), "{v}");
+    assert_eq!(v["unsolved"], serde_json::json!([]));
+    assert_eq!(count("solved") + v["unsolved"].as_array().unwrap().len() as u64, count("valid"));
     for key in ["planning_us", "simplify_us"] {
-        for p in ["median", "p95", "max"] {
-            assert!(v[key][p].as_f64().is_some(), "{key}.{p}");
-        }
+        let p = |q: &str| v[key][q].as_f64().unwrap_or_else(|| panic!("{key}.{q}: {v}"));
+        assert!(0.0 < p("median") && p("median") <= p("p95") && p("p95") <= p("max"), "{key}: {v}");
     }
-    assert_eq!(v["families"][0]["family"], "table_pick");
+    let families = v["families"].as_array().unwrap();
+    assert_eq!(families.len(), 1);
+    assert_eq!(families[0]["family"], "table_pick");
+    for key in ["problems", "valid", "solved", "invalid_paths", "unsolved", "planning_us", "simplify_us"] {
+        assert_eq!(families[0][key], v[key], "{key}: one family's figures are the totals");
+    }
     let o = run(&["bench", "planner", "--mbm", &mbm(""), "--family", "kitchen"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no family \"kitchen\"") && stderr(&o).contains("table_pick"), "{}", stderr(&o));

@@ -63,15 +63,21 @@ fn fk_of_a_broken_urdf_names_the_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Seed 5 on the UR10e has known counts (measured once: 34 speed points, 179 of 2000 ticks
+/// where Eq. 17 had to relax the acceleration rows); every run keeps the fast path in agreement
+/// with the clarabel reference and its timing percentiles ordered.
 #[test]
-fn bench_scaler_json_has_the_documented_keys() {
+fn bench_scaler_of_a_seeded_run_has_its_known_counts() {
     let o = run(&["bench", "scaler", "--ticks", "2000", "--reference-ticks", "200", "--seed", "5", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
-    for k in ["tick_ns_median", "tick_ns_p99", "tick_ns_max", "ticks", "infeasible_ticks", "reference_tick_ns_median"] {
-        assert!(v[k].is_number(), "{k} missing: {v}");
+    assert_eq!((v["robot"].clone(), v["seed"].clone()), ("ur10e".into(), 5.into()), "{v}");
+    assert_eq!((v["ticks"].as_u64(), v["reference_ticks"].as_u64()), (Some(2000), Some(200)), "{v}");
+    assert_eq!(v["speed_points"], 34, "the UR10e's speed points: {v}");
+    assert_eq!(v["infeasible_ticks"], 179, "{v}");
+    assert_eq!(v["reference_disagreements"], 0, "the fast path agrees with clarabel on every tick");
+    for prefix in ["tick_ns", "reference_tick_ns"] {
+        let p = |q: &str| v[format!("{prefix}_{q}")].as_f64().unwrap_or_else(|| panic!("{prefix}_{q}: {v}"));
+        assert!(0.0 < p("median") && p("median") <= p("p99") && p("p99") <= p("max"), "{prefix}: {v}");
     }
-    assert_eq!(v["ticks"], 2000);
-    assert!(v["speed_points"].as_u64().unwrap() >= 20);
-    assert_eq!(v["reference_disagreements"], 0);
 }

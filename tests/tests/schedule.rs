@@ -41,7 +41,25 @@ fn mockup_t3_failure_with_both_schedulers() {
         assert_eq!(r["at_s"], 68.0);
         assert!(r["solve_ms"].is_number());
         if scheduler == "baseline" {
-            assert!(v["sequence"]["robot"][0]["start_s"].is_number());
+            // The nominal sequence (one of the optima: backends may pick another): every task
+            // once, each actor's tasks one after the other, ending at the nominal makespan.
+            let seq = &v["sequence"];
+            let mut ids: Vec<&str> = Vec::new();
+            let mut end = 0.0f64;
+            for actor in ["human", "robot"] {
+                let mut free_at = 0.0;
+                for t in seq[actor].as_array().unwrap() {
+                    let (start, stop) = (t["start_s"].as_f64().unwrap(), t["end_s"].as_f64().unwrap());
+                    assert!(start >= free_at - 1e-9 && stop > start, "{actor}: {t} overlaps or is empty");
+                    free_at = stop;
+                    ids.push(t["id"].as_str().unwrap());
+                }
+                end = end.max(free_at);
+            }
+            ids.sort_unstable_by_key(|id| id.parse::<u32>().unwrap());
+            let all: Vec<String> = (1..=22).map(|k| k.to_string()).collect();
+            assert_eq!(ids, all, "{seq}");
+            assert!((end - v["makespan_s"].as_f64().unwrap()).abs() < 1e-6 && (end - 156.0).abs() < 1e-6, "{v}");
         }
     }
 }
@@ -113,14 +131,38 @@ fn bad_job_files_name_the_file_and_task() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Seed 1 has known optima (measured once with microlp: the mock-up's nominal plan 17.6 and its
+/// reschedule 11.2 with both models, the random 10-task job 7.2 with Eq. 16 and 6.967 with the
+/// baseline); every backend built in must find the same optimum of the same case, to 1e-6.
 #[test]
-fn bench_schedule_json() {
+fn bench_schedule_of_a_seeded_run_has_its_known_optima() {
     let o = run(&["bench", "schedule", "--sizes", "10", "--repeat", "1", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
+    assert_eq!(v["seed"], 1);
+    let backends = v["backends"].as_array().unwrap();
+    assert!(backends.iter().any(|b| b == "microlp"), "{v}");
     let cases = v["cases"].as_array().unwrap();
-    assert!(cases.iter().any(|c| c["case"] == "mockup-reschedule"
-        && c["model"] == "baseline"
-        && (c["objective"].as_f64().unwrap() - 11.2).abs() < 1e-6));
-    assert!(cases.iter().all(|c| c["solve_ms"].is_number()));
+    let expected = [
+        ("mockup-nominal", "levels", 22, 17.6),
+        ("mockup-reschedule", "levels", 13, 11.2),
+        ("random-10", "levels", 10, 7.2),
+        ("mockup-nominal", "baseline", 22, 17.6),
+        ("mockup-reschedule", "baseline", 13, 11.2),
+        ("random-10", "baseline", 10, 6.966666666666667),
+    ];
+    assert_eq!(cases.len(), expected.len() * backends.len(), "every case with every backend: {v}");
+    for (case, model, tasks, objective) in expected {
+        let runs: Vec<_> = cases.iter().filter(|c| c["case"] == case && c["model"] == model).collect();
+        assert_eq!(runs.len(), backends.len(), "{case} {model}: {v}");
+        for c in runs {
+            assert_eq!(
+                (c["status"].as_str(), c["tasks"].as_u64(), c["runs"].as_u64()),
+                (Some("optimal"), Some(tasks), Some(1)),
+                "{c}"
+            );
+            assert!((c["objective"].as_f64().unwrap() - objective).abs() < 1e-6, "{case} {model}: {c}");
+            assert!(c["solve_ms"].as_f64().is_some_and(|t| t > 0.0), "{c}");
+        }
+    }
 }
