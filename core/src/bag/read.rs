@@ -100,6 +100,55 @@ impl Filter {
 }
 
 /// An opened log.
+///
+/// # Example
+///
+/// A log written with [`BagWriter`](crate::bag::BagWriter), read back in log-time order with a
+/// filter, each message decoded as its type; the same log cut in half still gives the
+/// messages before the cut, and says what happened as a [`Problem`] of a [`ProblemKind`].
+///
+/// ```
+/// use hrc_core::bag::msg::{Header, JointState, Time};
+/// use hrc_core::bag::{Bag, BagWriter, Filter, ProblemKind, WriteSettings, decode};
+///
+/// let dir = std::env::temp_dir().join(format!("hrc-doc-bag-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir)?;
+/// let path = dir.join("arm.mcap");
+/// let mut w = BagWriter::create(&path, WriteSettings { chunk_size: 4096 })?;
+/// for k in 0..100u64 {
+///     let js = JointState {
+///         header: Header { stamp: Time::from_ns(k as i64 * 2_000_000), frame_id: String::new() },
+///         name: vec!["shoulder".into()],
+///         position: vec![k as f64 * 0.01],
+///         velocity: vec![0.5],
+///         effort: vec![],
+///     };
+///     w.write("/joint_states", k * 2_000_000, &js)?;
+/// }
+/// w.finish()?;
+///
+/// let bag = Bag::open(&path)?;
+/// let window = Filter { start_ns: Some(100_000_000), end_ns: Some(120_000_000), ..Filter::default() };
+/// let mut messages = bag.messages(window);
+/// let positions: Vec<f64> =
+///     messages.by_ref().map(|m| decode::<JointState>(&m).map(|js| js.position[0])).collect::<Result<_, _>>()?;
+/// assert_eq!(positions.len(), 10); // 100 ms to 120 ms at 500 Hz
+/// assert!((positions[0] - 0.5).abs() < 1e-12);
+/// assert!(messages.problems().is_empty());
+///
+/// // Cut in half: what comes before the cut is read, and the damage is a problem, not an error.
+/// let bytes = std::fs::read(&path)?;
+/// std::fs::write(&path, &bytes[..bytes.len() / 2])?;
+/// let bag = Bag::open(&path)?;
+/// let mut messages = bag.messages(Filter::default());
+/// let read = messages.by_ref().count();
+/// assert!(read > 0 && read < 100);
+/// let problems = messages.problems();
+/// assert_eq!(problems.len(), 1);
+/// assert_eq!(problems[0].kind, ProblemKind::Truncated);
+/// std::fs::remove_dir_all(&dir)?;
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Debug)]
 pub struct Bag {
     pub storage: Storage,
@@ -250,8 +299,8 @@ fn rosbag2_files(dir: &Path) -> Result<Vec<PathBuf>, BagError> {
     Ok(files.into_iter().map(|f| dir.join(f)).collect())
 }
 
-/// The merged message stream of a bag. Problems are collected, never fatal: see
-/// [`Messages::problems`].
+/// The merged message stream of a bag (see the example of [`Bag`]). Problems are collected,
+/// never fatal: see [`Messages::problems`].
 #[derive(Debug)]
 pub struct Messages<'a> {
     cursors: Vec<FileCursor<'a>>,

@@ -32,6 +32,38 @@ pub struct Planned {
 }
 
 /// A checker, an edge checker and the RRT-Connect buffers for one robot and scene.
+///
+/// # Example
+///
+/// The UR10e around a crate: a seeded query is planned, the path goes from the start to the
+/// goal and is free when re-checked every millimetre; a goal inside the crate is refused,
+/// named.
+///
+/// ```
+/// use hrc_core::plan::{CollisionChecker, PlanError, Planner, PlannerConfig, RrtConfig, Scene};
+/// use hrc_core::robot::UrModel;
+///
+/// // A 0.3 m crate around the UR10e's flange at q = 0.
+/// let scene = Scene::parse(
+///     "world:\n  collision_objects:\n    - id: crate\n      primitives: [{type: box, dimensions: [0.3, 0.3, 0.3]}]\n      primitive_poses: [{position: [-1.184, -0.291, 0.061], orientation: [0, 0, 0, 1]}]\n",
+///     "crate.yaml",
+/// )?;
+/// let checker = CollisionChecker::new(UrModel::Ur10e.model(), scene, None);
+/// let config = PlannerConfig { rrt: RrtConfig { seed: 7, ..RrtConfig::default() }, ..PlannerConfig::default() };
+/// let mut planner = Planner::new(checker, config);
+///
+/// let start = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0];
+/// let goal = [1.5, -1.2, 1.2, -1.57, -1.57, 0.0];
+/// let planned = planner.plan(&start, &goal, false)?;
+/// let path = planned.path.expect("solved");
+/// assert_eq!((path[0].as_slice(), path[path.len() - 1].as_slice()), (&start[..], &goal[..]));
+/// assert!(planner.path_is_free(&path, 1e-3, false));
+///
+/// let refused = planner.plan(&start, &[0.0; 6], false).unwrap_err();
+/// assert!(matches!(refused, PlanError::InCollision { which: "goal", .. }), "{refused}");
+/// assert!(refused.to_string().contains("\"crate\""), "{refused}");
+/// # Ok::<(), PlanError>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct Planner {
     pub checker: CollisionChecker,

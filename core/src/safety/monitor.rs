@@ -101,6 +101,39 @@ impl SafetyState {
 ///
 /// [`observe`]: SafetyMonitor::observe
 /// [`state_at`]: SafetyMonitor::state_at
+///
+/// # Example
+///
+/// A 4 m long map with a robot cell at one end and a human cell 2 m from it: the state is the
+/// ISO/TS 15066 bound at their separation; once the map is older than the watchdog allows,
+/// the state is a stop.
+///
+/// ```
+/// use hrc_core::safety::{
+///     Cell, CellState, GridGeometry, Label, RobotSide, SafetyConfig, SafetyMonitor, StopCause, VoxelGrid,
+/// };
+/// use nalgebra::Point3;
+///
+/// let mut monitor = SafetyMonitor::new(SafetyConfig::default())?;
+/// let geometry = GridGeometry { origin_m: Point3::origin(), resolution_m: 0.1, size: [40, 4, 4] };
+/// let mut map = VoxelGrid::filled(0, "cell", geometry, Cell::FREE)?;
+/// map.set([0, 0, 0], Cell::new(CellState::Occupied, Label::Robot));
+/// map.set([20, 0, 0], Cell::new(CellState::Occupied, Label::Human));
+///
+/// let state = monitor.observe(&map, RobotSide::Cells);
+/// assert!(!state.stop);
+/// assert!((state.distance_m - 2.0).abs() < 1e-9, "{}", state.distance_m);
+/// // Eq. 15 with the default parameters (2 m/s human, 7.5 m/s^2 braking, C = 1.3 m).
+/// let expected = 14.500225f64.sqrt() - 0.015 - 2.0;
+/// assert!((state.v_max_mps - expected).abs() < 1e-12);
+///
+/// // The default watchdog allows 0.2 s without a new map.
+/// assert_eq!(monitor.state_at(200_000_000), state);
+/// let late = monitor.state_at(250_000_000);
+/// assert!(late.stop && late.v_max_mps == 0.0);
+/// assert_eq!(late.cause, Some(StopCause::StaleMap { age_ns: 250_000_000 }));
+/// # Ok::<(), hrc_core::safety::SafetyError>(())
+/// ```
 #[derive(Debug)]
 pub struct SafetyMonitor {
     config: SafetyConfig,

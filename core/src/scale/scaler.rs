@@ -76,6 +76,56 @@ pub struct ScalerStats {
 
 /// The scaler of Alg. 3 for one path. All buffers are sized at construction: a tick allocates
 /// nothing (with the fast solver).
+///
+/// # Example
+///
+/// A 1 s move of the UR10e closed through the simulated 500 Hz arm: with no human every tick
+/// runs at the nominal speed (`alpha = 1`) and the path ends after 500 ticks at its goal; a
+/// safety-rated stop holds the arm (`alpha = 0`, zero command); with a bound of 1 cm/s, the
+/// command's speed towards the human keeps within it whichever way the human is.
+///
+/// ```
+/// use hrc_core::robot::{SimConfig, SimulatedArm, UrModel};
+/// use hrc_core::scale::{Eq17Solver, JointTrajectory, PathVelocity, SafetyInput, Scaler, ScalerConfig};
+/// use nalgebra::Vector3;
+///
+/// let model = UrModel::Ur10e.model();
+/// let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
+/// let q1 = [0.6, -1.3, 1.0, -1.2, -1.3, 0.4];
+/// let path = PathVelocity::new(JointTrajectory::rest_to_rest(&q0, &q1, 1.0)?);
+/// let mut scaler = Scaler::new(&model, path, ScalerConfig::default(), Eq17Solver::Fast);
+/// let mut arm = SimulatedArm::new(&model, &q0, SimConfig::default());
+///
+/// let free = SafetyInput { v_max_mps: f64::INFINITY, n_rh: Vector3::zeros(), stop: false };
+/// let stop = SafetyInput { v_max_mps: 0.0, n_rh: Vector3::zeros(), stop: true };
+/// let mut ticks = 0;
+/// loop {
+///     if ticks == 250 {
+///         // Mid-path: a stop, then a slow bound, each on a copy of the scaler.
+///         let mut held = scaler.clone();
+///         assert_eq!(held.tick(&stop, arm.q(), arm.q_dot()).alpha, 0.0);
+///         assert!(held.q_dot_cmd().iter().all(|&v| v == 0.0));
+///         let mut slowest = 1.0f64;
+///         for n_rh in [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y(), Vector3::z(), -Vector3::z()] {
+///             let mut slowed = scaler.clone();
+///             let r = slowed.tick(&SafetyInput { v_max_mps: 0.01, n_rh, stop: false }, arm.q(), arm.q_dot());
+///             assert!(r.v_rh_cmd_mps <= 0.01 + 1e-9, "{r:?}");
+///             slowest = slowest.min(r.alpha);
+///         }
+///         assert!(slowest < 0.1, "{slowest}");
+///     }
+///     let r = scaler.tick(&free, arm.q(), arm.q_dot());
+///     assert_eq!(r.alpha, 1.0);
+///     arm.step(scaler.q_dot_cmd());
+///     ticks += 1;
+///     if r.done {
+///         break;
+///     }
+/// }
+/// assert_eq!(ticks, 500);
+/// assert!(arm.q().iter().zip(&q1).all(|(q, goal)| (q - goal).abs() < 1e-3));
+/// # Ok::<(), hrc_core::scale::TrajectoryError>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct Scaler {
     model: RobotModel,

@@ -17,6 +17,51 @@ struct Run<'e> {
     failure: Option<&'e FailurePolicy>,
 }
 
+/// # Example
+///
+/// A three-task job: the robot is faster and cheaper at `a`, which `b` (robot only) and `c`
+/// (human only) follow. The Eq. 16 plan gives `a` to the robot, then runs `b` and `c` side by
+/// side. When `a` fails 1 s in and the policy is a shutdown, the human shuts the robot down
+/// (the added task `a-shutdown`), takes `a` over and does `c`; `b`, which only the robot can
+/// do, is left undone.
+///
+/// ```
+/// use hrc_core::schedule::{Actor, Backend, Events, Job, Plan, SchedulerKind, execute};
+///
+/// let job = Job::parse(
+///     r#"
+///     name = "small"
+///     [[task]]
+///     id = "a"
+///     human = { time_s = 10.0, cost = 0.5 }
+///     robot = { time_s = 5.0, cost = 0.1 }
+///     [[task]]
+///     id = "b"
+///     robot = { time_s = 5.0, cost = 0.1 }
+///     after = ["a"]
+///     [[task]]
+///     id = "c"
+///     human = { time_s = 4.0, cost = 0.2 }
+///     after = ["a"]
+///     "#,
+///     "small.toml",
+/// )?;
+/// let backend = Backend::best();
+/// let nominal = Plan::solve(&job, SchedulerKind::Levels, backend, None)?;
+/// let run = execute(&job, &Events::default(), SchedulerKind::Levels, backend, nominal.clone())?;
+/// let actor = |id: &str| run.gantt.iter().find(|g| g.task == id).map(|g| g.actor);
+/// assert_eq!((actor("a"), actor("b"), actor("c")), (Some(Actor::Robot), Some(Actor::Robot), Some(Actor::Human)));
+/// assert_eq!(run.executed_makespan_s, 10.0);
+/// assert!(run.unfinished.is_empty());
+///
+/// let fails = Events::parse("[[failure]]\ntask = \"a\"\nat_s = 1.0\npolicy = \"shutdown\"\n", "e.toml", &job)?;
+/// let run = execute(&job, &fails, SchedulerKind::Levels, backend, nominal)?;
+/// let rows: Vec<_> = run.gantt.iter().map(|g| (g.task.as_str(), g.actor)).collect();
+/// assert_eq!(rows, [("a", Actor::Robot), ("a-shutdown", Actor::Human), ("a", Actor::Human), ("c", Actor::Human)]);
+/// assert_eq!(run.unfinished, ["b"]);
+/// # Ok::<(), hrc_core::schedule::ScheduleError>(())
+/// ```
+///
 /// Executes `job` under `events` from time 0 until every task is done (or cannot be),
 /// starting from `nominal`, a plan of the model of `kind` for the whole job.
 ///
