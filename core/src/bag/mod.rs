@@ -20,9 +20,9 @@ use thiserror::Error;
 /// What stops a log from being opened or written. Damage inside a log is not an error: it is
 /// a [`Problem`] reported while reading goes on.
 ///
-/// The cause (an I/O error, the MCAP writer's error) is kept as the [`source`]
-/// (std::error::Error::source), not in the message: print the chain (`anyhow`'s `{:#}`, or
-/// [`error_chain`](crate::error_chain)) to see it.
+/// The cause (an I/O error, the MCAP writer's error) is kept as the
+/// [`source`](std::error::Error::source), not in the message: print the chain (`anyhow`'s
+/// `{:#}`, or [`error_chain`](crate::error_chain)) to see it.
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum BagError {
