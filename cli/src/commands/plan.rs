@@ -85,7 +85,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let mut planner = Planner::new(checker, config);
     let planned = planner.plan(&start, &goal, false).map_err(|e| match e {
         PlanError::InCollision { .. } | PlanError::BadConfiguration { .. } => {
-            anyhow::Error::new(UsageError(e.to_string()))
+            anyhow::Error::new(UsageError(hrc_core::error_chain(&e)))
         }
         other => other.into(),
     })?;

@@ -300,7 +300,7 @@ impl TrajectoryPlanner {
         let planned = planned.map_err(|e| match e {
             PlanError::InCollision { which: "goal", .. } => Blocked::Goal,
             PlanError::InCollision { .. } => Blocked::Start,
-            other => Blocked::Refused(other.to_string()),
+            other => Blocked::Refused(crate::error_chain(&other)),
         })?;
         let path = planned.path.ok_or(Blocked::NoPath)?;
         let more = rest_knots(self.planner.checker.model(), &path, t_s);
@@ -485,7 +485,10 @@ mod tests {
         let mid = eval(alg.trajectory().unwrap(), 1.0)[0].clone();
         let e = alg.on_map(0.0, 0.2, human_at(tool_at(&mid), 0.15));
         let Alg2Event::TmpFail { why: Blocked::Refused(message), .. } = e else { panic!("{e:?}") };
-        assert!(message.contains("goal configuration"), "{message}");
+        assert!(
+            message.starts_with("the goal configuration: joint ") && message.contains(": 9 is outside"),
+            "{message}"
+        );
     }
 
     #[test]

@@ -1,5 +1,7 @@
 use thiserror::Error;
 
+use crate::robot::RobotError;
+
 /// What can be wrong with the planner's input. A planning failure (no path found in time) is
 /// not an error: it is an outcome ([`super::RrtOutcome`]).
 #[derive(Debug, Error)]
@@ -19,6 +21,12 @@ pub enum PlanError {
     Request { file: String, message: String },
     #[error("the {which} configuration is in collision: {contact}")]
     InCollision { which: &'static str, contact: String },
-    #[error("the {which} configuration: {message}")]
-    BadConfiguration { which: &'static str, message: String },
+    /// An endpoint the robot cannot take (the wrong number of joints, a joint out of its
+    /// limits): the robot's error says which.
+    #[error("the {which} configuration")]
+    BadConfiguration {
+        which: &'static str,
+        #[source]
+        source: RobotError,
+    },
 }

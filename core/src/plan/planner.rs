@@ -80,7 +80,7 @@ impl Planner {
 
     /// Refuses a configuration outside the joint limits or in collision, naming what it hits.
     pub fn check_endpoint(&mut self, which: &'static str, q: &[f64], dynamic: bool) -> Result<(), PlanError> {
-        self.checker.model().check_q(q).map_err(|e| PlanError::BadConfiguration { which, message: e.to_string() })?;
+        self.checker.model().check_q(q).map_err(|source| PlanError::BadConfiguration { which, source })?;
         match self.checker.contact(q, dynamic) {
             Some(contact) => Err(PlanError::InCollision { which, contact: contact.to_string() }),
             None => Ok(()),

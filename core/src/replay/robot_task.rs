@@ -108,7 +108,8 @@ impl RobotRun {
                 let planning_us = began.elapsed().as_secs_f64() * 1e6;
                 match started {
                     Err(e) => {
-                        self.stage = Stage::Failed(FailReason::Refused(format!("pose {name:?}: {e}")));
+                        self.stage =
+                            Stage::Failed(FailReason::Refused(format!("pose {name:?}: {}", crate::error_chain(&e))));
                         None
                     }
                     Ok(alg) if alg.phase() == Phase::Failed => {
