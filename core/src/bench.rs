@@ -171,7 +171,7 @@ pub fn schedule(
                         figures = (Some(ex.plans[0].objective), ex.plans.get(1).map(|r| r.objective), "optimal".into());
                     }
                     Err(e) => {
-                        figures.2 = e.to_string();
+                        figures.2 = crate::error_chain(&e);
                         break;
                     }
                 }
@@ -219,7 +219,7 @@ pub fn schedule(
                     match result {
                         Ok(p) => objective = Some(p.figures().0),
                         Err(e) => {
-                            let text = e.to_string();
+                            let text = crate::error_chain(&e);
                             error = Some(if text.contains("ime limit") {
                                 "time_limit_no_schedule".to_owned()
                             } else {
