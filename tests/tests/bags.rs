@@ -387,6 +387,14 @@ fn damaged_logs_are_reported_and_read_past() {
     let dir = temp_dir("damaged");
     let good = std::fs::read(small_session(&dir)).unwrap();
     let count = |o: &std::process::Output| json(o)["message_count"].as_u64().unwrap();
+    let kinds = |o: &std::process::Output| -> Vec<String> {
+        let v = json(o);
+        let problems = v["problems"].as_array().unwrap();
+        for p in problems {
+            assert!(p["file"].is_string() && p["detail"].is_string() && p["lost"].is_u64(), "{p}");
+        }
+        problems.iter().map(|p| p["kind"].as_str().unwrap().to_owned()).collect()
+    };
 
     // Truncated: what is before the cut is read, exit 3.
     let cut = dir.join("truncated.mcap");
@@ -394,6 +402,7 @@ fn damaged_logs_are_reported_and_read_past() {
     let o = run(&["info", cut.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(3));
     assert!(stderr(&o).contains("truncated.mcap") && stderr(&o).contains("truncated"), "{}", stderr(&o));
+    assert_eq!(kinds(&o), ["truncated"], "{}", stderr(&o));
     let n = count(&o);
     assert!(n > 500 && n < 3000, "{n}");
 
@@ -408,6 +417,7 @@ fn damaged_logs_are_reported_and_read_past() {
     let o = run(&["info", crc.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(3));
     assert!(stderr(&o).contains(&format!("chunk at byte {at}")), "{}", stderr(&o));
+    assert_eq!(kinds(&o), ["chunk_not_decompressible"], "{}", stderr(&o));
     let n = count(&o);
     assert!(
         n < 3000 && n > 3000 - 3000 / chunks.len() as u64 * 2,
@@ -469,6 +479,9 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
         "{}",
         stderr(&o)
     );
+    let v = json(&run(&["info", p.to_str().unwrap(), "--json"]));
+    assert_eq!(v["problems"][0]["kind"], "out_of_order", "{v}");
+    assert_eq!(v["problems"].as_array().unwrap().len(), 1, "{v}");
 
     // A map topic whose schema does not parse, and joint states that do not decode.
     let p = dir.join("badschema.mcap");
@@ -497,6 +510,44 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
     assert_eq!(v["joint_states"], 1);
     assert_eq!(v["frames"], 0);
     assert_eq!(v["lost_messages"], 1, "the joint state that does not decode");
+    let kinds: Vec<(serde_json::Value, serde_json::Value)> =
+        v["problems"].as_array().unwrap().iter().map(|p| (p["kind"].clone(), p["lost"].clone())).collect();
+    assert_eq!(kinds, [("schema_mismatch".into(), 0.into()), ("undecodable_message".into(), 1.into())], "{v}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `hrc bench read` on the bundled session: its known counts (every one of its 10304 messages,
+/// 80485888 payload bytes, decoded), rates that are those counts over the reported time, and
+/// the median of the runs reported; a truncated copy reads fewer messages and counts its
+/// problem.
+#[test]
+fn bench_read_of_the_demo_session_has_its_known_counts() {
+    let o = run(&["bench", "read", "datasets/bags/demo.mcap", "--repeat", "3", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    let n = |k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k}: {v}"));
+    assert_eq!([n("messages"), n("decoded"), n("bytes"), n("problems")], [10304, 10304, 80485888, 0], "{v}");
+    let all: Vec<f64> = v["seconds_all"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    assert_eq!(all.len(), 3);
+    assert!(all.windows(2).all(|w| w[0] <= w[1]) && all[0] > 0.0, "{all:?}");
+    let seconds = v["seconds"].as_f64().unwrap();
+    assert_eq!(seconds, all[1], "the median run");
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs();
+    assert!(close(v["messages_per_s"].as_f64().unwrap(), 10304.0 / seconds), "{v}");
+    assert!(close(v["mb_per_s"].as_f64().unwrap(), 80485888.0 / 1e6 / seconds), "{v}");
+    assert_eq!(
+        (v["rosbags"].clone(), v["speedup_vs_rosbags"].clone()),
+        (serde_json::Value::Null, serde_json::Value::Null)
+    );
+
+    let dir = temp_dir("bench-read");
+    let cut = dir.join("cut.mcap");
+    let bytes = std::fs::read(workspace_root().join("datasets/bags/demo.mcap")).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let v = json(&run(&["bench", "read", cut.to_str().unwrap(), "--repeat", "1", "--json"]));
+    assert_eq!(v["problems"], 1, "{v}");
+    let read = v["messages"].as_u64().unwrap();
+    assert!(read > 0 && read < 10304 && v["decoded"] == read, "{v}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -93,9 +93,12 @@ enum After {
 /// Input errors are the user's to fix: usage (exit 2); the rest are errors (exit 1).
 fn classify(e: ReplayError) -> anyhow::Error {
     match e {
-        ReplayError::Input { .. } | ReplayError::Schedule(_) | ReplayError::Session(_) => {
-            UsageError(e.to_string()).into()
-        }
+        ReplayError::Input { .. }
+        | ReplayError::Read { .. }
+        | ReplayError::Model { .. }
+        | ReplayError::Plan { .. }
+        | ReplayError::Schedule(_)
+        | ReplayError::Session(_) => UsageError(hrc_core::error_chain(&e)).into(),
         other => anyhow::Error::new(other),
     }
 }
@@ -150,7 +153,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     }
     let gaps = outputs.iter().any(|o| !o.summary.problems.is_empty() || o.summary.safety.stale_maps > 0);
     for p in outputs.first().map(|o| o.summary.problems.as_slice()).unwrap_or_default() {
-        eprintln!("hrc: warning: {}: {}", p.file, p.what);
+        eprintln!("hrc: warning: {}: {}", p.file, p.detail);
     }
     Ok(if gaps { Outcome::Gaps } else { Outcome::Complete })
 }

@@ -235,7 +235,7 @@ fn parse_replay(
             .map(|(i, v)| {
                 let key = format!("replay.set[{i}]");
                 let s = v.as_str().ok_or_else(|| err(&key, format!("expected \"KEY=VALUE\", got {}", shown(v))))?;
-                Override::parse(s).map_err(|m| err(&key, m))
+                Override::parse(s).map_err(|m| err(&key, m.to_string()))
             })
             .collect::<Result<_, _>>()?,
         Some(other) => {

@@ -25,12 +25,15 @@ pub mod synth;
 pub mod world;
 
 pub use audit::{AuditConfig, AuditRow, AuditSummary, RecordedSafety, RobotGeometry, Violations, audit};
-pub use cell::{Cell, Override};
+pub use cell::{Cell, Override, OverrideError};
 pub use engine::{ReplayConfig, ReplayInputs, TICK_NS, run};
 pub use error::ReplayError;
 pub use files::{LoadedSession, SessionFiles};
 pub use frames::CellFrame;
 pub use record::{BagRecorder, NullRecorder, Recorder};
-pub use session::{MapSource, SessionError, SessionItem, SessionReader, TaskEvent, TaskEventKind};
+pub use session::{
+    MapError, MapSource, SessionError, SessionItem, SessionReader, TaskEvent, TaskEventError, TaskEventFault,
+    TaskEventKind,
+};
 pub use summary::{ReplayOutput, Summary, Timings};
 pub use world::{AfterLog, LoggedWorld, World, WorldInput, logged_task_events};
