@@ -228,15 +228,7 @@ pub fn run(
             {
                 let s = scaler.as_ref().map_or(0.0, Scaler::s);
                 let event = alg.on_map(now_s, s, frame.human_obstacles(&map, side, cell.safety.d_adm_m));
-                handle_alg2(
-                    &event,
-                    run.task.clone(),
-                    alg.trajectory().cloned(),
-                    scaler.as_mut(),
-                    &mut out,
-                    &mut timings,
-                    now_s,
-                );
+                handle_alg2(&event, run.task.clone(), alg.trajectory(), scaler.as_mut(), &mut out, &mut timings, now_s);
             }
         }
         watch.lap(&mut layers.planner_s);
@@ -382,15 +374,7 @@ pub fn run(
             let s = scaler.as_ref().map_or(0.0, Scaler::s);
             if let Stage::Moving(alg) = &mut run.stage {
                 let event = alg.on_tick(now_s, s);
-                handle_alg2(
-                    &event,
-                    run.task.clone(),
-                    alg.trajectory().cloned(),
-                    scaler.as_mut(),
-                    &mut out,
-                    &mut timings,
-                    now_s,
-                );
+                handle_alg2(&event, run.task.clone(), alg.trajectory(), scaler.as_mut(), &mut out, &mut timings, now_s);
                 if run.motion_outcome() == Some(MotionOutcome::Reached) {
                     run.arrived(now_ns);
                 }
@@ -630,7 +614,7 @@ fn start_step(
 fn handle_alg2(
     event: &Alg2Event,
     task: String,
-    trajectory: Option<crate::scale::JointTrajectory>,
+    trajectory: Option<&crate::scale::JointTrajectory>,
     scaler: Option<&mut Scaler>,
     out: &mut Records,
     timings: &mut Timings,
@@ -661,6 +645,6 @@ fn handle_alg2(
         Alg2Event::Clear | Alg2Event::Finished => false,
     };
     if changed && let (Some(sc), Some(t)) = (scaler, trajectory) {
-        sc.replace_path(PathVelocity::new(t));
+        sc.replace_path(PathVelocity::new(t.clone()));
     }
 }
