@@ -16,6 +16,7 @@
 //!   synthetic sessions.
 //! - [`bench`](mod@bench): the seeded workloads behind `hrc bench`.
 //! - [`check`]: datasets with expected figures (`expect.toml`), compared with their replays.
+//! - [`sim`]: the simulated cell `hrc record` runs the loop in: an operator, depth cameras.
 //!
 //! The library never prints and never exits the process; time is always an argument, so that a
 //! replay is deterministic and runs as fast as the CPU allows.
@@ -34,6 +35,7 @@ pub mod robot;
 pub mod safety;
 pub mod scale;
 pub mod schedule;
+pub mod sim;
 
 /// An error and its sources, joined by `": "` (as `anyhow` prints `{:#}`): the errors of this
 /// crate keep their cause as a source, never in their own message.

@@ -6,6 +6,7 @@ pub mod check;
 pub mod info;
 pub mod plan;
 pub mod progress;
+pub mod record;
 pub mod replay;
 pub mod robot;
 pub mod schedule;

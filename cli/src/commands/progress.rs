@@ -58,6 +58,10 @@ impl Recorder for Progress<'_> {
         self.inner.map(t_ns, map, side);
     }
 
+    fn sensor_map(&mut self, t_ns: i64, sensor: usize, map: &VoxelGrid) {
+        self.inner.sensor_map(t_ns, sensor, map);
+    }
+
     fn event(&mut self, t_ns: i64, event: &Event) {
         self.inner.event(t_ns, event);
     }

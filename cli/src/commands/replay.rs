@@ -91,7 +91,7 @@ enum After {
 }
 
 /// Input errors are the user's to fix: usage (exit 2); the rest are errors (exit 1).
-fn classify(e: ReplayError) -> anyhow::Error {
+pub(crate) fn classify(e: ReplayError) -> anyhow::Error {
     match e {
         ReplayError::Input { .. }
         | ReplayError::Read { .. }

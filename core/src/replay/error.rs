@@ -46,6 +46,13 @@ pub enum ReplayError {
         #[source]
         source: std::io::Error,
     },
+    /// An output that cannot be written.
+    #[error("{file}: cannot write")]
+    Write {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
     /// A cell, job or session file that is wrong: the file, the key and what was expected.
     #[error("{file}: {key}: {message}")]
     Input { file: String, key: String, message: String },

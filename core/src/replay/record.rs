@@ -4,7 +4,8 @@
 use std::path::Path;
 
 use crate::bag::msg::{
-    Float64MultiArray, Header, JointState, PointCloud2, PointField, SafetyStateMsg, TaskEventMsg, Time, Xyz,
+    Float64MultiArray, Header, JointState, PointCloud2, PointField, SafetyStateMsg, TaskEventMsg, Time, VoxelGridMsg,
+    Xyz,
 };
 use crate::bag::{BagError, BagWriter, WriteSettings, topics};
 use crate::safety::{HumanSide, SafetyState, VoxelGrid};
@@ -30,6 +31,8 @@ pub struct TickRecord<'a> {
 pub trait Recorder {
     fn tick(&mut self, tick: &TickRecord<'_>);
     fn map(&mut self, t_ns: i64, map: &VoxelGrid, side: HumanSide);
+    /// One sensor's map before fusion (a simulated world's cameras).
+    fn sensor_map(&mut self, _t_ns: i64, _sensor: usize, _map: &VoxelGrid) {}
     fn event(&mut self, t_ns: i64, event: &Event);
     /// Closes the output; the first write error met, if any.
     fn finish(&mut self) -> Result<(), BagError>;
@@ -48,18 +51,72 @@ impl Recorder for NullRecorder {
     }
 }
 
-/// Writes the replay's log: `/replay/joint_states` and `/replay/scaling` and `/replay/safety`
-/// every tick, `/replay/human_points` per map, `/replay/events`.
+/// Hands everything to both recorders (a log and a progress display, say).
+#[derive(Debug)]
+pub struct Tee<'a, A: Recorder + ?Sized, B: Recorder + ?Sized>(pub &'a mut A, pub &'a mut B);
+
+impl<A: Recorder + ?Sized, B: Recorder + ?Sized> Recorder for Tee<'_, A, B> {
+    fn tick(&mut self, tick: &TickRecord<'_>) {
+        self.0.tick(tick);
+        self.1.tick(tick);
+    }
+    fn map(&mut self, t_ns: i64, map: &VoxelGrid, side: HumanSide) {
+        self.0.map(t_ns, map, side);
+        self.1.map(t_ns, map, side);
+    }
+    fn sensor_map(&mut self, t_ns: i64, sensor: usize, map: &VoxelGrid) {
+        self.0.sensor_map(t_ns, sensor, map);
+        self.1.sensor_map(t_ns, sensor, map);
+    }
+    fn event(&mut self, t_ns: i64, event: &Event) {
+        self.0.event(t_ns, event);
+        self.1.event(t_ns, event);
+    }
+    fn finish(&mut self) -> Result<(), BagError> {
+        let a = self.0.finish();
+        let b = self.1.finish();
+        a.and(b)
+    }
+}
+
+/// Which log a [`BagRecorder`] writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Profile {
+    /// What a replay did (`/replay/...` topics, the human side of each map as points).
+    Replay,
+    /// A session as a cell would log it (`/joint_states`, `/rs4/safety`, `/rs4/voxels`,
+    /// `/rs4/sensor_<k>/voxels`, `/job/events`): what `hrc record` writes and `hrc replay` reads.
+    Session,
+}
+
+/// Writes the log of a run. [`Profile::Replay`]: `/replay/joint_states`, `/replay/scaling` and
+/// `/replay/safety` every tick, `/replay/human_points` per map, `/replay/events`.
+/// [`Profile::Session`]: the session topics of `bag-format.md`.
 #[derive(Debug)]
 pub struct BagRecorder {
     writer: Option<BagWriter>,
     names: Vec<String>,
     error: Option<BagError>,
+    profile: Profile,
+    /// Robot topics on one tick in this many.
+    every: u64,
+    ticks: u64,
 }
 
 impl BagRecorder {
+    /// A replay's log.
     pub fn create(path: &Path, joint_names: Vec<String>) -> Result<Self, BagError> {
-        Ok(Self { writer: Some(BagWriter::create(path, WriteSettings::default())?), names: joint_names, error: None })
+        Self::with_profile(path, joint_names, Profile::Replay, 1)
+    }
+
+    /// A session's log, the robot's topics on one tick in `every`.
+    pub fn session(path: &Path, joint_names: Vec<String>, every: u64) -> Result<Self, BagError> {
+        Self::with_profile(path, joint_names, Profile::Session, every)
+    }
+
+    fn with_profile(path: &Path, names: Vec<String>, profile: Profile, every: u64) -> Result<Self, BagError> {
+        let writer = Some(BagWriter::create(path, WriteSettings::default())?);
+        Ok(Self { writer, names, error: None, profile, every: every.max(1), ticks: 0 })
     }
 
     fn write<M: crate::bag::msg::RosMessage>(&mut self, topic: &str, t_ns: i64, msg: &M) {
@@ -72,6 +129,24 @@ impl BagRecorder {
             self.error = Some(e);
         }
     }
+
+    fn grid(&mut self, topic: &str, t_ns: i64, map: &VoxelGrid) {
+        self.write(topic, t_ns, &grid_message(map));
+    }
+}
+
+/// A map as the log carries it (`hrc_msgs/msg/VoxelGrid`), stamped with its acquisition time.
+/// The cell side becomes a `float32`: a writer of maps that must replay exactly builds its grid
+/// with that value.
+pub fn grid_message(map: &VoxelGrid) -> VoxelGridMsg {
+    let g = map.geometry();
+    VoxelGridMsg {
+        header: header(map.stamp_ns(), map.frame_id()),
+        origin: Xyz { x: g.origin_m.x, y: g.origin_m.y, z: g.origin_m.z },
+        resolution: g.resolution_m as f32,
+        size: g.size,
+        cells: map.bytes().to_vec(),
+    }
 }
 
 fn header(t_ns: i64, frame: &str) -> Header {
@@ -80,6 +155,15 @@ fn header(t_ns: i64, frame: &str) -> Header {
 
 impl Recorder for BagRecorder {
     fn tick(&mut self, t: &TickRecord<'_>) {
+        let k = self.ticks;
+        self.ticks += 1;
+        if !k.is_multiple_of(self.every) {
+            return;
+        }
+        let (joints, safety_topic) = match self.profile {
+            Profile::Replay => (topics::REPLAY_JOINT_STATES, topics::REPLAY_SAFETY),
+            Profile::Session => (topics::JOINT_STATES, topics::SAFETY),
+        };
         let js = JointState {
             header: header(t.t_ns, "base"),
             name: self.names.clone(),
@@ -87,13 +171,15 @@ impl Recorder for BagRecorder {
             velocity: t.q_dot.to_vec(),
             effort: Vec::new(),
         };
-        self.write(topics::REPLAY_JOINT_STATES, t.t_ns, &js);
-        let scaling = Float64MultiArray {
-            dim: Vec::new(),
-            data_offset: 0,
-            data: vec![t.alpha, t.s, t.s_dot, t.v_rh_mps, t.v_max_filtered_mps],
-        };
-        self.write(topics::REPLAY_SCALING, t.t_ns, &scaling);
+        self.write(joints, t.t_ns, &js);
+        if self.profile == Profile::Replay {
+            let scaling = Float64MultiArray {
+                dim: Vec::new(),
+                data_offset: 0,
+                data: vec![t.alpha, t.s, t.s_dot, t.v_rh_mps, t.v_max_filtered_mps],
+            };
+            self.write(topics::REPLAY_SCALING, t.t_ns, &scaling);
+        }
         let s = t.state;
         let safety = SafetyStateMsg {
             header: header(t.t_ns, "cell"),
@@ -102,10 +188,19 @@ impl Recorder for BagRecorder {
             distance: s.distance_m,
             stop: s.stop,
         };
-        self.write(topics::REPLAY_SAFETY, t.t_ns, &safety);
+        self.write(safety_topic, t.t_ns, &safety);
+    }
+
+    fn sensor_map(&mut self, t_ns: i64, sensor: usize, map: &VoxelGrid) {
+        if self.profile == Profile::Session {
+            self.grid(&topics::sensor_map(sensor), t_ns, map);
+        }
     }
 
     fn map(&mut self, t_ns: i64, map: &VoxelGrid, side: HumanSide) {
+        if self.profile == Profile::Session {
+            return self.grid(topics::FUSED_MAP, t_ns, map);
+        }
         let g = map.geometry();
         let mut data = Vec::new();
         let mut n = 0u32;
@@ -161,7 +256,11 @@ impl Recorder for BagRecorder {
             kind,
             payload,
         };
-        self.write(topics::REPLAY_EVENTS, t_ns, &msg);
+        let topic = match self.profile {
+            Profile::Replay => topics::REPLAY_EVENTS,
+            Profile::Session => topics::JOB_EVENTS,
+        };
+        self.write(topic, t_ns, &msg);
     }
 
     fn finish(&mut self) -> Result<(), BagError> {

@@ -8,8 +8,9 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use crate::bag::msg::{Header, JointState, Time, VoxelGridMsg, Xyz};
-use crate::bag::{BagError, BagWriter, WriteSettings};
+use super::record::grid_message;
+use crate::bag::msg::{Header, JointState, Time};
+use crate::bag::{BagError, BagWriter, WriteSettings, topics};
 use crate::robot::{Kinematics, RobotModel};
 use crate::safety::{Cell, CellState, GridGeometry, Label, SafetyError, VoxelGrid};
 
@@ -130,14 +131,7 @@ pub fn write_session(path: &Path, model: &RobotModel, config: &SynthConfig) -> R
                     }
                 }
             }
-            let msg = VoxelGridMsg {
-                header: Header { stamp: Time::from_ns(t_ns), frame_id: "cell".into() },
-                origin: Xyz { x: config.origin_m[0], y: config.origin_m[1], z: config.origin_m[2] },
-                resolution: config.resolution_m as f32,
-                size: config.size,
-                cells: grid.bytes().to_vec(),
-            };
-            w.write("/rs4/voxels", t_ns as u64, &msg)?;
+            w.write(topics::FUSED_MAP, t_ns as u64, &grid_message(&grid))?;
             maps += 1;
         }
         let js = JointState {

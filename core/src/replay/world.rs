@@ -10,17 +10,18 @@ use nalgebra::Point3;
 use super::session::{SessionItem, SessionReader, TaskEvent, TaskEventKind};
 use crate::bag::{Bag, Filter, Problem, ProblemKind, check_schema, topics};
 use crate::error_chain;
-use crate::safety::{Cell, GridGeometry, VoxelGrid};
+use crate::safety::{Capsule, Cell, GridGeometry, VoxelGrid};
+use crate::schedule::Actor;
 
 /// An input from the world, due at `due_ns` (its stamp plus the modelled delivery latency).
 #[derive(Debug, Clone, PartialEq)]
 pub enum WorldInput {
+    /// The fused map of the cell: what the safety layer and the planner see.
     Map(VoxelGrid),
+    /// One sensor's map before fusion: recorded, not used (the fused map holds it).
+    SensorMap { sensor: usize, map: VoxelGrid },
     /// A map arrived but cannot be used.
-    BadMap {
-        stamp_ns: i64,
-        reason: String,
-    },
+    BadMap { stamp_ns: i64, reason: String },
 }
 
 /// The world of a replay.
@@ -33,6 +34,27 @@ pub trait World {
     fn exhausted(&self) -> bool;
     /// Problems met so far (damage in a log).
     fn problems(&self) -> Vec<Problem>;
+
+    /// Whether the world looks at the robot at `now_ns` (a simulated camera fires): the engine
+    /// then calls [`see_robot`](Self::see_robot) before [`poll`](Self::poll).
+    fn wants_robot(&self, _now_ns: i64) -> bool {
+        false
+    }
+    /// The simulated robot's spheres at `now_ns`, cell frame.
+    fn see_robot(&mut self, _now_ns: i64, _spheres: &[Capsule]) {}
+    /// The scheduler gave the human `task`, whose work takes `work_s`. `true` when the world
+    /// times it and reports its end through [`human_finished`](Self::human_finished) (a
+    /// simulated human); `false` leaves the timing to the engine (a log's human, who does what
+    /// the log says).
+    fn human_assigned(&mut self, _now_ns: i64, _task: &str, _work_s: f64) -> bool {
+        false
+    }
+    /// Whether the human's task, timed by the world, ended by `now_ns` (once per task).
+    fn human_finished(&mut self, _now_ns: i64) -> bool {
+        false
+    }
+    /// The human's task failed: they stop working at it.
+    fn human_stopped(&mut self, _now_ns: i64) {}
 }
 
 /// What to do when the log ends before the job.
@@ -61,7 +83,7 @@ pub struct LoggedWorld<'a> {
 
 fn stamp_of(input: &WorldInput) -> i64 {
     match input {
-        WorldInput::Map(m) => m.stamp_ns(),
+        WorldInput::Map(m) | WorldInput::SensorMap { map: m, .. } => m.stamp_ns(),
         WorldInput::BadMap { stamp_ns, .. } => *stamp_ns,
     }
 }
@@ -182,8 +204,10 @@ pub fn logged_task_events(bag: &Bag) -> (Vec<(i64, TaskEvent)>, Vec<Problem>) {
 
 /// Whether the log says when `task` ends for the human (a FINISHED event).
 pub fn logged_finish(events: &[(i64, TaskEvent)], task: &str) -> Option<LoggedSpan> {
-    let started = events.iter().find(|(_, e)| e.task == task && e.kind == TaskEventKind::Started).map(|(t, _)| *t);
-    let finished = events.iter().find(|(_, e)| e.task == task && e.kind == TaskEventKind::Finished).map(|(t, _)| *t)?;
+    // The robot's events for the same task say nothing of the human's time.
+    let human = |e: &TaskEvent, kind: TaskEventKind| e.task == task && e.kind == kind && e.actor != Some(Actor::Robot);
+    let started = events.iter().find(|(_, e)| human(e, TaskEventKind::Started)).map(|(t, _)| *t);
+    let finished = events.iter().find(|(_, e)| human(e, TaskEventKind::Finished)).map(|(t, _)| *t)?;
     Some(LoggedSpan { started_ns: started, finished_ns: finished })
 }
 

@@ -91,7 +91,8 @@ pub struct ReplayInputs<'a> {
 #[derive(Debug, Clone)]
 struct HumanRun {
     task: String,
-    ends_ns: i64,
+    /// When the task ends, ns from the start; `None` when the world says (a simulated human).
+    ends_ns: Option<i64>,
     fails: Option<FailurePolicy>,
 }
 
@@ -183,13 +184,23 @@ pub fn run(
         watch.lap(&mut layers.recorder_s);
 
         // 1. Inputs due.
+        let mut spheres_at = None;
+        if world.wants_robot(abs_ns) {
+            kin.update(model, arm.q());
+            frame.robot_spheres(model, &kin, &mut capsules);
+            spheres_at = Some(abs_ns);
+            world.see_robot(abs_ns, &capsules);
+        }
         while let Some(input) = world.poll(abs_ns, map_latency_ns) {
             match input {
                 WorldInput::Map(map) => {
                     maps += 1;
                     last_map_ns = last_map_ns.max(map.stamp_ns());
-                    kin.update(model, arm.q());
-                    frame.robot_spheres(model, &kin, &mut capsules);
+                    if spheres_at != Some(abs_ns) {
+                        kin.update(model, arm.q());
+                        frame.robot_spheres(model, &kin, &mut capsules);
+                        spheres_at = Some(abs_ns);
+                    }
                     let state = monitor.observe(&map, RobotSide::Geometry(&capsules));
                     if state.distance_m.is_finite() {
                         out.min_distance_m =
@@ -198,6 +209,7 @@ pub fn run(
                     recorder.map(abs_ns, &map, side);
                     planner_maps.push_back((now_ns + replan_latency_ns, map));
                 }
+                WorldInput::SensorMap { sensor, map } => recorder.sensor_map(abs_ns, sensor, &map),
                 WorldInput::BadMap { stamp_ns, reason } => {
                     maps += 1;
                     monitor.observe_malformed(stamp_ns, reason);
@@ -247,9 +259,15 @@ pub fn run(
             inputs_due.push(DispatchInput::Failed { actor: Actor::Robot, policy: policy_of(inputs.events, &task) });
             robot = None;
         }
-        if human.as_ref().is_some_and(|h| h.ends_ns <= now_ns)
-            && let Some(h) = human.take()
-        {
+        let human_ended = match human.as_ref().map(|h| h.ends_ns) {
+            Some(Some(end)) => end <= now_ns,
+            Some(None) => world.human_finished(abs_ns),
+            None => false,
+        };
+        if human_ended && let Some(h) = human.take() {
+            if h.fails.is_some() {
+                world.human_stopped(abs_ns);
+            }
             match h.fails {
                 Some(policy) => {
                     out.event(
@@ -290,6 +308,7 @@ pub fn run(
                 Timed::HumanFailed { task } => {
                     if human.as_ref().is_some_and(|h| &h.task == task) {
                         human = None;
+                        world.human_stopped(abs_ns);
                         out.event(
                             now_s,
                             EventKind::TaskFailed {
@@ -352,16 +371,21 @@ pub fn run(
                     robot = Some(run);
                 }
                 Actor::Human => {
-                    let duration_ns = nanos(human_duration_s(inputs.events, &a.task, nominal_s));
+                    let work_s = human_duration_s(inputs.events, &a.task, nominal_s);
+                    let duration_ns = nanos(work_s);
+                    let world_times = world.human_assigned(abs_ns, &a.task, work_s);
                     let logged = logged_finish(inputs.logged, &a.task).map(|s| LoggedSpan {
                         started_ns: s.started_ns.map(|t| t - start_ns),
                         finished_ns: s.finished_ns - start_ns,
                     });
                     let ends_ns = match (failure, logged) {
-                        (Some(f), _) => now_ns + nanos(f.at_s).min(duration_ns),
-                        (None, Some(span)) if span.finished_ns >= now_ns => span.finished_ns,
-                        (None, Some(span)) => now_ns + span.started_ns.map_or(duration_ns, |s| span.finished_ns - s),
-                        (None, None) => now_ns + duration_ns,
+                        (Some(f), _) => Some(now_ns + nanos(f.at_s).min(duration_ns)),
+                        _ if world_times => None,
+                        (None, Some(span)) if span.finished_ns >= now_ns => Some(span.finished_ns),
+                        (None, Some(span)) => {
+                            Some(now_ns + span.started_ns.map_or(duration_ns, |s| span.finished_ns - s))
+                        }
+                        (None, None) => Some(now_ns + duration_ns),
                     };
                     human = Some(HumanRun { task: a.task.clone(), ends_ns, fails: failure.map(|f| f.policy.clone()) });
                 }

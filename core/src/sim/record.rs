@@ -1,0 +1,87 @@
+//! `hrc record`: the closed loop in the simulated cell of a scenario, written as a session log
+//! that `hrc replay` reads like a real one.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use super::scenario::Scenario;
+use super::world::SimulatedWorld;
+use crate::replay::Recorder;
+use crate::replay::record::{BagRecorder, Tee};
+use crate::replay::{Cell, ReplayConfig, ReplayError, ReplayInputs, ReplayOutput, TICK_NS, run};
+use crate::schedule::{Backend, Events, Job};
+
+/// What a recording did.
+#[derive(Debug, serde::Serialize)]
+pub struct RecordReport {
+    pub bag: PathBuf,
+    pub bytes: u64,
+    pub simulated_s: f64,
+    /// Fused maps.
+    pub maps: u64,
+    pub cameras: usize,
+    pub rays: u64,
+    /// Wall clock, never fed back: the recording's speed.
+    pub wall_s: f64,
+    pub realtime_factor: f64,
+    pub rays_per_s: f64,
+}
+
+/// Records `scenario` into `bag` (written to a temporary file beside it, then renamed), with
+/// `backend` for the MILP; `tap` sees everything the log gets (a progress display).
+pub fn record(
+    scenario: &Scenario,
+    bag: &Path,
+    backend: Backend,
+    tap: &mut dyn Recorder,
+) -> Result<(RecordReport, ReplayOutput), ReplayError> {
+    let began = Instant::now();
+    let cell = Cell::load(&scenario.cell, &[])?;
+    let job = Job::load(&scenario.job)?;
+    cell.check_job(&job, &scenario.job)?;
+    scenario.check_job(&job)?;
+    let events = match &scenario.events {
+        Some(p) => Events::load(p, &job)?,
+        None => Events::default(),
+    };
+    let mut world = SimulatedWorld::new(scenario, &cell);
+    let name = bag.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "session.mcap".into());
+    let tmp = bag.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let every = (1e9 / scenario.record_rate_hz / TICK_NS as f64).round().max(1.0) as u64;
+    let names = cell.model.joint_names().map(str::to_owned).collect();
+    let mut recorder = BagRecorder::session(&tmp, names, every)?;
+    let config = ReplayConfig {
+        scheduler: scenario.scheduler,
+        backend,
+        timeline_every: 1,
+        max_duration_s: scenario.duration_s,
+        profile_layers: false,
+    };
+    let inputs = ReplayInputs { cell: &cell, job: &job, events: &events, logged: &[], bag_name: &name };
+    let out = run(&mut world, inputs, &config, &mut Tee(&mut recorder, tap)).and_then(|out| {
+        std::fs::rename(&tmp, bag)
+            .map_err(|source| ReplayError::Write { file: bag.display().to_string(), source })
+            .map(|()| out)
+    });
+    let out = match out {
+        Ok(out) => out,
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+    };
+    let wall_s = began.elapsed().as_secs_f64();
+    let simulated_s = out.summary.session.replayed_s;
+    let report = RecordReport {
+        bag: bag.to_path_buf(),
+        bytes: std::fs::metadata(bag).map_or(0, |m| m.len()),
+        simulated_s,
+        maps: out.summary.session.maps,
+        cameras: scenario.cameras.len(),
+        rays: world.rays_cast(),
+        wall_s,
+        realtime_factor: if wall_s > 0.0 { simulated_s / wall_s } else { 0.0 },
+        rays_per_s: if wall_s > 0.0 { world.rays_cast() as f64 / wall_s } else { 0.0 },
+    };
+    Ok((report, out))
+}
