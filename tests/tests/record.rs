@@ -147,3 +147,16 @@ fn the_ima_session_stops_the_robot_while_the_operator_hinders_it() {
     let long: Vec<_> = stops.iter().filter(|(a, b)| b - a > 5.0).collect();
     assert_eq!(long.len(), 2, "and nothing else stops it for long: {stops:?}");
 }
+
+/// The bundled logs are what `hrc record` writes from their scenarios (the crossing session,
+/// the shortest; the others are recorded the same way, `datasets/README.md`).
+#[test]
+fn the_committed_crossing_log_is_what_hrc_record_writes() {
+    let dir = temp_dir("record-crossing");
+    let session = workspace_root().join("datasets/sessions/crossing");
+    let bag = dir.join("session.mcap");
+    record(&session.join("scenario.toml"), &bag);
+    let fresh = std::fs::read(&bag).unwrap();
+    let committed = std::fs::read(session.join("session.mcap")).unwrap();
+    assert!(fresh == committed, "datasets/sessions/crossing/session.mcap is stale: run hrc record on its scenario");
+}

@@ -169,7 +169,9 @@ fn gaussian(rng: &mut impl rand::Rng) -> f64 {
 }
 
 /// Visits the cells the ray `o + t d` crosses for `t` in `[t_in, t_out]`, in order, with the
-/// stretch `[t0, t1]` of the ray inside each (Amanatides and Woo's traversal).
+/// stretch `[t0, t1]` of the ray inside each (Amanatides and Woo's traversal). The walk keeps
+/// the cell's linear index and the cells left to the grid's edge along each axis, so a step is
+/// one comparison chain and three additions.
 fn walk_cells(
     g: &GridGeometry,
     o: &Point3<f64>,
@@ -180,21 +182,27 @@ fn walk_cells(
 ) {
     let res = g.resolution_m;
     let start = o + d * t_in;
-    let mut cell = [0i64; 3];
+    let size = g.size.map(i64::from);
+    let stride = [1, size[0], size[0] * size[1]];
+    let mut index = 0i64;
+    let mut left = [i64::MAX; 3];
     let mut step = [0i64; 3];
     let mut t_next = [f64::INFINITY; 3];
     let mut t_delta = [f64::INFINITY; 3];
     for k in 0..3 {
         let u = (start[k] - g.origin_m[k]) / res;
-        cell[k] = (u.floor() as i64).clamp(0, i64::from(g.size[k]) - 1);
+        let cell = (u.floor() as i64).clamp(0, size[k] - 1);
+        index += cell * stride[k];
         if d[k] > 0.0 {
-            step[k] = 1;
+            step[k] = stride[k];
+            left[k] = size[k] - 1 - cell;
             t_delta[k] = res / d[k];
-            t_next[k] = t_in + ((cell[k] + 1) as f64 - u) * res / d[k];
+            t_next[k] = t_in + ((cell + 1) as f64 - u) * res / d[k];
         } else if d[k] < 0.0 {
-            step[k] = -1;
+            step[k] = -stride[k];
+            left[k] = cell;
             t_delta[k] = -res / d[k];
-            t_next[k] = t_in + (cell[k] as f64 - u) * res / d[k];
+            t_next[k] = t_in + (cell as f64 - u) * res / d[k];
         }
     }
     let mut t0 = t_in;
@@ -207,16 +215,14 @@ fn walk_cells(
             2
         };
         let t1 = t_next[k].min(t_out);
-        let xyz = [cell[0] as u32, cell[1] as u32, cell[2] as u32];
-        if let Some(index) = g.index(xyz) {
-            visit(index, t0, t1);
-        }
-        t0 = t1;
-        cell[k] += step[k];
-        t_next[k] += t_delta[k];
-        if cell[k] < 0 || cell[k] >= i64::from(g.size[k]) {
+        visit(index as usize, t0, t1);
+        if left[k] == 0 {
             break;
         }
+        left[k] -= 1;
+        t0 = t1;
+        index += step[k];
+        t_next[k] += t_delta[k];
     }
 }
 
