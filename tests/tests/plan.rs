@@ -26,7 +26,7 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
 /// library times it.
 #[test]
 fn plan_of_a_seeded_query_has_its_known_path_and_keeps_the_invariants() {
-    let o = plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--json"]);
+    let o = plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--timing", "rest-to-rest", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
     assert_eq!(
@@ -64,8 +64,54 @@ fn plan_of_a_seeded_query_has_its_known_path_and_keeps_the_invariants() {
     let mut planner = hrc_core::plan::Planner::new(checker, Default::default());
     assert!(planner.path_is_free(&path, 1e-3, false), "the path is free sampled every millimetre");
 
-    let again = json(&plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--json"]));
+    let again = json(&plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--timing", "rest-to-rest", "--json"]));
     assert_eq!(again["waypoints"], v["waypoints"], "same seed, same path");
+}
+
+/// `--timing` both ways on the seeded query: the same path; blended (the default) is shorter
+/// than rest-to-rest and is what `--trajectory-csv` writes: 500 Hz rows from rest at the start
+/// to rest at the goal, within the limits `--json` reports, and the same bytes on a second run.
+#[test]
+fn plan_timing_both_ways_and_the_trajectory_csv() {
+    let dir = hrc_tests::temp_dir("plan-timing");
+    let csv = |name: &str| dir.join(name).to_string_lossy().into_owned();
+    let (a, b) = (csv("blended.csv"), csv("again.csv"));
+    let query = ["--start", START, "--goal", GOAL, "--seed", "3", "--json"];
+    let rest = json(&plan(&[&query[..], &["--timing", "rest-to-rest"]].concat()));
+    let o = plan(&[&query[..], &["--trajectory-csv", &a]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let blended = json(&o);
+    assert_eq!((rest["timing"].as_str(), blended["timing"].as_str()), (Some("rest-to-rest"), Some("blended")));
+    assert_eq!(rest["waypoints"], blended["waypoints"]);
+    let (t_rest, t_blend) = (rest["duration_s"].as_f64().unwrap(), blended["duration_s"].as_f64().unwrap());
+    assert!(t_blend < 0.75 * t_rest, "blended {t_blend} s, rest-to-rest {t_rest} s");
+    let velocity = floats(&blended["limits"]["velocity"]);
+    let acceleration = floats(&blended["limits"]["acceleration"]);
+    assert_eq!((velocity.len(), acceleration.len()), (6, 6), "{blended}");
+    assert_eq!(velocity, floats(&rest["limits"]["velocity"]));
+
+    let text = std::fs::read_to_string(&a).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 19);
+    assert_eq!((header[0], header[1], header[7], header[13], header[18]), ("t_s", "q_1", "qd_1", "qdd_1", "qdd_6"));
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), (t_blend * 500.0).floor() as usize + 2, "500 Hz and the end");
+    assert!(rows.windows(2).rev().skip(1).all(|w| (w[1][0] - w[0][0] - 0.002).abs() < 1e-12));
+    assert!((rows[rows.len() - 1][0] - t_blend).abs() < 1e-12);
+    let path: Vec<Vec<f64>> = blended["waypoints"].as_array().unwrap().iter().map(floats).collect();
+    for (row, end) in [(&rows[0], &path[0]), (&rows[rows.len() - 1], &path[path.len() - 1])] {
+        assert!(row[1..7].iter().zip(end).all(|(q, e)| (q - e).abs() < 1e-9), "{row:?}");
+        assert!(row[7..13].iter().all(|v| v.abs() < 1e-9), "at rest: {row:?}");
+    }
+    for row in &rows {
+        for j in 0..6 {
+            assert!(row[7 + j].abs() <= velocity[j] * (1.0 + 1e-9), "{row:?}");
+            assert!(row[13 + j].abs() <= acceleration[j] * (1.0 + 1e-9), "{row:?}");
+        }
+    }
+    assert_eq!(plan(&[&query[..], &["--trajectory-csv", &b]].concat()).status.code(), Some(0));
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), "byte-identical");
 }
 
 #[test]
@@ -118,7 +164,8 @@ fn plan_refuses_bad_starts_goals_and_scenes() {
 }
 
 /// The first three table_pick problems with seed 0 (measured once: all valid, all solved, a
-/// median of 4 waypoints); every run keeps its counts consistent (solved + unsolved = valid <=
+/// median of 4 waypoints; blended at least 25 % shorter than rest-to-rest and within 10 % of
+/// the time-optimal duration, every blended trajectory free when re-checked); every run keeps its counts consistent (solved + unsolved = valid <=
 /// problems, the family's figures are the totals' with one family) and its percentiles
 /// ordered.
 #[test]
@@ -139,9 +186,16 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     let families = v["families"].as_array().unwrap();
     assert_eq!(families.len(), 1);
     assert_eq!(families[0]["family"], "table_pick");
-    for key in ["problems", "valid", "solved", "invalid_paths", "unsolved", "planning_us", "simplify_us"] {
+    for key in
+        ["problems", "valid", "solved", "invalid_paths", "unsolved", "planning_us", "simplify_us", "duration_s_total"]
+    {
         assert_eq!(families[0][key], v[key], "{key}: one family's figures are the totals");
     }
+    // Both timings of the solved paths, and the time-optimal duration along the blended path.
+    let total = |k: &str| v["duration_s_total"][k].as_f64().unwrap_or_else(|| panic!("{k}: {v}"));
+    let (rest, blended, optimal) = (total("rest_to_rest"), total("blended"), total("time_optimal"));
+    assert!(0.0 < optimal && optimal <= blended && blended <= 0.75 * rest && blended <= 1.1 * optimal, "{v}");
+    assert_eq!((count("invalid_trajectories"), count("sharp_corners")), (0, 0), "{v}");
     let o = run(&["bench", "planner", "--mbm", &mbm(""), "--family", "kitchen"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no family \"kitchen\"") && stderr(&o).contains("table_pick"), "{}", stderr(&o));

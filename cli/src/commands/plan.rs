@@ -2,9 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use hrc_core::plan::{
-    AllowedPairs, CollisionChecker, PlanError, Planner, PlannerConfig, RrtConfig, Scene, time_parametrize,
-};
+use hrc_core::plan::timing::{KNOT_RATE_HZ, limits};
+use hrc_core::plan::{AllowedPairs, CollisionChecker, PlanError, Planner, PlannerConfig, RrtConfig, Scene, Timing};
+use hrc_core::scale::JointTrajectory;
 use serde_json::json;
 
 use super::print_json;
@@ -17,9 +17,11 @@ use crate::exit::{Outcome, UsageError};
 /// robot's base frame). The path is RRT-Connect in joint space; every edge is checked with
 /// certainty, not by samples: the clearance of each probed configuration bounds how far every
 /// robot sphere may move before it could touch anything, and the checker probes until those
-/// bounds cover the whole edge. The path is then shortcut and timed as rest-to-rest
-/// minimum-jerk moves at the joint speed and acceleration limits. The same seed gives the same
-/// path.
+/// bounds cover the whole edge. The path is then shortcut and timed at the joint speed and
+/// acceleration limits: by default blended (through the waypoints without stopping, on the
+/// segments with a certified arc at each corner, time-optimal along that path by TOPP-RA), or
+/// rest-to-rest (a minimum-jerk move per segment, stopping at each waypoint). The same seed
+/// gives the same path and trajectory.
 ///
 ///   hrc plan --robot ur10e --scene datasets/scenes/ur10e-cell.yaml --start=-2.478,-0.144,-0.344,1.441,0.982,1.399 --goal=-0.607,2.579,2.056,2.347,-0.626,2.112
 ///
@@ -54,8 +56,50 @@ pub struct Args {
     /// Longest edge RRT-Connect grows by, rad (joint-space norm).
     #[arg(long, default_value_t = 1.0, value_parser = super::positive)]
     range: f64,
+    /// How the path is timed.
+    #[arg(long, value_enum, default_value_t = TimingArg::Blended)]
+    timing: TimingArg,
+    /// Write the timed trajectory to FILE as CSV at 500 Hz (and its last instant): `t_s`, then
+    /// `q_1..q_n` (rad), `qd_1..qd_n` (rad/s), `qdd_1..qdd_n` (rad/s^2).
+    #[arg(long, value_name = "FILE")]
+    trajectory_csv: Option<PathBuf>,
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum TimingArg {
+    RestToRest,
+    Blended,
+}
+
+impl From<TimingArg> for Timing {
+    fn from(t: TimingArg) -> Self {
+        match t {
+            TimingArg::RestToRest => Timing::RestToRest,
+            TimingArg::Blended => Timing::Blended,
+        }
+    }
+}
+
+/// `trajectory` sampled at [`KNOT_RATE_HZ`] from its start, and at its end, as CSV.
+fn write_csv(path: &Path, trajectory: &JointTrajectory) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
+    let n = trajectory.dof();
+    let names = |p: &str| (1..=n).map(|j| format!("{p}_{j}")).collect::<Vec<_>>().join(",");
+    let mut out = format!("t_s,{},{},{}\n", names("q"), names("qd"), names("qdd"));
+    let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let steps = (trajectory.duration_s() * KNOT_RATE_HZ).floor() as usize;
+    let mut times: Vec<f64> = (0..=steps).map(|k| k as f64 / KNOT_RATE_HZ).collect();
+    if times.last().is_some_and(|&t| t < trajectory.duration_s()) {
+        times.push(trajectory.duration_s());
+    }
+    for t in times {
+        trajectory.eval(trajectory.start_s() + t, &mut q, &mut v, &mut a);
+        let row = [t].iter().chain(&q).chain(&v).chain(&a).map(|x| format!("{x}")).collect::<Vec<_>>().join(",");
+        let _ = writeln!(out, "{row}");
+    }
+    std::fs::write(path, out).map_err(|e| anyhow::anyhow!("--trajectory-csv {}: {e}", path.display()))
 }
 
 /// The checker for a model and scene, with the SRDF's pairs if given.
@@ -89,8 +133,13 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         }
         other => other.into(),
     })?;
+    let trajectory = planned.path.as_deref().and_then(|p| planner.time(p, args.timing.into(), false));
+    let duration_s = trajectory.as_ref().map_or(0.0, JointTrajectory::duration_s);
+    if let (Some(file), Some(t)) = (&args.trajectory_csv, &trajectory) {
+        write_csv(file, t)?;
+    }
     let model = planner.checker.model();
-    let duration_s = planned.path.as_deref().and_then(|p| time_parametrize(model, p)).map_or(0.0, |t| t.duration_s());
+    let (velocity, acceleration) = limits(model);
     let waypoints = planned.path.clone().unwrap_or_default();
     if args.json {
         print_json(&json!({
@@ -99,6 +148,8 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "simplify_us": planned.simplify_us,
             "waypoints": waypoints,
             "duration_s": duration_s,
+            "timing": Timing::from(args.timing),
+            "limits": { "velocity": velocity, "acceleration": acceleration },
             "raw_waypoints": planned.raw_waypoints,
             "samples": planned.samples,
             "robot": model.name,
@@ -106,12 +157,13 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         }))?;
     } else if planned.path.is_some() {
         println!(
-            "solved in {:.0} us (+ {:.0} us shortcutting): {} waypoints (from {}), {:.3} s at the joint limits",
+            "solved in {:.0} us (+ {:.0} us shortcutting): {} waypoints (from {}), {:.3} s at the joint limits ({})",
             planned.planning_us,
             planned.simplify_us,
             waypoints.len(),
             planned.raw_waypoints,
-            duration_s
+            duration_s,
+            if matches!(args.timing, TimingArg::Blended) { "blended" } else { "rest to rest" }
         );
         for q in &waypoints {
             println!("  {}", q.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(","));

@@ -4,7 +4,7 @@ use serde::Serialize;
 
 use super::Percentiles;
 use crate::plan::mbm::Problem;
-use crate::plan::{CollisionChecker, Planner, PlannerConfig};
+use crate::plan::{CollisionChecker, Planner, PlannerConfig, timing};
 
 /// Figures of one family, or of all problems together.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -25,6 +25,24 @@ pub struct FamilyBench {
     pub waypoints_median: f64,
     /// Numbers of the valid problems left unsolved.
     pub unsolved: Vec<u32>,
+    /// Total duration of the solved problems' trajectories, s, each way of timing them.
+    pub duration_s_total: Durations,
+    /// Blended trajectories that failed the re-check by plain sampling.
+    pub invalid_trajectories: usize,
+    /// Corners left without an arc (their arcs were not free): the trajectory stops there.
+    pub sharp_corners: usize,
+}
+
+/// Durations of the same paths timed three ways, s.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Durations {
+    /// A stop at every waypoint ([`timing::time_parametrize`]).
+    pub rest_to_rest: f64,
+    /// Through the waypoints ([`timing::blended`]), what the planner delivers.
+    pub blended: f64,
+    /// The time-optimal duration along the blended path at the same limits
+    /// ([`timing::time_optimal_s`]).
+    pub time_optimal: f64,
 }
 
 /// What `hrc bench planner` reports.
@@ -44,6 +62,9 @@ struct Tally {
     simplify_us: Vec<f64>,
     waypoints: Vec<f64>,
     unsolved: Vec<u32>,
+    durations: Durations,
+    invalid_trajectories: usize,
+    sharp_corners: usize,
 }
 
 impl Tally {
@@ -58,13 +79,18 @@ impl Tally {
             simplify_us: Percentiles::of(&mut self.simplify_us),
             waypoints_median: Percentiles::of(&mut self.waypoints).median,
             unsolved: self.unsolved,
+            duration_s_total: self.durations,
+            invalid_trajectories: self.invalid_trajectories,
+            sharp_corners: self.sharp_corners,
         }
     }
 }
 
 /// Plans every problem with `checker`'s robot (its scene replaced by each problem's), one
 /// seed for all, and re-checks every solved path by plain sampling, configurations at most
-/// `recheck_m` of sphere travel apart. `progress` is called after each family.
+/// `recheck_m` of sphere travel apart. Each solved path is timed rest-to-rest and blended, the
+/// blended trajectory re-checked the same way, and compared with the time-optimal duration
+/// along its path. `progress` is called after each family.
 pub fn planner_mbm(
     problems: Vec<Problem>,
     checker: CollisionChecker,
@@ -101,7 +127,24 @@ pub fn planner_mbm(
             }
             Some(path) => {
                 let ok = planner.path_is_free(path, recheck_m, false);
+                let model = planner.checker.model().clone();
+                let rest = timing::time_parametrize(&model, path).map_or(0.0, |t| t.duration_s());
+                let blended = timing::blended(&mut planner.checker, &mut planner.edges, path, false);
+                let (duration, optimal, sharp, traj_ok) = match &blended {
+                    None => (0.0, 0.0, 0, true),
+                    Some(b) => (
+                        b.trajectory.duration_s(),
+                        timing::time_optimal_s(&model, &b.path).unwrap_or(0.0),
+                        b.sharp_corners,
+                        planner.trajectory_is_free(&b.trajectory, recheck_m, false),
+                    ),
+                };
                 for t in [&mut *tally, &mut all] {
+                    t.durations.rest_to_rest += rest;
+                    t.durations.blended += duration;
+                    t.durations.time_optimal += optimal;
+                    t.sharp_corners += sharp;
+                    t.invalid_trajectories += usize::from(!traj_ok);
                     t.solved += 1;
                     t.invalid_paths += usize::from(!ok);
                     t.simplify_us.push(planned.simplify_us);

@@ -10,7 +10,9 @@
 //! - [`planner`]: one query end to end (endpoint checks, planning, shortcutting, timings).
 //! - `joint_space`: distances and interpolation of configurations, shared by the parts below.
 //! - [`rrt`]: RRT-Connect in joint space; [`simplify`]: shortcutting; [`timing`]: the time
-//!   parametrization that gives the `q_des(t)` the scaler consumes.
+//!   parametrization that gives the `q_des(t)` the scaler consumes, rest-to-rest or blended
+//!   through the waypoints ([`blend`]: the path with certified arcs at its corners;
+//!   [`topp`]: TOPP-RA along it).
 //! - [`alg2`]: Alg. 2 itself — plan on the static map, check a horizon of the trajectory
 //!   against the dynamic map at each map update, replan and merge, tmpFail and Fail.
 //! - [`mbm`]: the MotionBenchMaker problem files, for `hrc bench planner`.
@@ -25,6 +27,7 @@
 //! about 0.1 um at 1 m, far below any clearance that matters here.
 
 pub mod alg2;
+pub mod blend;
 pub mod collision;
 mod error;
 pub mod human;
@@ -37,6 +40,7 @@ pub mod scene;
 pub mod simplify;
 pub mod srdf;
 pub mod timing;
+pub mod topp;
 
 pub use alg2::{Alg2Config, Alg2Event, Blocked, MotionOutcome, Phase, TrajectoryPlanner};
 pub use collision::{CollisionChecker, Contact};
@@ -48,4 +52,4 @@ pub use rrt::{Budget, RrtConfig, RrtConnect, RrtOutcome};
 pub use scene::Scene;
 pub use simplify::shortcut;
 pub use srdf::AllowedPairs;
-pub use timing::time_parametrize;
+pub use timing::{Timing, time_parametrize};

@@ -76,10 +76,38 @@ impl EdgeChecker {
     /// Whether the whole edge `a`-`b` is collision-free (see the module docs); `dynamic`
     /// includes the human.
     pub fn is_free(&mut self, checker: &mut CollisionChecker, a: &[f64], b: &[f64], dynamic: bool) -> bool {
-        let dof = a.len();
         for ((d, x), y) in self.dq.iter_mut().zip(a).zip(b) {
             *d = (y - x).abs();
         }
+        self.certify(checker, dynamic, |t, q| lerp_into(q, a, b, t))
+    }
+
+    /// Whether the whole curve `eval(t)`, `t` in `[0, 1]`, is collision-free, given
+    /// `speed[j] >= |dq_j/dt|` everywhere on it (rad, or m for a prismatic joint, per unit of
+    /// `t`). The argument of the module docs holds unchanged with `|dq_j|` read as `speed[j]`:
+    /// it only uses that joint `j` moves at most `speed[j] l` over a sub-interval of length
+    /// `l`. A straight edge is the case `speed = |b - a|`; a blend through a waypoint is
+    /// another (see [`blend`](super::blend)).
+    pub fn curve_is_free(
+        &mut self,
+        checker: &mut CollisionChecker,
+        speed: &[f64],
+        dynamic: bool,
+        eval: impl FnMut(f64, &mut [f64]),
+    ) -> bool {
+        self.dq.copy_from_slice(speed);
+        self.certify(checker, dynamic, eval)
+    }
+
+    /// The certified check of the module docs on the curve `eval` over `[0, 1]`, whose joint
+    /// speeds are bounded by `self.dq`.
+    fn certify(
+        &mut self,
+        checker: &mut CollisionChecker,
+        dynamic: bool,
+        mut eval: impl FnMut(f64, &mut [f64]),
+    ) -> bool {
+        let dof = self.dq.len();
         for (s, rho) in self.rho.iter().enumerate() {
             let mut after = 0.0;
             for j in (0..dof).rev() {
@@ -87,7 +115,8 @@ impl EdgeChecker {
                 after += self.dq[j] * rho[j];
             }
         }
-        let longest = self.travel_m(a, b);
+        let longest =
+            self.rho.iter().map(|r| r.iter().zip(&self.dq).map(|(r, d)| r * d).sum::<f64>()).fold(0.0, f64::max);
         let cap = (longest / 2.0).min(CAP_M);
         let n = checker.sphere_count();
         self.rows.clear();
@@ -96,7 +125,7 @@ impl EdgeChecker {
         let mut q = std::mem::take(&mut self.scratch);
         let mut free = true;
         for t in [0.0, 1.0] {
-            lerp_into(&mut q, a, b, t);
+            eval(t, &mut q);
             free = free && checker.probe_spheres(&q, dynamic, cap);
             self.rows.extend_from_slice(checker.sphere_clearances());
             self.lever_rows.extend_from_slice(checker.sphere_levers());
@@ -114,7 +143,7 @@ impl EdgeChecker {
                 break;
             }
             let tm = 0.5 * (t0 + t1);
-            lerp_into(&mut q, a, b, tm);
+            eval(tm, &mut q);
             if !checker.probe_spheres(&q, dynamic, cap) {
                 free = false;
                 break;

@@ -3,7 +3,8 @@
 
 use std::time::Instant;
 
-use super::{CollisionChecker, EdgeChecker, PlanError, RrtConfig, RrtConnect, RrtOutcome};
+use super::{CollisionChecker, EdgeChecker, PlanError, RrtConfig, RrtConnect, RrtOutcome, Timing, timing};
+use crate::scale::JointTrajectory;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerConfig {
@@ -121,11 +122,53 @@ impl Planner {
         })
     }
 
+    /// `q_des(t)` along a planned `path` from `t = 0`, timed as `how` says (blends are
+    /// certified on the static scene, or with the human too if `dynamic`); `None` when the
+    /// path does not move.
+    pub fn time(&mut self, path: &[Vec<f64>], how: Timing, dynamic: bool) -> Option<JointTrajectory> {
+        match how {
+            Timing::RestToRest => timing::time_parametrize(self.checker.model(), path),
+            Timing::Blended => timing::blended(&mut self.checker, &mut self.edges, path, dynamic).map(|b| b.trajectory),
+        }
+    }
+
     /// Whether every edge of `path` is free when sampled at `resolution_m`, without
     /// certification: an independent re-check of a planned path.
     pub fn path_is_free(&mut self, path: &[Vec<f64>], resolution_m: f64, dynamic: bool) -> bool {
         path.first().is_some_and(|q| self.checker.is_free(q, dynamic))
             && path.windows(2).all(|w| self.edges.samples_free(&mut self.checker, &w[0], &w[1], dynamic, resolution_m))
+    }
+
+    /// Whether `trajectory` is free at configurations about `resolution_m` of sphere travel
+    /// apart (at most that plus the travel of one evaluation step, a quarter of a knot
+    /// interval) and at its ends, without certification: an independent re-check of a timed
+    /// trajectory.
+    pub fn trajectory_is_free(&mut self, trajectory: &JointTrajectory, resolution_m: f64, dynamic: bool) -> bool {
+        let dof = trajectory.dof();
+        let (mut q, mut prev) = (vec![0.0; dof], vec![0.0; dof]);
+        trajectory.eval(trajectory.start_s(), &mut prev, &mut [], &mut []);
+        if !self.checker.is_free(&prev, dynamic) {
+            return false;
+        }
+        let n = ((trajectory.duration_s() * timing::KNOT_RATE_HZ * 4.0).ceil() as usize).max(1);
+        let mut since = 0.0;
+        for i in 1..=n {
+            trajectory.eval(
+                trajectory.start_s() + trajectory.duration_s() * i as f64 / n as f64,
+                &mut q,
+                &mut [],
+                &mut [],
+            );
+            since += self.edges.travel_m(&prev, &q);
+            std::mem::swap(&mut prev, &mut q);
+            if (since >= resolution_m || i == n) && !self.checker.is_free(&prev, dynamic) {
+                return false;
+            }
+            if since >= resolution_m {
+                since = 0.0;
+            }
+        }
+        true
     }
 }
 

@@ -1,14 +1,185 @@
-//! Time parametrization of a joint-space path at the joint velocity and acceleration limits.
+//! Time parametrization of a joint-space path at the joint velocity and acceleration limits,
+//! two ways ([`Timing`]).
 //!
-//! Each segment is a rest-to-rest quintic (minimum-jerk) move along the straight line between
+//! Blended ([`blended`]): the waypoints are joined by the certified straight segments with a
+//! certified circular arc at each corner ([`BlendedPath`]), and the whole path is timed at
+//! once by TOPP-RA ([`topp`](super::topp)), so the robot passes the corners without stopping.
+//! The trajectory is stored as knots at [`KNOT_RATE_HZ`] with the exact `q(s(t))`,
+//! `q' s_dot` and `q' s_ddot + q'' s_dot^2`, joined by the scaler's quintic pieces. Continuity:
+//! the path is C1 in `s` and `s_dot(t)` is continuous, so `q` and `q_dot` are continuous;
+//! `q_ddot` jumps where `s_ddot` does (between TOPP-RA stages, and where a line meets an arc)
+//! but stays within the limits; between knots the quintic pieces smooth those jumps. That is
+//! what the scaler needs: it follows `q_des(s)` with `s_dot = alpha` (Eq. 2-3) and reads
+//! `q'(s)` and `q''(s)` only as bounded quantities, and its own tracking is bounded by the
+//! joint limits the trajectory respects. After building, the knots' trajectory is checked at
+//! [`LIMIT_CHECKS_PER_KNOT`] points per knot interval against the limits, and uniformly
+//! slowed (time scaled by `k`, velocity by `1 / k`, acceleration by `1 / k^2`) if the
+//! discretization overshot anywhere.
+//!
+//! Rest-to-rest ([`time_parametrize`], [`rest_knots`]): each segment is a rest-to-rest quintic (minimum-jerk) move along the straight line between
 //! its waypoints, as long as the slowest joint needs: peak speed `15/8 |dq| / T`, peak
 //! acceleration `10 / sqrt(3) |dq| / T^2`. The trajectory therefore stays exactly on the path
 //! that was collision-checked, is C2 (it stops at every waypoint, so the pieces join at rest),
 //! and never exceeds a limit. The cost is the stop at each waypoint, which shortcutting keeps
 //! few; a blend through waypoints would leave the checked segments.
 
+use super::blend::BlendedPath;
+use super::{CollisionChecker, EdgeChecker, topp};
 use crate::robot::RobotModel;
 use crate::scale::{JointTrajectory, Knot};
+
+/// How a path is timed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Timing {
+    /// A stop at every waypoint, each segment a minimum-jerk move ([`time_parametrize`]).
+    RestToRest,
+    /// Through the waypoints without stopping ([`blended`]).
+    #[default]
+    Blended,
+}
+
+/// Largest distance of a blend from its corner, rad (joint-space Euclidean): the deviation
+/// MoveIt's time-optimal parametrization uses by default (`path_tolerance` 0.1).
+pub const BLEND_DEVIATION_RAD: f64 = 0.1;
+
+/// TOPP-RA's grid spacing, rad of arc length.
+pub const TOPP_GRID_RAD: f64 = 0.005;
+
+/// Knots per second of a blended trajectory: the control rate.
+pub const KNOT_RATE_HZ: f64 = 500.0;
+
+/// The share of the limits TOPP-RA is given (see [`blended`]).
+pub const LIMIT_MARGIN: f64 = 0.98;
+
+/// Points per knot interval at which a blended trajectory's limits are checked.
+pub const LIMIT_CHECKS_PER_KNOT: usize = 32;
+
+/// A blended trajectory and how it was made.
+#[derive(Debug, Clone)]
+pub struct Blended {
+    pub trajectory: JointTrajectory,
+    /// The geometric path the trajectory follows.
+    pub path: BlendedPath,
+    /// Corners whose arc was not free at any deviation tried: the trajectory stops there.
+    pub sharp_corners: usize,
+    /// The uniform time scale applied after the limit check (1 when none was needed).
+    pub dilation: f64,
+}
+
+/// The model's limits per joint: velocity (rad/s) and acceleration (rad/s^2).
+pub fn limits(model: &RobotModel) -> (Vec<f64>, Vec<f64>) {
+    model.joints.iter().map(|j| (j.limits.velocity, j.limits.acceleration)).unzip()
+}
+
+/// `q_des(t)` through the waypoints of `path` (joined by free edges) without stopping at
+/// them (see the module docs): arcs certified against `checker` (`dynamic`: with its human),
+/// TOPP-RA at the model's limits. `None` when the path does not move.
+pub fn blended(
+    checker: &mut CollisionChecker,
+    edges: &mut EdgeChecker,
+    path: &[Vec<f64>],
+    dynamic: bool,
+) -> Option<Blended> {
+    let (velocity, acceleration) = limits(checker.model());
+    let (geometry, sharp_corners) = BlendedPath::new(path, BLEND_DEVIATION_RAD, checker, edges, dynamic);
+    // TOPP-RA imposes the limits at its grid points only, and the knots' quintic pieces
+    // smooth its acceleration steps: a margin keeps both within the limits almost always,
+    // and the check below catches the rest.
+    let margin = |l: &[f64]| l.iter().map(|x| x * LIMIT_MARGIN).collect::<Vec<f64>>();
+    let profile = topp::parametrize(&geometry, &margin(&velocity), &margin(&acceleration), TOPP_GRID_RAD)?;
+    let mut knots = sample_knots(&geometry, &profile, velocity.len());
+    let trajectory = JointTrajectory::new(&knots).ok()?;
+    // The check samples finitely many points: 0.1 % more covers the curvature of a peak
+    // between them.
+    let dilation = match limit_use(&trajectory, &velocity, &acceleration) {
+        worst if worst > 1.0 => worst * (1.0 + 1e-3),
+        _ => 1.0,
+    };
+    let trajectory = if dilation > 1.0 {
+        for k in &mut knots {
+            k.t_s *= dilation;
+            k.q_dot.iter_mut().for_each(|v| *v /= dilation);
+            k.q_ddot.iter_mut().for_each(|v| *v /= dilation * dilation);
+        }
+        JointTrajectory::new(&knots).ok()?
+    } else {
+        trajectory
+    };
+    Some(Blended { trajectory, path: geometry, sharp_corners, dilation })
+}
+
+/// The time-optimal duration along `path` at the model's limits, s: TOPP-RA on a grid eight
+/// times finer than [`blended`]'s, without its limit check (the reference it is compared to).
+pub fn time_optimal_s(model: &RobotModel, path: &BlendedPath) -> Option<f64> {
+    let (velocity, acceleration) = limits(model);
+    Some(topp::parametrize(path, &velocity, &acceleration, TOPP_GRID_RAD / 8.0)?.duration_s())
+}
+
+/// Knots at [`KNOT_RATE_HZ`] from `t = 0` and one at the end, with the exact position and
+/// velocity of the path and the profile.
+fn sample_knots(path: &BlendedPath, profile: &topp::Profile, dof: usize) -> Vec<Knot> {
+    let duration = profile.duration_s();
+    let n = (duration * KNOT_RATE_HZ).floor() as usize;
+    let mut times: Vec<f64> = (0..=n).map(|k| k as f64 / KNOT_RATE_HZ).collect();
+    // The last knot is the end; one closer than a microsecond before it is dropped.
+    while times.last().is_some_and(|&t| t > duration - 1e-6) {
+        times.pop();
+    }
+    times.push(duration);
+    let offsets: Vec<f64> = path
+        .pieces
+        .iter()
+        .scan(0.0, |acc, p| {
+            let at = *acc;
+            *acc += p.length();
+            Some(at)
+        })
+        .collect();
+    let eval = |t_s: f64, q: &mut [f64], q_dot: &mut [f64]| {
+        let (s, s_dot, _) = profile.at(t_s);
+        let k = offsets.partition_point(|&o| o <= s).saturating_sub(1);
+        let mut d1 = vec![0.0; dof];
+        path.pieces[k].eval((s - offsets[k]).min(path.pieces[k].length()), q, &mut d1, &mut []);
+        for (v, d) in q_dot.iter_mut().zip(&d1) {
+            *v = d * s_dot;
+        }
+    };
+    let half = 0.5 / KNOT_RATE_HZ;
+    let (mut before, mut after) = (vec![0.0; dof], vec![0.0; dof]);
+    times
+        .into_iter()
+        .map(|t_s| {
+            let (mut q, mut q_dot) = (vec![0.0; dof], vec![0.0; dof]);
+            eval(t_s, &mut q, &mut q_dot);
+            // The mean acceleration over the half knot intervals around the knot: the exact
+            // acceleration jumps between TOPP-RA's stages, and a one-sided value there would
+            // make the quintic pieces overshoot it; a mean of values within the limits is.
+            let (t0, t1) = ((t_s - half).max(0.0), (t_s + half).min(duration));
+            eval(t0, &mut [], &mut before);
+            eval(t1, &mut [], &mut after);
+            let q_ddot = before.iter().zip(&after).map(|(a, b)| (b - a) / (t1 - t0)).collect();
+            Knot { t_s, q, q_dot, q_ddot }
+        })
+        .collect()
+}
+
+/// The largest of `|q_dot_j| / v_j` and `sqrt(|q_ddot_j| / a_j)` over [`LIMIT_CHECKS_PER_KNOT`]
+/// points per knot interval of `trajectory` (and its ends): the time scale that brings it
+/// within the limits.
+pub fn limit_use(trajectory: &JointTrajectory, velocity: &[f64], acceleration: &[f64]) -> f64 {
+    let dof = velocity.len();
+    let (mut v, mut a) = (vec![0.0; dof], vec![0.0; dof]);
+    let n = ((trajectory.duration_s() * KNOT_RATE_HZ).ceil() as usize + 1) * LIMIT_CHECKS_PER_KNOT;
+    let mut worst: f64 = 0.0;
+    for i in 0..=n {
+        trajectory.eval(trajectory.start_s() + trajectory.duration_s() * i as f64 / n as f64, &mut [], &mut v, &mut a);
+        for j in 0..dof {
+            worst = worst.max(v[j].abs() / velocity[j]).max((a[j].abs() / acceleration[j]).sqrt());
+        }
+    }
+    worst
+}
 
 /// Peak speed of a minimum-jerk move per unit of mean speed.
 const PEAK_SPEED: f64 = 1.875;
@@ -90,5 +261,113 @@ mod tests {
         assert!(worst_v <= 1.0 + 1e-9 && worst_a <= 1.0 + 1e-9, "speed use {worst_v}, acceleration use {worst_a}");
         // The slowest joint of each segment runs at one of its limits.
         assert!(worst_v.max(worst_a) > 0.999, "speed use {worst_v}, acceleration use {worst_a}");
+    }
+
+    /// Seeded random plans among random plates: every blended trajectory starts and ends at
+    /// rest at the path's ends, respects the limits at every 500 Hz sample (and 8x finer), is
+    /// free at configurations 1 mm of sphere travel apart, and is shorter than rest-to-rest.
+    #[test]
+    fn blended_trajectories_keep_the_limits_and_the_free_space() {
+        use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+        use rand::{RngExt, SeedableRng};
+
+        use crate::plan::{Planner, PlannerConfig, RrtConfig, Scene};
+        let model = UrModel::Ur10e.model();
+        let (velocity, acceleration) = limits(&model);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut timed, mut corners) = (0, 0);
+        for case in 0..12 {
+            let mut scene = Scene::default();
+            for k in 0..8 {
+                let (r, phi) = (rng.random_range(0.5..1.1), rng.random_range(-3.1..3.1f64));
+                let at = Translation3::new(r * phi.cos(), r * phi.sin(), rng.random_range(-0.2..1.2));
+                let rot =
+                    UnitQuaternion::from_euler_angles(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), 0.0);
+                scene.push_box(format!("b{k}"), [0.4, 0.4, 0.01], &Isometry3::from_parts(at, rot));
+            }
+            let config = PlannerConfig {
+                rrt: RrtConfig { seed: case, max_samples: 3000, time_limit_s: f64::INFINITY, ..RrtConfig::default() },
+                ..PlannerConfig::default()
+            };
+            let mut planner = Planner::new(CollisionChecker::new(model.clone(), scene, None), config);
+            let mut free_q = || loop {
+                let q: Vec<f64> = (0..6).map(|_| rng.random_range(-3.0..3.0)).collect();
+                if planner.checker.is_free(&q, false) {
+                    break q;
+                }
+            };
+            let (a, b) = (free_q(), free_q());
+            let Some(path) = planner.plan(&a, &b, false).unwrap().path else { continue };
+            let Some(blend) = blended(&mut planner.checker, &mut planner.edges, &path, false) else { continue };
+            let rest = time_parametrize(&model, &path).unwrap();
+            timed += 1;
+            corners += path.len() - 2;
+            let t = &blend.trajectory;
+            assert!(t.duration_s() < rest.duration_s() || path.len() == 2, "case {case}");
+            let (mut q, mut v, mut acc) = (vec![0.0; 6], vec![0.0; 6], vec![0.0; 6]);
+            for (at, want) in [(0.0, &a), (t.duration_s(), &b)] {
+                t.eval(at, &mut q, &mut v, &mut acc);
+                assert!(super::super::joint_space::max_abs_diff(&q, want) < 1e-9, "case {case}: ends");
+                assert!(v.iter().all(|x| x.abs() < 1e-9), "case {case}: at rest at {at} s: {v:?}");
+            }
+            let n = (t.duration_s() * KNOT_RATE_HZ * 8.0).ceil() as usize;
+            for i in 0..=n {
+                t.eval(t.duration_s() * i as f64 / n as f64, &mut q, &mut v, &mut acc);
+                for j in 0..6 {
+                    assert!(v[j].abs() <= velocity[j] * (1.0 + 1e-9), "case {case}: joint {j} speed {}", v[j]);
+                    assert!(acc[j].abs() <= acceleration[j] * (1.0 + 1e-9), "case {case}: joint {j} acc {}", acc[j]);
+                }
+            }
+            assert!(planner.trajectory_is_free(t, 1e-3, false), "case {case}: the blended trajectory collides");
+        }
+        assert!(timed >= 8 && corners >= 4, "{timed} timed, {corners} corners");
+    }
+
+    /// A box placed on the corner's inside, where the arc would cut: the arc is shrunk or the
+    /// corner left sharp, and the trajectory stays free.
+    #[test]
+    fn an_arc_that_would_hit_an_obstacle_is_not_taken() {
+        use nalgebra::{Isometry3, Translation3};
+
+        use crate::plan::{Planner, PlannerConfig, Scene};
+        let model = UrModel::Ur10e.model();
+        // The arm stretched out and turned about the base, then raised about the shoulder: the
+        // arc moves the wrist by several centimetres away from both segments' sweeps.
+        let path = vec![
+            vec![0.0, -0.5, 0.0, -1.57, -1.57, 0.0],
+            vec![1.2, -0.5, 0.0, -1.57, -1.57, 0.0],
+            vec![1.2, 0.4, 0.0, -1.57, -1.57, 0.0],
+        ];
+        let free_path = |planner: &mut Planner| {
+            path.windows(2).all(|w| planner.edges.is_free(&mut planner.checker, &w[0], &w[1], false))
+        };
+        // The flange's position on the arc's deepest point, where the box goes.
+        let mut probe =
+            Planner::new(CollisionChecker::new(model.clone(), Scene::default(), None), PlannerConfig::default());
+        let (open, _) = BlendedPath::new(&path, BLEND_DEVIATION_RAD, &mut probe.checker, &mut probe.edges, false);
+        let arc = &open.pieces[1];
+        let mut q = vec![0.0; 6];
+        arc.eval(arc.length() / 2.0, &mut q, &mut [], &mut []);
+        // A small box just inside a sphere's surface at its place on the arc, on the side away
+        // from where it is at the corner (the inside of the turn), for the first sphere where
+        // that leaves the corner's segments free.
+        let at_arc = crate::plan::collision::tests::sphere_world(&model, &q);
+        let at_corner = crate::plan::collision::tests::sphere_world(&model, &path[1]);
+        let mut planner = at_arc
+            .iter()
+            .zip(&at_corner)
+            .find_map(|((_, c, r), (_, c0, _))| {
+                let inside = c + (c - c0).normalize() * (r - 0.003);
+                let mut scene = Scene::default();
+                let pose = Isometry3::from_parts(Translation3::from(inside.coords), Default::default());
+                scene.push_box("in the arc", [0.005, 0.005, 0.005], &pose);
+                let mut planner =
+                    Planner::new(CollisionChecker::new(model.clone(), scene, None), PlannerConfig::default());
+                free_path(&mut planner).then_some(planner)
+            })
+            .expect("a box on the arc off the segments");
+        let blend = blended(&mut planner.checker, &mut planner.edges, &path, false).unwrap();
+        assert_ne!(blend.path.pieces[1], *arc, "the open arc is not kept");
+        assert!(planner.trajectory_is_free(&blend.trajectory, 1e-3, false));
     }
 }

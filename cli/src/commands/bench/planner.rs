@@ -65,6 +65,9 @@ fn family_json(f: &FamilyBench) -> serde_json::Value {
         "simplify_us": p(&f.simplify_us),
         "waypoints_median": f.waypoints_median,
         "unsolved": f.unsolved,
+        "duration_s_total": f.duration_s_total,
+        "invalid_trajectories": f.invalid_trajectories,
+        "sharp_corners": f.sharp_corners,
     })
 }
 
