@@ -25,11 +25,17 @@ pub struct RrtConfig {
     /// Give up after this many samples (a limit that does not depend on the machine).
     pub max_samples: usize,
     pub seed: u64,
+    /// `Some(m)`: while the trees grow, edges are checked by plain sampling, configurations at
+    /// most `m` of sphere travel apart (cheap probes: no clearances, no lever arms), and only
+    /// the path found is certified edge by edge; a path that fails certification is dropped
+    /// and the query run again with certified checks throughout, on what is left of the
+    /// budget. So a returned path is certified either way. `None`: certified throughout.
+    pub sampled_m: Option<f64>,
 }
 
 impl Default for RrtConfig {
     fn default() -> Self {
-        Self { range: 1.0, time_limit_s: 1.0, max_samples: usize::MAX, seed: 0 }
+        Self { range: 1.0, time_limit_s: 1.0, max_samples: usize::MAX, seed: 0, sampled_m: None }
     }
 }
 
@@ -155,7 +161,37 @@ impl RrtConnect {
         dynamic: bool,
     ) -> RrtOutcome {
         let began = Instant::now();
-        if edges.is_free(checker, start, goal, dynamic) {
+        let outcome = self.grow(config, checker, edges, start, goal, dynamic);
+        let RrtOutcome::Solved { path, samples } = &outcome else { return outcome };
+        if config.sampled_m.is_none() || path.windows(2).all(|w| edges.is_free(checker, &w[0], &w[1], dynamic)) {
+            return outcome;
+        }
+        let fallback = RrtConfig {
+            time_limit_s: config.time_limit_s - began.elapsed().as_secs_f64(),
+            max_samples: config.max_samples.saturating_sub(*samples),
+            sampled_m: None,
+            ..config.clone()
+        };
+        match self.grow(&fallback, checker, edges, start, goal, dynamic) {
+            RrtOutcome::Solved { path, samples: more } => RrtOutcome::Solved { path, samples: samples + more },
+            RrtOutcome::Failed { samples: more, timed_out } => {
+                RrtOutcome::Failed { samples: samples + more, timed_out }
+            }
+        }
+    }
+
+    /// RRT-Connect proper, with the edge checks `config.sampled_m` says.
+    fn grow(
+        &mut self,
+        config: &RrtConfig,
+        checker: &mut CollisionChecker,
+        edges: &mut EdgeChecker,
+        start: &[f64],
+        goal: &[f64],
+        dynamic: bool,
+    ) -> RrtOutcome {
+        let began = Instant::now();
+        if edge_free(config, checker, edges, start, goal, dynamic) {
             return RrtOutcome::Solved { path: vec![start.to_vec(), goal.to_vec()], samples: 0 };
         }
         let dof = start.len();
@@ -177,7 +213,7 @@ impl RrtConnect {
             let [a, b] = &mut self.trees;
             let (grow, other) = if from_start { (a, b) } else { (b, a) };
             let near = grow.nearest(&sample);
-            let new = match step(grow, near, &sample, config.range, checker, edges, dynamic, &mut scratch) {
+            let new = match step(grow, near, &sample, config, checker, edges, dynamic, &mut scratch) {
                 Grow::Trapped => {
                     from_start = !from_start;
                     continue;
@@ -187,7 +223,7 @@ impl RrtConnect {
             let target = grow.node(new).to_vec();
             let mut at = other.nearest(&target);
             loop {
-                match step(other, at, &target, config.range, checker, edges, dynamic, &mut scratch) {
+                match step(other, at, &target, config, checker, edges, dynamic, &mut scratch) {
                     Grow::Reached(i) => {
                         let (s_tree, s_node, g_tree, g_node) =
                             if from_start { (&*grow, new, &*other, i) } else { (&*other, i, &*grow, new) };
@@ -208,13 +244,28 @@ impl RrtConnect {
     }
 }
 
-/// Grows `tree` from node `from` towards `target` by at most `range`.
+/// The edge check `config.sampled_m` asks for.
+fn edge_free(
+    config: &RrtConfig,
+    checker: &mut CollisionChecker,
+    edges: &mut EdgeChecker,
+    a: &[f64],
+    b: &[f64],
+    dynamic: bool,
+) -> bool {
+    match config.sampled_m {
+        Some(m) => edges.samples_free(checker, a, b, dynamic, m),
+        None => edges.is_free(checker, a, b, dynamic),
+    }
+}
+
+/// Grows `tree` from node `from` towards `target` by at most `config.range`.
 #[allow(clippy::too_many_arguments)]
 fn step(
     tree: &mut Tree,
     from: usize,
     target: &[f64],
-    range: f64,
+    config: &RrtConfig,
     checker: &mut CollisionChecker,
     edges: &mut EdgeChecker,
     dynamic: bool,
@@ -222,9 +273,9 @@ fn step(
 ) -> Grow {
     let base = tree.node(from).to_vec();
     let d = distance(&base, target);
-    let reached = d <= range;
-    lerp_into(scratch, &base, target, if reached { 1.0 } else { range / d });
-    if !edges.is_free(checker, &base, scratch, dynamic) {
+    let reached = d <= config.range;
+    lerp_into(scratch, &base, target, if reached { 1.0 } else { config.range / d });
+    if !edge_free(config, checker, edges, &base, scratch, dynamic) {
         return Grow::Trapped;
     }
     let i = tree.push(scratch, from);

@@ -49,6 +49,12 @@ pub struct Args {
     range: f64,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Check edges by plain sampling at this sphere travel (m) while the trees grow, and
+    /// certify only the path found (falling back to certified checks throughout if it fails);
+    /// 0 certifies every edge as it is grown. Measured on this set: 0.1 m halves the median
+    /// against certifying every edge; 0.02 m is slower than certifying.
+    #[arg(long, default_value_t = 0.1)]
+    sampled_m: f64,
     #[arg(long)]
     json: bool,
 }
@@ -95,7 +101,13 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     }
     let checker = CollisionChecker::new(model, Scene::default(), Some(&allowed));
     let config = PlannerConfig {
-        rrt: RrtConfig { range: args.range, time_limit_s: args.time_limit_s, seed: args.seed, ..RrtConfig::default() },
+        rrt: RrtConfig {
+            range: args.range,
+            time_limit_s: args.time_limit_s,
+            seed: args.seed,
+            sampled_m: (args.sampled_m > 0.0).then_some(args.sampled_m),
+            ..RrtConfig::default()
+        },
         ..PlannerConfig::default()
     };
     eprintln!("hrc: bench planner: {} problems", problems.len());
@@ -113,6 +125,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             o.insert("time_limit_s".into(), json!(args.time_limit_s));
             o.insert("recheck_m".into(), json!(args.recheck_m));
             o.insert("seed".into(), json!(args.seed));
+            o.insert("sampled_m".into(), json!(args.sampled_m));
         }
         print_json(&v)?;
     } else {
