@@ -161,7 +161,7 @@ impl RrtConnect {
         dynamic: bool,
     ) -> RrtOutcome {
         let began = Instant::now();
-        let outcome = self.grow(config, checker, edges, start, goal, dynamic);
+        let outcome = self.grow(config, checker, edges, [start, goal], dynamic);
         let RrtOutcome::Solved { path, samples } = &outcome else { return outcome };
         if config.sampled_m.is_none() || path.windows(2).all(|w| edges.is_free(checker, &w[0], &w[1], dynamic)) {
             return outcome;
@@ -172,7 +172,7 @@ impl RrtConnect {
             sampled_m: None,
             ..config.clone()
         };
-        match self.grow(&fallback, checker, edges, start, goal, dynamic) {
+        match self.grow(&fallback, checker, edges, [start, goal], dynamic) {
             RrtOutcome::Solved { path, samples: more } => RrtOutcome::Solved { path, samples: samples + more },
             RrtOutcome::Failed { samples: more, timed_out } => {
                 RrtOutcome::Failed { samples: samples + more, timed_out }
@@ -180,14 +180,14 @@ impl RrtConnect {
         }
     }
 
-    /// RRT-Connect proper, with the edge checks `config.sampled_m` says.
+    /// RRT-Connect proper from `start` to `goal`, with the edge checks `config.sampled_m`
+    /// says.
     fn grow(
         &mut self,
         config: &RrtConfig,
         checker: &mut CollisionChecker,
         edges: &mut EdgeChecker,
-        start: &[f64],
-        goal: &[f64],
+        [start, goal]: [&[f64]; 2],
         dynamic: bool,
     ) -> RrtOutcome {
         let began = Instant::now();
