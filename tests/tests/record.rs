@@ -160,3 +160,55 @@ fn the_committed_crossing_log_is_what_hrc_record_writes() {
     let committed = std::fs::read(session.join("session.mcap")).unwrap();
     assert!(fresh == committed, "datasets/sessions/crossing/session.mcap is stale: run hrc record on its scenario");
 }
+
+/// The recorded log is a ROS 2 bag the Python tools read: every topic, with the schemas hrc
+/// writes, decodes in rosbags and in mcap + mcap-ros2-support to the cells hrc recorded.
+#[test]
+fn a_recorded_log_reads_in_rosbags_and_python_mcap() {
+    let Some(py) = hrc_tests::python() else { return };
+    let dir = temp_dir("record-interop");
+    let s = scenario(&dir, "short.toml", 1.0, "");
+    let bag = dir.join("short.mcap");
+    record(&s, &bag);
+    let out = std::process::Command::new(&py)
+        .arg(workspace_root().join("tests/python/interop.py"))
+        .arg("read")
+        .arg(&bag)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<Value> = String::from_utf8(out.stdout).unwrap().lines().map(python_json).collect();
+    let ours = hrc_core::bag::Bag::open(&bag).unwrap();
+    let first_map = ours
+        .messages(hrc_core::bag::Filter { topics: Some(vec!["/rs4/voxels".into()]), ..Default::default() })
+        .next()
+        .unwrap();
+    let map: hrc_core::bag::msg::VoxelGridMsg = hrc_core::bag::decode(&first_map).unwrap();
+    let hex: String = map.cells.iter().map(|b| format!("{b:02x}")).collect();
+    let mut counts = std::collections::BTreeMap::new();
+    for m in ours.messages(hrc_core::bag::Filter::default()) {
+        *counts.entry(m.channel.topic.clone()).or_insert(0usize) += 1;
+    }
+    let topics: Vec<&String> = counts.keys().collect();
+    assert_eq!(topics.len(), 8, "fused, four cameras, joints, safety, events: {topics:?}");
+    assert!(counts["/rs4/voxels"] >= 10 && counts["/rs4/sensor_3/voxels"] == counts["/rs4/voxels"]);
+    for reader in ["rosbags", "mcap"] {
+        let of = |topic: &str| rows.iter().filter(|r| r["reader"] == reader && r["topic"] == topic).collect::<Vec<_>>();
+        let fused = of("/rs4/voxels");
+        assert_eq!(fused[0]["msg"]["cells"], Value::String(hex.clone()), "{reader}");
+        assert_eq!(fused[0]["msg"]["size_x"], 40, "{reader}");
+        for (topic, n) in &counts {
+            assert_eq!(of(topic).len(), *n, "{reader}: {topic}");
+        }
+        let events = of("/job/events");
+        assert_eq!(events[0]["msg"]["task_id"], "shuttle", "{reader}");
+        assert_eq!(events[0]["msg"]["kind"], 0, "{reader}: STARTED");
+    }
+}
+
+/// A line of Python's `json`, which writes non-finite figures (no human seen, no map yet) as
+/// `Infinity` and `NaN`; JSON has neither, so they read as null.
+fn python_json(line: &str) -> Value {
+    let finite = line.replace("-Infinity", "null").replace("Infinity", "null").replace("NaN", "null");
+    serde_json::from_str(&finite).unwrap()
+}
