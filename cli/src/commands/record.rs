@@ -37,6 +37,8 @@ pub struct Args {
     /// MILP backend: microlp (always built in), highs, cbc (cargo features).
     #[arg(long, default_value = "microlp", value_parser = ["microlp", "highs", "cbc"])]
     solver: String,
+    /// One JSON object on stdout: the recording's figures (bag, bytes, maps, rays, wall_s,
+    /// realtime_factor, rays_per_s) and the run's summary (the keys of summary.json).
     #[arg(long)]
     json: bool,
 }
