@@ -8,6 +8,7 @@ use parry3d::math::Vector;
 
 use crate::robot::{Kinematics, RobotModel};
 
+use super::distance::Spheres;
 use super::scene::to_parry_point;
 use super::{AllowedPairs, HumanObstacles, Scene};
 
@@ -54,9 +55,16 @@ pub struct CollisionChecker {
     scene: Scene,
     human: HumanObstacles,
     spheres: Vec<BodySphere>,
-    /// Sphere centres of the last probe, base frame: `f64` for the lever arms, `f32` for parry.
+    /// Sphere centres of the last probe, base frame: `f64` for the lever arms, `f32` for parry
+    /// and, as a structure of arrays, for the scene tests.
     centres_m: Vec<nalgebra::Point3<f64>>,
     world: Vec<Vector>,
+    soa: Spheres,
+    /// Per sphere, a buffer for [`Scene::clearances`].
+    scratch: Vec<f32>,
+    /// What the last probe in collision hit: the likeliest to be hit by the next (probes
+    /// follow each other along edges), so it is tested before anything else.
+    last_hit: Option<Hit>,
     /// Sphere pairs checked for self-collision, grouped by link pair.
     self_pairs: Vec<(u32, u32)>,
     /// Per link pair with pairs to check: the two links' bounding spheres and the range of
@@ -66,7 +74,10 @@ pub struct CollisionChecker {
     bound_world: Vec<Vector>,
     /// Per bound, the largest clearance of its spheres in the current probe.
     bound_slack: Vec<f32>,
-    /// Obstacles near the link being probed.
+    /// Ranges of `spheres` that move together (the links between two joints), each tested
+    /// against the scene as one box first.
+    bodies: Vec<std::ops::Range<usize>>,
+    /// Obstacles near the body being probed.
     candidates: Vec<u32>,
     /// Per sphere, the clearance of the last probe.
     clearances: Vec<f32>,
@@ -134,6 +145,19 @@ fn group_pairs(spheres: &[BodySphere], pairs: &mut [(u32, u32)]) -> (Vec<Bound>,
         start = end;
     }
     (bounds, groups)
+}
+
+/// Runs of spheres whose links the same joints move (in a chain, the links between two
+/// joints): they stay close together, so one box around them prunes the scene well for all.
+fn bodies(model: &RobotModel, spheres: &[BodySphere]) -> Vec<std::ops::Range<usize>> {
+    let mut out: Vec<std::ops::Range<usize>> = Vec::new();
+    for (i, s) in spheres.iter().enumerate() {
+        match out.last_mut() {
+            Some(r) if model.moved_by(spheres[r.start].link) == model.moved_by(s.link) => r.end = i + 1,
+            _ => out.push(i..i + 1),
+        }
+    }
+    out
 }
 
 fn link_pair(a: usize, b: usize) -> (usize, usize) {
@@ -214,8 +238,12 @@ impl CollisionChecker {
             kinematics,
             centres_m: vec![nalgebra::Point3::origin(); spheres.len()],
             world: vec![Vector::ZERO; spheres.len()],
+            soa: Spheres::new(spheres.iter().map(|s| s.radius_m).collect()),
+            scratch: vec![0.0; spheres.len()],
+            last_hit: None,
             bound_world: vec![Vector::ZERO; bounds.len()],
             bound_slack: vec![0.0; bounds.len()],
+            bodies: bodies(&model, &spheres),
             candidates: Vec::new(),
             clearances: vec![0.0; spheres.len()],
             levers: vec![0.0; spheres.len() * model.dof()],
@@ -242,6 +270,8 @@ impl CollisionChecker {
 
     /// Replaces the static scene (the self-collision pairs stay as they were derived).
     pub fn set_scene(&mut self, scene: Scene) {
+        // The last hit names an obstacle of the old scene.
+        self.last_hit = None;
         self.scene = scene;
     }
 
@@ -258,6 +288,8 @@ impl CollisionChecker {
 
     /// What `q` collides with, if anything, named for a person.
     pub fn contact(&mut self, q: &[f64], dynamic: bool) -> Option<Contact> {
+        // What is named must not depend on the queries before.
+        self.last_hit = None;
         let hit = self.probe(q, dynamic, 0.0).err()?;
         let link = |s: usize| self.model.links[self.spheres[s].link].name.clone();
         Some(match hit {
@@ -310,24 +342,69 @@ impl CollisionChecker {
 
     fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<f32, Hit> {
         self.kinematics.update(&self.model, q);
-        for ((s, c), w) in self.spheres.iter().zip(self.centres_m.iter_mut()).zip(self.world.iter_mut()) {
+        for (i, ((s, c), w)) in
+            self.spheres.iter().zip(self.centres_m.iter_mut()).zip(self.world.iter_mut()).enumerate()
+        {
             *c = self.kinematics.pose(s.link) * s.centre_m;
             *w = to_parry_point(c);
+            self.soa.set(i, *w);
         }
         for (b, w) in self.bounds.iter().zip(self.bound_world.iter_mut()) {
             *w = to_parry_point(&(self.kinematics.pose(b.link) * b.centre_m));
         }
-        // Obstacles near each link's bounding sphere first: its spheres test only those.
-        for (b, w) in self.bounds.iter().zip(&self.bound_world) {
-            self.candidates.clear();
-            self.scene.near(*w, b.radius_m + cap_m, &mut self.candidates);
-            for i in b.first as usize..b.end as usize {
-                let s = &self.spheres[i];
-                self.clearances[i] = self
-                    .scene
-                    .sphere_clearance(self.world[i], s.radius_m, cap_m, &self.candidates)
-                    .map_err(|obstacle| Hit::Scene { sphere: i, obstacle })?;
+        if let Some(hit) = self.last_hit
+            && self.hits_again(hit, dynamic)
+        {
+            return Err(hit);
+        }
+        let measured = self.measure(dynamic, cap_m);
+        if let Err(hit) = measured {
+            self.last_hit = Some(hit);
+        }
+        measured
+    }
+
+    /// Whether `hit`, found by an earlier probe, is a collision at the current centres too, by
+    /// the same test [`measure`](Self::measure) makes.
+    fn hits_again(&mut self, hit: Hit, dynamic: bool) -> bool {
+        match hit {
+            Hit::Scene { sphere, obstacle } => self
+                .scene
+                .clearances(
+                    self.soa.view(sphere..sphere + 1),
+                    0.0,
+                    &[obstacle as u32],
+                    &mut self.scratch[sphere..sphere + 1],
+                    &mut self.clearances[sphere..sphere + 1],
+                )
+                .is_err(),
+            Hit::SelfCollision { a, b } => {
+                half_gap(self.world[a], self.world[b], self.spheres[a].radius_m + self.spheres[b].radius_m) < 0.0
             }
+            Hit::Human { sphere, .. } => {
+                dynamic && self.human.sphere_clearance(self.world[sphere], self.spheres[sphere].radius_m, 0.0).is_err()
+            }
+        }
+    }
+
+    /// The clearances of the current centres (see [`probe_spheres`](Self::probe_spheres)), or
+    /// the first collision.
+    fn measure(&mut self, dynamic: bool, cap_m: f32) -> Result<f32, Hit> {
+        // The obstacles whose bounding boxes overlap each body's, grown by the cap, first: an
+        // obstacle outside cannot lower the clearance of its spheres below the cap.
+        for own in &self.bodies {
+            let (lo, hi) = self.soa.view(own.clone()).bounds(cap_m);
+            self.candidates.clear();
+            self.scene.overlapping(lo, hi, &mut self.candidates);
+            self.scene
+                .clearances(
+                    self.soa.view(own.clone()),
+                    cap_m,
+                    &self.candidates,
+                    &mut self.scratch[own.clone()],
+                    &mut self.clearances[own.clone()],
+                )
+                .map_err(|(i, obstacle)| Hit::Scene { sphere: own.start + i, obstacle })?;
         }
         if !self.link_pairs.is_empty() {
             // A pair can only lower a sphere's clearance below what the obstacles left it if
@@ -362,9 +439,8 @@ impl CollisionChecker {
                     let r = self.spheres[a].radius_m + self.spheres[b].radius_m;
                     let cb = self.clearances[b];
                     let reach = r + 2.0 * if ca > cb { ca } else { cb };
-                    let d2 = self.world[a].distance_squared(self.world[b]);
-                    if d2 < reach * reach {
-                        let half_gap = 0.5 * (d2.sqrt() - r);
+                    if self.world[a].distance_squared(self.world[b]) < reach * reach {
+                        let half_gap = half_gap(self.world[a], self.world[b], r);
                         if half_gap < 0.0 {
                             return Err(Hit::SelfCollision { a, b });
                         }
@@ -389,6 +465,12 @@ impl CollisionChecker {
         }
         Ok(self.clearances.iter().copied().fold(cap_m, f32::min))
     }
+}
+
+/// Half the gap between two spheres, centres `a` and `b`, radii adding up to `radii_m`:
+/// the clearance each may keep so that they cannot meet (negative: they overlap).
+fn half_gap(a: Vector, b: Vector, radii_m: f32) -> f32 {
+    0.5 * (a.distance(b) - radii_m)
 }
 
 #[cfg(test)]
@@ -472,5 +554,40 @@ pub(crate) mod tests {
             "{:?}",
             with.contact(&folded, false)
         );
+    }
+
+    /// Testing the last hit first is an early exit only: along seeded random walks on the
+    /// MotionBenchMaker UR5 in one of its scenes, a checker with that history decides every
+    /// configuration as a fresh checker does, and measures the same clearances.
+    #[test]
+    fn the_last_hit_first_changes_no_decision() {
+        use rand::{RngExt, SeedableRng};
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
+        let model = crate::robot::load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
+        let allowed = AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
+        let scene = Scene::load(&dir.join("problems/bookshelf_small_ur5/scene0001.yaml")).unwrap();
+        // Never probed, so without history; cloned for each fresh check.
+        let pristine = CollisionChecker::new(model, scene, Some(&allowed));
+        let mut walked = pristine.clone();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut blocked, mut free) = (0, 0);
+        for _ in 0..50 {
+            let mut q: Vec<f64> = (0..6).map(|_| rng.random_range(-3.1..3.1)).collect();
+            for _ in 0..40 {
+                for v in q.iter_mut() {
+                    *v = (*v + rng.random_range(-0.05..0.05)).clamp(-3.1, 3.1);
+                }
+                let mut fresh = pristine.clone();
+                let cap = if rng.random_bool(0.5) { 0.0 } else { 0.1 };
+                let expected = fresh.probe_spheres(&q, false, cap);
+                assert_eq!(walked.probe_spheres(&q, false, cap), expected, "{q:?}");
+                if expected {
+                    assert_eq!(walked.sphere_clearances(), fresh.sphere_clearances());
+                }
+                blocked += usize::from(!expected);
+                free += usize::from(expected);
+            }
+        }
+        assert!(blocked > 200 && free > 200, "{blocked} blocked, {free} free");
     }
 }

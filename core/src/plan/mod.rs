@@ -4,7 +4,8 @@
 //! - [`srdf`]: the link pairs a SRDF declares unable to collide.
 //! - [`human`]: the dynamic part of the scene, the human and occluded cells of the latest voxel
 //!   map, kept out by the admissible distance `d_adm` of Eq. 1.
-//! - [`collision`]: the robot's spheres against the scene, itself and the human.
+//! - [`collision`]: the robot's spheres against the scene, itself and the human;
+//!   [`distance`]: sphere-to-primitive distances for many spheres at once, vectorised.
 //! - [`motion`]: certified edge checks: an accepted edge is collision-free along its whole
 //!   length, not only at samples.
 //! - [`planner`]: one query end to end (endpoint checks, planning, shortcutting, timings).
@@ -29,6 +30,7 @@
 pub mod alg2;
 pub mod blend;
 pub mod collision;
+pub mod distance;
 mod error;
 pub mod human;
 pub(crate) mod joint_space;
@@ -39,6 +41,8 @@ pub mod rrt;
 pub mod scene;
 pub mod simplify;
 pub mod srdf;
+#[cfg(test)]
+mod test_rng;
 pub mod timing;
 pub mod topp;
 

@@ -310,26 +310,12 @@ mod tests {
 
     /// A random scene of boxes, plates and balls around a UR10e.
     fn random_scene(rng: &mut rand_chacha::ChaCha8Rng) -> crate::plan::Scene {
-        use nalgebra::{Isometry3, Translation3, UnitQuaternion};
         let mut scene = crate::plan::Scene::default();
         for k in 0..rng.random_range(1..6) {
-            let at = Translation3::new(
-                rng.random_range(-1.2..1.2),
-                rng.random_range(-1.2..1.2),
-                rng.random_range(-0.3..1.5),
-            );
-            let rot = UnitQuaternion::from_euler_angles(
-                rng.random_range(-3.0..3.0),
-                rng.random_range(-3.0..3.0),
-                rng.random_range(-3.0..3.0),
-            );
+            let pose = crate::plan::test_rng::pose(rng, 1.2, -0.3..1.5);
             // Some plates only 2 mm thick, which coarse sampling steps over.
             let thin = if rng.random_bool(0.5) { 0.002 } else { rng.random_range(0.05..0.4) };
-            scene.push_box(
-                format!("box{k}"),
-                [rng.random_range(0.1..0.8), rng.random_range(0.1..0.8), thin],
-                &Isometry3::from_parts(at, rot),
-            );
+            scene.push_box(format!("box{k}"), [rng.random_range(0.1..0.8), rng.random_range(0.1..0.8), thin], &pose);
         }
         scene
     }

@@ -11,13 +11,13 @@
 use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
-use parry3d::bounding_volume::Aabb;
 use parry3d::math::{Pose, Rot3, Vector};
 use parry3d::query::PointQuery;
 use parry3d::shape::{Ball, Cuboid, Cylinder, Shape};
 use serde::Deserialize;
 
 use super::PlanError;
+use super::distance::{Boxes, FAST_ERROR_M, Placed, SphereSoa};
 
 /// The one place where `nalgebra` poses become `parry3d` (glam, `f32`) poses.
 pub fn to_parry_pose(iso: &Isometry3<f64>) -> Pose {
@@ -53,7 +53,7 @@ impl Primitive {
         }
     }
 
-    fn distance_to_point(&self, pose: &Pose, p: Vector) -> f32 {
+    pub(crate) fn distance_to_point(&self, pose: &Pose, p: Vector) -> f32 {
         match self {
             Primitive::Box(s) => s.distance_to_point(pose, p, true),
             Primitive::Cylinder(s) => s.distance_to_point(pose, p, true),
@@ -72,11 +72,13 @@ pub struct Obstacle {
 }
 
 /// The static scene: a flat list of primitives, base frame, with their bounding boxes kept
-/// apart in one compact array for the first, cheap test.
+/// apart in one compact array for the first, cheap test, and each primitive in the form of
+/// [`distance`](super::distance) for the many sphere tests.
 #[derive(Debug, Clone, Default)]
 pub struct Scene {
     obstacles: Vec<Obstacle>,
-    boxes: Vec<Aabb>,
+    boxes: Boxes,
+    placed: Vec<Placed>,
 }
 
 #[derive(Deserialize)]
@@ -190,7 +192,8 @@ impl Scene {
             _ => *pose,
         };
         let pose = to_parry_pose(&pose);
-        self.boxes.push(primitive.shape().compute_aabb(&pose));
+        self.boxes.push(&primitive.shape().compute_aabb(&pose));
+        self.placed.push(Placed::new(&primitive, &pose));
         self.obstacles.push(Obstacle { id: id.into(), primitive, pose });
     }
 
@@ -204,21 +207,17 @@ impl Scene {
         &self.obstacles
     }
 
-    /// Appends to `out` the obstacles whose bounding box is nearer than `reach_m` to `centre`:
-    /// the candidates for every sphere within a ball around it.
-    pub fn near(&self, centre: Vector, reach_m: f32, out: &mut Vec<u32>) {
-        let r2 = reach_m * reach_m;
-        for (i, b) in self.boxes.iter().enumerate() {
-            if box_distance2(b, centre) < r2 {
-                out.push(i as u32);
-            }
-        }
+    /// Appends to `out` the obstacles whose bounding box overlaps the box `[lo, hi]` (base
+    /// frame, m): the candidates for every ball inside it.
+    pub fn overlapping(&self, lo: [f32; 3], hi: [f32; 3], out: &mut Vec<u32>) {
+        self.boxes.overlapping(lo, hi, out);
     }
 
     /// The clearance of a sphere (centre, radius, base frame) among the `candidates`
     /// obstacles: its distance to the nearest, capped at `cap_m` (obstacles farther than that
     /// are not measured), or the first it penetrates. Touching (clearance 0) is not a
-    /// collision.
+    /// collision. This is the scalar reference, `parry3d`'s point queries one by one, that
+    /// [`clearances`](Self::clearances) agrees with.
     pub fn sphere_clearance(
         &self,
         centre: Vector,
@@ -230,11 +229,10 @@ impl Scene {
         let mut best = cap_m;
         for &i in candidates {
             let i = i as usize;
-            if box_distance2(&self.boxes[i], centre) >= reach * reach {
+            if self.boxes.distance2(i, centre) >= reach * reach {
                 continue;
             }
-            let o = &self.obstacles[i];
-            let c = o.primitive.distance_to_point(&o.pose, centre) - radius_m;
+            let c = self.exact_clearance(i, centre, radius_m);
             if c < 0.0 {
                 return Err(i);
             }
@@ -243,15 +241,59 @@ impl Scene {
         Ok(best)
     }
 
+    fn exact_clearance(&self, obstacle: usize, centre: Vector, radius_m: f32) -> f32 {
+        let o = &self.obstacles[obstacle];
+        o.primitive.distance_to_point(&o.pose, centre) - radius_m
+    }
+
+    /// [`sphere_clearance`](Self::sphere_clearance) of many spheres at once, into
+    /// `clearances_m` (as long as `spheres`; `scratch` too), with the distances of
+    /// [`distance`](super::distance): the same decisions, and clearances at most the
+    /// reference's and at most `2 FAST_ERROR_M` below it. A sphere whose fast clearance is
+    /// within [`FAST_ERROR_M`] of touching, where rounding could decide, is measured by the
+    /// reference; elsewhere the fast clearance less `FAST_ERROR_M` stands for it. The first
+    /// penetration found is returned as (sphere, obstacle).
+    pub(crate) fn clearances(
+        &self,
+        spheres: SphereSoa<'_>,
+        cap_m: f32,
+        candidates: &[u32],
+        scratch: &mut [f32],
+        clearances_m: &mut [f32],
+    ) -> Result<(), (usize, usize)> {
+        let n = spheres.len();
+        let (scratch, out) = (&mut scratch[..n], &mut clearances_m[..n]);
+        out.fill(cap_m);
+        for &o in candidates {
+            let o = o as usize;
+            self.placed[o].clearances(spheres, scratch);
+            for (i, (&fast, best)) in scratch.iter().zip(out.iter_mut()).enumerate() {
+                // The reference is within FAST_ERROR_M of `fast`: it cannot lower `best`.
+                if fast >= *best + FAST_ERROR_M {
+                    continue;
+                }
+                let c = if fast > FAST_ERROR_M {
+                    fast - FAST_ERROR_M
+                } else if fast >= -FAST_ERROR_M {
+                    let centre = Vector::new(spheres.x[i], spheres.y[i], spheres.z[i]);
+                    self.exact_clearance(o, centre, spheres.radius_m[i])
+                } else {
+                    return Err((i, o));
+                };
+                if c < 0.0 {
+                    return Err((i, o));
+                }
+                *best = best.min(c);
+            }
+        }
+        Ok(())
+    }
+
     /// All obstacles, as candidates.
     #[cfg(test)]
     fn all(&self) -> Vec<u32> {
         (0..self.obstacles.len() as u32).collect()
     }
-}
-
-fn box_distance2(b: &Aabb, p: Vector) -> f32 {
-    (b.mins - p).max(p - b.maxs).max(Vector::ZERO).length_squared()
 }
 
 fn primitive(p: &PrimitiveMsg) -> Result<Primitive, String> {
@@ -330,10 +372,13 @@ mod tests {
         let c = s.sphere_clearance(Vector::new(0.2, 1.2, 0.0), 0.01, 1.0, &all).unwrap();
         assert!((c - 0.14).abs() < 1e-5, "{c}");
         assert_eq!(s.sphere_clearance(Vector::new(0.2, 1.2, 0.0), 0.01, 0.1, &all), Ok(0.1));
-        // Candidates: only the box is within 0.5 m of (0.3, 1.2, 0).
+        // Candidates: the box spans y in [0.7, 1.3] and x, z in [-0.05, 0.05].
         let mut near = Vec::new();
-        s.near(Vector::new(0.3, 1.2, 0.0), 0.5, &mut near);
+        s.overlapping([0.0, 1.2, -1.0], [0.3, 1.3, 1.0], &mut near);
         assert_eq!(near, [0]);
+        near.clear();
+        s.overlapping([0.06, 1.2, -1.0], [0.3, 1.3, 1.0], &mut near);
+        assert!(near.is_empty());
     }
 
     #[test]
