@@ -174,7 +174,7 @@ impl Planner {
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+    use nalgebra::{Isometry3, Translation3};
     use rand::{RngExt, SeedableRng};
 
     use super::*;
@@ -192,11 +192,7 @@ mod tests {
                 // Thin plates around the robot, none through its fixed base.
                 let (r, phi) = (rng.random_range(0.5..1.1), rng.random_range(-3.1..3.1f64));
                 let at = Translation3::new(r * phi.cos(), r * phi.sin(), rng.random_range(-0.2..1.2));
-                let rot = UnitQuaternion::from_euler_angles(
-                    rng.random_range(-3.0..3.0),
-                    rng.random_range(-3.0..3.0),
-                    rng.random_range(-3.0..3.0),
-                );
+                let rot = crate::plan::test_rng::rotation(&mut rng);
                 scene.push_box(
                     format!("b{k}"),
                     [rng.random_range(0.05..0.5), rng.random_range(0.05..0.5), 0.01],
@@ -226,5 +222,81 @@ mod tests {
             }
         }
         assert!(solved >= 8, "{solved} of 12 solved");
+    }
+
+    /// Over many seeded random problems on the MotionBenchMaker UR5 (its model and SRDF,
+    /// random boxes, cylinders and balls, some plates 2 mm thin), the planner with sampled
+    /// checks while growing (at 0.1 m, as `hrc bench planner` runs it) returns only paths
+    /// whose every edge the certified check accepts and which are free sampled every
+    /// millimetre: certification of the found path, not the sampled pre-filter, is what makes
+    /// a path valid. The pre-filter alone would not do: on the same scenes it accepts edges
+    /// that collide when sampled every millimetre.
+    #[test]
+    fn sampled_planning_returns_only_paths_the_certified_check_accepts() {
+        use parry3d::math::Vector;
+        use parry3d::shape::{Ball, Cuboid, Cylinder};
+
+        use crate::plan::scene::Primitive;
+
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
+        let model = crate::robot::load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
+        let allowed = crate::plan::AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x13);
+        let (mut solved, mut prefilter_misses) = (0, 0);
+        let problems = 40;
+        for case in 0..problems {
+            let mut scene = Scene::default();
+            for k in 0..rng.random_range(3..8) {
+                // Around the shoulder, which stands 1 m above the base frame's origin.
+                let (r, phi) = (rng.random_range(0.5..0.9), rng.random_range(-3.1..3.1f64));
+                let at = Translation3::new(r * phi.cos(), r * phi.sin(), rng.random_range(0.5..1.6));
+                let rot = crate::plan::test_rng::rotation(&mut rng);
+                let mut size = || rng.random_range(0.03..0.25f32);
+                let primitive = match k % 4 {
+                    0 => Primitive::Box(Cuboid::new(Vector::new(size(), size(), 0.001))),
+                    1 => Primitive::Box(Cuboid::new(Vector::new(size(), size(), size()))),
+                    2 => Primitive::Cylinder(Cylinder::new(size(), size() / 2.0)),
+                    _ => Primitive::Sphere(Ball::new(size() / 2.0)),
+                };
+                scene.push(format!("o{k}"), primitive, &Isometry3::from_parts(at, rot));
+            }
+            let mut planner = Planner::new(
+                CollisionChecker::new(model.clone(), scene, Some(&allowed)),
+                PlannerConfig {
+                    rrt: RrtConfig {
+                        seed: case,
+                        max_samples: 1500,
+                        time_limit_s: f64::INFINITY,
+                        sampled_m: Some(0.1),
+                        ..RrtConfig::default()
+                    },
+                    ..PlannerConfig::default()
+                },
+            );
+            let limits: Vec<(f64, f64)> = model.joints.iter().map(|j| (j.limits.lower, j.limits.upper)).collect();
+            let mut free_q = |planner: &mut Planner| {
+                (0..10_000)
+                    .map(|_| limits.iter().map(|&(lo, hi)| rng.random_range(lo..hi)).collect::<Vec<f64>>())
+                    .find(|q| planner.checker.is_free(q, false))
+                    .expect("a free configuration")
+            };
+            let (a, b) = (free_q(&mut planner), free_q(&mut planner));
+            for _ in 0..100 {
+                let c: Vec<f64> = a.iter().map(|x| x + rng.random_range(-1.5..1.5)).collect();
+                let sampled = planner.edges.samples_free(&mut planner.checker, &a, &c, false, 0.1);
+                prefilter_misses +=
+                    usize::from(sampled && !planner.edges.samples_free(&mut planner.checker, &a, &c, false, 0.001));
+            }
+            if let Some(path) = planner.plan(&a, &b, false).unwrap().path {
+                solved += 1;
+                assert_eq!((path.first(), path.last()), (Some(&a), Some(&b)));
+                for w in path.windows(2) {
+                    assert!(planner.edges.is_free(&mut planner.checker, &w[0], &w[1], false), "case {case}");
+                }
+                assert!(planner.path_is_free(&path, 0.001, false), "case {case}");
+            }
+        }
+        assert!(solved >= problems * 3 / 4, "{solved} of {problems} solved");
+        assert!(prefilter_misses > 0, "the scenes should defeat the sampled pre-filter on some edge");
     }
 }
