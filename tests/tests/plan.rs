@@ -177,6 +177,8 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     let count = |key: &str| v[key].as_u64().unwrap_or_else(|| panic!("{key}: {v}"));
     assert_eq!([count("problems"), count("valid"), count("solved"), count("invalid_paths")], [3, 3, 3, 0], "{v}");
     assert_eq!((v["seed"].clone(), v["waypoints_median"].clone()), (0.into(), 4.0.into()), "{v}");
+    // VAMP's reading of the scenes encloses the cylinders: it can only count fewer valid.
+    assert_eq!(count("valid_vamp_geometry"), 3, "{v}");
     assert_eq!(v["unsolved"], serde_json::json!([]));
     assert_eq!(count("solved") + v["unsolved"].as_array().unwrap().len() as u64, count("valid"));
     for key in ["planning_us", "simplify_us"] {
@@ -186,9 +188,17 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     let families = v["families"].as_array().unwrap();
     assert_eq!(families.len(), 1);
     assert_eq!(families[0]["family"], "table_pick");
-    for key in
-        ["problems", "valid", "solved", "invalid_paths", "unsolved", "planning_us", "simplify_us", "duration_s_total"]
-    {
+    for key in [
+        "problems",
+        "valid",
+        "valid_vamp_geometry",
+        "solved",
+        "invalid_paths",
+        "unsolved",
+        "planning_us",
+        "simplify_us",
+        "duration_s_total",
+    ] {
         assert_eq!(families[0][key], v[key], "{key}: one family's figures are the totals");
     }
     // Both timings of the solved paths, and the time-optimal duration along the blended path.

@@ -3,7 +3,7 @@
 use serde::Serialize;
 
 use super::Percentiles;
-use crate::plan::mbm::Problem;
+use crate::plan::mbm::{self, Problem};
 use crate::plan::{CollisionChecker, Planner, PlannerConfig, timing};
 
 /// Figures of one family, or of all problems together.
@@ -13,6 +13,10 @@ pub struct FamilyBench {
     pub problems: usize,
     /// Problems whose start and goal are within the limits and collision-free.
     pub valid: usize,
+    /// Problems whose start and goal are collision-free with the scene as VAMP reads it
+    /// ([`mbm::vamp_scene`]: cylinders as capsules, or as boxes in the `box` family), which
+    /// is how VAMP counts the valid problems it reports (its `problems.pkl`, `valid`).
+    pub valid_vamp_geometry: usize,
     pub solved: usize,
     /// Solved paths that failed the re-check by plain sampling.
     pub invalid_paths: usize,
@@ -56,6 +60,7 @@ pub struct PlannerBench {
 struct Tally {
     problems: usize,
     valid: usize,
+    valid_vamp_geometry: usize,
     solved: usize,
     invalid_paths: usize,
     planning_us: Vec<f64>,
@@ -73,6 +78,7 @@ impl Tally {
             family,
             problems: self.problems,
             valid: self.valid,
+            valid_vamp_geometry: self.valid_vamp_geometry,
             solved: self.solved,
             invalid_paths: self.invalid_paths,
             planning_us: Percentiles::of(&mut self.planning_us),
@@ -111,9 +117,13 @@ pub fn planner_mbm(
             current = Some((p.family.clone(), Tally::default()));
         }
         let Some((_, tally)) = current.as_mut() else { continue };
+        planner.checker.set_scene(mbm::vamp_scene(&p.scene, &p.family));
+        let vamp_valid = planner.checker.is_free(&p.start, false) && planner.checker.is_free(&p.goal, false);
         planner.checker.set_scene(p.scene);
-        tally.problems += 1;
-        all.problems += 1;
+        for t in [&mut *tally, &mut all] {
+            t.problems += 1;
+            t.valid_vamp_geometry += usize::from(vamp_valid);
+        }
         // An invalid problem is an error of the query, which the benchmark counts, not fails on.
         let Ok(planned) = planner.plan(&p.start, &p.goal, false) else { continue };
         for t in [&mut *tally, &mut all] {

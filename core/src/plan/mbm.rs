@@ -7,6 +7,9 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use parry3d::shape::{Ball, Cuboid};
+
+use super::scene::Primitive;
 use super::{PlanError, Scene};
 use crate::robot::RobotModel;
 
@@ -127,4 +130,34 @@ pub fn load_request(path: &Path, model: &RobotModel) -> Result<(Vec<f64>, Vec<f6
         pick(&start_by_name, "start_state.joint_state")?,
         pick(&goal_by_name, "goal_constraints[0].joint_constraints")?,
     ))
+}
+
+/// `scene` as VAMP reads a MotionBenchMaker scene (`vamp.problem_dict_to_vamp`, VAMP commit
+/// f6de6a72, the one the benchmark was taken from): every cylinder becomes a capsule of its
+/// radius around its axis segment, so each cap gains a half ball, except in the `box` family,
+/// where VAMP replaces each cylinder by the box around it (half extents radius, radius, half
+/// height) so that the top-down grasp of the cylinder stays possible. Both enclose the
+/// cylinder: a configuration free here is free in `scene`, not the reverse. A capsule is the
+/// cylinder with a ball at each end of its axis.
+pub fn vamp_scene(scene: &Scene, family: &str) -> Scene {
+    let mut out = Scene::default();
+    for o in scene.obstacles() {
+        let Primitive::Cylinder(c) = o.primitive else {
+            out.push_parry(o.id.clone(), o.primitive, o.pose);
+            continue;
+        };
+        if family == "box" {
+            let half = parry3d::math::Vector::new(c.radius, c.half_height, c.radius);
+            out.push_parry(o.id.clone(), Primitive::Box(Cuboid::new(half)), o.pose);
+            continue;
+        }
+        out.push_parry(o.id.clone(), o.primitive, o.pose);
+        for (end, sign) in ["+", "-"].into_iter().zip([1.0f32, -1.0]) {
+            // parry3d's cylinder axis is its local y.
+            let centre = o.pose.transform_point(parry3d::math::Vector::new(0.0, sign * c.half_height, 0.0));
+            let pose = parry3d::math::Pose::from_translation(centre);
+            out.push_parry(format!("{} cap{end}", o.id), Primitive::Sphere(Ball::new(c.radius)), pose);
+        }
+    }
+    out
 }

@@ -191,7 +191,12 @@ impl Scene {
             }
             _ => *pose,
         };
-        let pose = to_parry_pose(&pose);
+        self.push_parry(id, primitive, to_parry_pose(&pose));
+    }
+
+    /// Adds a primitive at `pose` (base frame) as `parry3d` places it: a cylinder's axis is
+    /// the pose's y axis.
+    pub(crate) fn push_parry(&mut self, id: impl Into<String>, primitive: Primitive, pose: Pose) {
         self.boxes.push(&primitive.shape().compute_aabb(&pose));
         self.placed.push(Placed::new(&primitive, &pose));
         self.obstacles.push(Obstacle { id: id.into(), primitive, pose });

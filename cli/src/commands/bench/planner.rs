@@ -65,6 +65,7 @@ fn family_json(f: &FamilyBench) -> serde_json::Value {
         "family": f.family,
         "problems": f.problems,
         "valid": f.valid,
+        "valid_vamp_geometry": f.valid_vamp_geometry,
         "solved": f.solved,
         "invalid_paths": f.invalid_paths,
         "planning_us": p(&f.planning_us),
