@@ -336,7 +336,7 @@ mod tests {
                 human += 1;
                 let c = g.centre_m(g.coords(i));
                 let d = surface(&c);
-                assert!(d.abs() <= 0.1 * 3f64.sqrt() / 2.0 + 0.1, "human cell {c} is {d} m from the body");
+                assert!(d.abs() <= 0.1, "human cell {c} is {d} m from the body, more than a cell");
             }
         }
         assert!(human > 30, "the body is seen: {human} cells");
