@@ -91,6 +91,24 @@ impl SessionFiles {
     }
 }
 
+/// What a run needs besides its world: the cell, the job checked against it, and the events
+/// (none without a file). A replay and a recording load them alike.
+pub fn load_inputs(
+    cell_file: &Path,
+    job_file: &Path,
+    events_file: Option<&Path>,
+    overrides: &[Override],
+) -> Result<(Cell, Job, Events), ReplayError> {
+    let cell = Cell::load(cell_file, overrides)?;
+    let job = Job::load(job_file)?;
+    cell.check_job(&job, job_file)?;
+    let events = match events_file {
+        Some(p) => Events::load(p, &job)?,
+        None => Events::default(),
+    };
+    Ok((cell, job, events))
+}
+
 /// A session loaded and checked, ready to replay (several times: both schedulers).
 #[derive(Debug)]
 pub struct LoadedSession {
@@ -103,13 +121,7 @@ pub struct LoadedSession {
 
 impl LoadedSession {
     pub fn load(files: SessionFiles, overrides: &[Override]) -> Result<LoadedSession, ReplayError> {
-        let cell = Cell::load(&files.cell, overrides)?;
-        let job = Job::load(&files.job)?;
-        cell.check_job(&job, &files.job)?;
-        let events = match &files.events {
-            Some(p) => Events::load(p, &job)?,
-            None => Events::default(),
-        };
+        let (cell, job, events) = load_inputs(&files.cell, &files.job, files.events.as_deref(), overrides)?;
         let bag = Bag::open(&files.bag)?;
         // A log without maps cannot be replayed: say so now, naming it.
         if let Err(e) = SessionReader::new(&bag, None, 1_000_000) {

@@ -81,10 +81,13 @@ pub struct LoggedWorld<'a> {
     next_empty_ns: Option<i64>,
 }
 
-fn stamp_of(input: &WorldInput) -> i64 {
-    match input {
-        WorldInput::Map(m) | WorldInput::SensorMap { map: m, .. } => m.stamp_ns(),
-        WorldInput::BadMap { stamp_ns, .. } => *stamp_ns,
+impl WorldInput {
+    /// The acquisition stamp, ns: the input is due at this plus the delivery latency.
+    pub fn stamp_ns(&self) -> i64 {
+        match self {
+            WorldInput::Map(m) | WorldInput::SensorMap { map: m, .. } => m.stamp_ns(),
+            WorldInput::BadMap { stamp_ns, .. } => *stamp_ns,
+        }
     }
 }
 
@@ -104,7 +107,7 @@ impl<'a> LoggedWorld<'a> {
     /// holds no map at all.
     pub fn new(mut reader: SessionReader<'a>, after_log: AfterLog) -> Option<Self> {
         let first = next_input(&mut reader)?;
-        let start_ns = stamp_of(&first);
+        let start_ns = first.stamp_ns();
         Some(Self {
             reader,
             peeked: Some(first),
@@ -141,9 +144,9 @@ impl World for LoggedWorld<'_> {
             self.peeked = next_input(&mut self.reader);
         }
         match &self.peeked {
-            Some(input) if stamp_of(input).saturating_add(latency_ns) <= now_ns => {
+            Some(input) if input.stamp_ns().saturating_add(latency_ns) <= now_ns => {
                 self.delivered += 1;
-                self.last_stamp_ns = self.last_stamp_ns.max(stamp_of(input));
+                self.last_stamp_ns = self.last_stamp_ns.max(input.stamp_ns());
                 self.peeked.take()
             }
             Some(_) => None,

@@ -7,9 +7,10 @@ use std::time::Instant;
 use super::scenario::Scenario;
 use super::world::SimulatedWorld;
 use crate::replay::Recorder;
+use crate::replay::files::load_inputs;
 use crate::replay::record::{BagRecorder, Tee};
-use crate::replay::{Cell, ReplayConfig, ReplayError, ReplayInputs, ReplayOutput, TICK_NS, run};
-use crate::schedule::{Backend, Events, Job};
+use crate::replay::{ReplayConfig, ReplayError, ReplayInputs, ReplayOutput, TICK_NS, run};
+use crate::schedule::Backend;
 
 /// What a recording did.
 #[derive(Debug, serde::Serialize)]
@@ -36,14 +37,8 @@ pub fn record(
     tap: &mut dyn Recorder,
 ) -> Result<(RecordReport, ReplayOutput), ReplayError> {
     let began = Instant::now();
-    let cell = Cell::load(&scenario.cell, &[])?;
-    let job = Job::load(&scenario.job)?;
-    cell.check_job(&job, &scenario.job)?;
+    let (cell, job, events) = load_inputs(&scenario.cell, &scenario.job, scenario.events.as_deref(), &[])?;
     scenario.check_job(&job)?;
-    let events = match &scenario.events {
-        Some(p) => Events::load(p, &job)?,
-        None => Events::default(),
-    };
     let mut world = SimulatedWorld::new(scenario, &cell);
     let name = bag.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "session.mcap".into());
     let tmp = bag.with_file_name(format!(".{name}.{}.tmp", std::process::id()));

@@ -31,7 +31,6 @@ pub struct SimulatedWorld {
     out: VecDeque<WorldInput>,
     finished: bool,
     rays_cast: u64,
-    problems: Vec<Problem>,
 }
 
 /// The recording's clock starts here, ns: 1 s, not 0, because a zero header stamp reads as
@@ -56,7 +55,6 @@ impl SimulatedWorld {
             out: VecDeque::new(),
             finished: false,
             rays_cast: 0,
-            problems: Vec::new(),
         }
     }
 
@@ -107,10 +105,7 @@ impl World for SimulatedWorld {
                 self.out.push_back(WorldInput::BadMap { stamp_ns: now_ns, reason: crate::error_chain(&e) });
             }
         }
-        let due = |i: &WorldInput| match i {
-            WorldInput::Map(m) | WorldInput::SensorMap { map: m, .. } => m.stamp_ns() + latency_ns <= now_ns,
-            WorldInput::BadMap { stamp_ns, .. } => stamp_ns + latency_ns <= now_ns,
-        };
+        let due = |i: &WorldInput| i.stamp_ns() + latency_ns <= now_ns;
         if self.out.front().is_some_and(due) { self.out.pop_front() } else { None }
     }
 
@@ -118,8 +113,9 @@ impl World for SimulatedWorld {
         false
     }
 
+    /// A simulated cell has no damaged input.
     fn problems(&self) -> Vec<Problem> {
-        self.problems.clone()
+        Vec::new()
     }
 
     fn human_assigned(&mut self, _now_ns: i64, task: &str, work_s: f64) -> bool {

@@ -184,11 +184,12 @@ pub fn run(
         watch.lap(&mut layers.recorder_s);
 
         // 1. Inputs due.
-        let mut spheres_at = None;
+        // The robot's spheres of this tick, computed once for the world and the maps.
+        let mut spheres_fresh = false;
         if world.wants_robot(abs_ns) {
             kin.update(model, arm.q());
             frame.robot_spheres(model, &kin, &mut capsules);
-            spheres_at = Some(abs_ns);
+            spheres_fresh = true;
             world.see_robot(abs_ns, &capsules);
         }
         while let Some(input) = world.poll(abs_ns, map_latency_ns) {
@@ -196,10 +197,10 @@ pub fn run(
                 WorldInput::Map(map) => {
                     maps += 1;
                     last_map_ns = last_map_ns.max(map.stamp_ns());
-                    if spheres_at != Some(abs_ns) {
+                    if !spheres_fresh {
                         kin.update(model, arm.q());
                         frame.robot_spheres(model, &kin, &mut capsules);
-                        spheres_at = Some(abs_ns);
+                        spheres_fresh = true;
                     }
                     let state = monitor.observe(&map, RobotSide::Geometry(&capsules));
                     if state.distance_m.is_finite() {
