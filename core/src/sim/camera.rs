@@ -9,15 +9,22 @@
 //! a human hit wins over any other hit, a hit over free, free over occluded, and a cell that is
 //! behind the robot for one ray and behind something else for another is unknown.
 //!
-//! The cost is the rays' length in cells (a 3-D DDA walk per ray), never the grid's volume
-//! beyond one pass to turn the per-cell marks into cell bytes.
+//! The camera, the grid and the static scene never move, so each ray is walked once through
+//! the grid (a 3-D DDA), when the camera is made, and what it crosses and marks in the empty
+//! cell is kept: 16 bytes per cell crossed, as many crossings as the rays' lengths in cells
+//! add up to (1.2 million for the five cameras of `datasets/sessions/ima`). A capture costs,
+//! per ray, the hit test against the bodies and the noise draw; only where its marks differ
+//! from the empty cell's (a body cuts it, it drops out, or its noise moves the hit into
+//! another cell) does it touch the cells, and then only those that differ. Beyond that, one
+//! pass over the grid turns the marks into cell bytes. The result is the very map a walk of
+//! every ray gives (tested).
 //!
 //! Cell frame, metres.
 
 use nalgebra::{Point3, Vector3};
 use rand::RngExt;
 
-use super::rays::{Bounds, RayScene};
+use super::rays::{Bounds, FixedRay, RayScene};
 use crate::safety::{Cell, CellState, GridGeometry, Label, SafetyError, VoxelGrid};
 
 /// A depth camera's settings.
@@ -40,12 +47,31 @@ pub struct CameraModel {
     pub dropout: f64,
 }
 
-/// A camera ready to cast: its ray directions.
+/// A camera fixed in a cell, ready to cast. It never moves, and neither do the grid and the
+/// static scene, so what each ray crosses, and what it marks when it meets only the static
+/// scene, are worked out once, when the camera is made. A capture then asks where the bodies
+/// cut each ray and where the noise puts its hit, and walks again only the rays whose marks
+/// differ from that empty cell's: those the bodies cut, those that drop out, and those whose
+/// noise moves the hit into another cell.
 #[derive(Debug, Clone)]
 pub struct Camera {
     pub model: CameraModel,
-    dirs: Vec<Vector3<f64>>,
-    /// Per-cell marks of the map being built (`MARK_*` bits).
+    geometry: GridGeometry,
+    rays: Vec<FixedRay>,
+    /// Ray `k` crosses the cells `crossings[span[k]..span[k + 1]]`, in order, out to the
+    /// grid's edge, entering the first at `t_in_m[k]`.
+    span: Vec<usize>,
+    crossings: Vec<Crossing>,
+    t_in_m: Vec<f64>,
+    /// What each ray marks in the empty cell, with no noise...
+    empty: Vec<Stroke>,
+    /// ... and the stretch `[lo, hi)` of distances to the static scene that give the same marks.
+    empty_keeps_m: Vec<[f64; 2]>,
+    /// Per cell, how many rays of the empty cell mark it with each of [`EMPTY_MARKS`].
+    empty_counts: Vec<[u32; 3]>,
+    /// The capture being built: the empty cell's counts less the rays walked again...
+    counts: Vec<[u32; 3]>,
+    /// ... and the marks of the rays walked again (`SEEN_FREE` and the other bits).
     marks: Vec<u8>,
 }
 
@@ -55,86 +81,252 @@ const HIT_ROBOT: u8 = 4;
 const HIT_STATIC: u8 = 8;
 const BEHIND_ROBOT: u8 = 16;
 const BEHIND_OTHER: u8 = 32;
+/// The marks a ray leaves in the empty cell.
+const EMPTY_MARKS: [u8; 3] = [SEEN_FREE, HIT_STATIC, BEHIND_OTHER];
+
+/// What one ray marks along its cells: `SEEN_FREE` the first `free`, then `at` the next, then
+/// `behind` the rest (a zero mark leaves a cell alone).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Stroke {
+    free: usize,
+    at: u8,
+    behind: u8,
+}
+
+impl Stroke {
+    const NONE: Stroke = Stroke { free: 0, at: 0, behind: 0 };
+
+    /// The mark of the ray's `i`-th cell.
+    fn mark(&self, i: usize) -> u8 {
+        match i.cmp(&self.free) {
+            std::cmp::Ordering::Less => SEEN_FREE,
+            std::cmp::Ordering::Equal => self.at,
+            std::cmp::Ordering::Greater => self.behind,
+        }
+    }
+
+    /// The ray's cells, of `n`, where this stroke and `other` may mark differently: both
+    /// mark the cells before the nearer hit free, and the same past the farther if their
+    /// marks behind agree.
+    fn differs_from(&self, other: &Stroke, n: usize) -> std::ops::Range<usize> {
+        let lo = self.free.min(other.free).min(n);
+        let hi = if self.behind == other.behind { (self.free.max(other.free) + 1).min(n) } else { n };
+        lo..hi
+    }
+
+    /// Calls `mark(cell, mark)` for the cells `cells[range]` this stroke marks.
+    fn paint(&self, cells: &[Crossing], range: std::ops::Range<usize>, mut mark: impl FnMut(usize, u8)) {
+        for i in range {
+            let m = self.mark(i);
+            if m != 0 {
+                mark(cells[i].cell as usize, m);
+            }
+        }
+    }
+}
+
+/// A cell a ray crosses, and where the ray leaves it (m along the ray). One record for both,
+/// so that looking at a ray's hit costs one cache line, not two.
+#[derive(Debug, Clone, Copy)]
+struct Crossing {
+    t_out_m: f64,
+    cell: u32,
+}
+
+/// Where `counts` keeps a mark of [`EMPTY_MARKS`].
+fn slot(mark: u8) -> usize {
+    EMPTY_MARKS.iter().position(|&m| m == mark).expect("a mark of the empty cell")
+}
+
+/// A ray's hit as the map sees it: where, the hit cell's mark and the mark behind it.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    t_m: f64,
+    at: u8,
+    behind: u8,
+}
 
 impl Camera {
-    pub fn new(model: CameraModel) -> Self {
-        let forward = (model.look_at_m - model.origin_m).normalize();
+    /// The camera `model` over `geometry`, in a cell whose static scene is `scene`'s.
+    pub fn new(model: CameraModel, geometry: &GridGeometry, scene: &RayScene) -> Self {
+        let o = model.origin_m;
+        let forward = (model.look_at_m - o).normalize();
         // Up is the cell's z; a camera looking straight down takes the cell's y as its up.
         let right = forward.cross(&Vector3::z()).try_normalize(1e-9).unwrap_or_else(Vector3::x);
         let up = right.cross(&forward);
         let [nx, ny] = model.rays;
         let tan_h = (model.fov_deg[0].to_radians() * 0.5).tan();
         let tan_v = (model.fov_deg[1].to_radians() * 0.5).tan();
-        let mut dirs = Vec::with_capacity(nx as usize * ny as usize);
+        let grid = grid_bounds(geometry);
+        let n = nx as usize * ny as usize;
+        let mut camera = Self {
+            geometry: *geometry,
+            rays: Vec::with_capacity(n),
+            span: Vec::with_capacity(n + 1),
+            crossings: Vec::new(),
+            t_in_m: Vec::with_capacity(n),
+            empty: Vec::with_capacity(n),
+            empty_keeps_m: Vec::with_capacity(n),
+            empty_counts: vec![[0; 3]; geometry.cell_count()],
+            counts: Vec::new(),
+            marks: Vec::new(),
+            model,
+        };
+        camera.span.push(0);
         for j in 0..ny {
             let v = (1.0 - 2.0 * (f64::from(j) + 0.5) / f64::from(ny)) * tan_v;
             for i in 0..nx {
                 let u = (2.0 * (f64::from(i) + 0.5) / f64::from(nx) - 1.0) * tan_h;
-                dirs.push((forward + right * u + up * v).normalize());
+                let d = (forward + right * u + up * v).normalize();
+                camera.rays.push(scene.fixed_ray(o, d, camera.model.range_m));
+                let inv_d = d.map(|v| 1.0 / v);
+                let t_in = match grid.clip(&o, &inv_d, f64::INFINITY) {
+                    Some((t_in, t_out)) => {
+                        walk_cells(geometry, &o, &d, t_in, t_out, |index, _, t1| {
+                            camera.crossings.push(Crossing { t_out_m: t1, cell: index as u32 });
+                        });
+                        t_in
+                    }
+                    None => f64::INFINITY,
+                };
+                camera.t_in_m.push(t_in);
+                camera.span.push(camera.crossings.len());
             }
         }
-        Self { model, dirs, marks: Vec::new() }
+        for k in 0..camera.rays.len() {
+            let hit = camera.rays[k].static_hit_m().map(|t_m| Seen { t_m, at: HIT_STATIC, behind: BEHIND_OTHER });
+            let stroke = camera.stroke(k, hit, 0);
+            let (counts, cells) = (&mut camera.empty_counts, &camera.crossings[camera.span[k]..camera.span[k + 1]]);
+            stroke.paint(cells, 0..cells.len(), |c, mark| counts[c][slot(mark)] += 1);
+            camera.empty_keeps_m.push(camera.keeps(k, &stroke));
+            camera.empty.push(stroke);
+        }
+        camera
+    }
+
+    /// The stretch `[lo, hi)` of distances at which a hit on the static scene gives ray `k`
+    /// the marks `stroke` (a stroke of such a hit): the hit stays in the same cell, and on the
+    /// same side of the grid's edge.
+    fn keeps(&self, k: usize, stroke: &Stroke) -> [f64; 2] {
+        let t_out = |i: usize| self.crossings_of(k)[i].t_out_m;
+        let t_in = self.t_in_m[k];
+        let free = stroke.free;
+        let lo = match free {
+            0 if stroke.at == HIT_STATIC => t_in,
+            0 => f64::NEG_INFINITY,
+            _ => t_out(free - 1),
+        };
+        let hi = if free == 0 && stroke.at == BEHIND_OTHER {
+            t_in
+        } else if free < self.crossings_of(k).len() {
+            t_out(free)
+        } else {
+            f64::INFINITY
+        };
+        [lo, hi]
     }
 
     pub fn ray_count(&self) -> usize {
-        self.dirs.len()
+        self.rays.len()
     }
 
-    /// The camera's map of `scene` at `stamp_ns`. `solid` holds the indices of the cells
-    /// inside the static scene ([`solid_cells`]).
+    fn crossings_of(&self, k: usize) -> &[Crossing] {
+        &self.crossings[self.span[k]..self.span[k + 1]]
+    }
+
+    /// What ray `k` marks when it sees `hit` (or nothing within range): free up to the hit,
+    /// the hit's cell, and behind it, unseeing, to the grid's edge. The search for the hit's
+    /// cell starts at the ray's `near`-th cell: a noisy hit is near the noiseless one.
+    fn stroke(&self, k: usize, hit: Option<Seen>, near: usize) -> Stroke {
+        let cells = self.crossings_of(k);
+        let t_in = self.t_in_m[k];
+        let range_m = self.model.range_m;
+        // The number of cells the ray leaves at or before `t_m`, and the first cells are left
+        // first.
+        let left_by = |t_m: f64, strict: bool| {
+            let before = |c: &Crossing| if strict { c.t_out_m < t_m } else { c.t_out_m <= t_m };
+            let mut i = near.min(cells.len());
+            while i > 0 && !before(&cells[i - 1]) {
+                i -= 1;
+            }
+            while i < cells.len() && before(&cells[i]) {
+                i += 1;
+            }
+            i
+        };
+        let Some(hit) = hit else {
+            // Seen free as far as the camera reaches: the cells entered within range (cell
+            // `i` is entered where cell `i - 1` is left).
+            let free =
+                if cells.is_empty() || t_in >= range_m { 0 } else { (left_by(range_m, true) + 1).min(cells.len()) };
+            return Stroke { free, ..Stroke::NONE };
+        };
+        let free = left_by(hit.t_m, false);
+        if free == cells.len() {
+            return Stroke { free, ..Stroke::NONE };
+        }
+        let entered_m = if free == 0 { t_in } else { cells[free - 1].t_out_m };
+        let at = if entered_m <= hit.t_m { hit.at } else { hit.behind };
+        Stroke { free, at, behind: hit.behind }
+    }
+
+    /// The camera's map at `stamp_ns` of the bodies in `scene` (whose static scene must be
+    /// the one the camera was made in). `solid` holds the indices of the cells inside the
+    /// static scene ([`solid_cells`]).
     pub fn capture(
         &mut self,
         scene: &RayScene,
-        geometry: &GridGeometry,
         solid: &[usize],
         stamp_ns: i64,
         rng: &mut impl rand::Rng,
     ) -> Result<VoxelGrid, SafetyError> {
+        self.counts.clone_from(&self.empty_counts);
         self.marks.clear();
-        self.marks.resize(geometry.cell_count(), 0);
-        let o = self.model.origin_m;
-        let grid = Bounds {
-            min_m: geometry.origin_m,
-            max_m: geometry.origin_m + Vector3::from(geometry.size.map(f64::from)) * geometry.resolution_m,
-        };
-        for k in 0..self.dirs.len() {
-            let d = self.dirs[k];
-            if self.model.dropout > 0.0 && rng.random::<f64>() < self.model.dropout {
-                continue;
-            }
-            let (hit_t, hit_mark, behind) = match scene.first_hit(&o, &d, self.model.range_m) {
-                Some(h) => {
+        self.marks.resize(self.geometry.cell_count(), 0);
+        for k in 0..self.rays.len() {
+            let stroke = if self.model.dropout > 0.0 && rng.random::<f64>() < self.model.dropout {
+                Stroke::NONE
+            } else {
+                let hit = scene.first_hit(&self.rays[k]).map(|h| {
                     let noise = if self.model.noise_m > 0.0 { self.model.noise_m * gaussian(rng) } else { 0.0 };
-                    let (mark, behind) = match h.label {
+                    let (at, behind) = match h.label {
                         Label::Human => (HIT_HUMAN, BEHIND_OTHER),
                         Label::Robot => (HIT_ROBOT, BEHIND_ROBOT),
                         _ => (HIT_STATIC, BEHIND_OTHER),
                     };
-                    ((h.t_m + noise).clamp(0.0, self.model.range_m), mark, behind)
+                    Seen { t_m: (h.t_m + noise).clamp(0.0, self.model.range_m), at, behind }
+                });
+                let [lo, hi] = self.empty_keeps_m[k];
+                match hit {
+                    Some(h) if h.at == HIT_STATIC && lo <= h.t_m && h.t_m < hi => continue,
+                    None => continue,
+                    _ => self.stroke(k, hit, self.empty[k].free),
                 }
-                None => (self.model.range_m, 0, 0),
             };
-            let inv_d = d.map(|v| 1.0 / v);
-            let Some((t_in, t_out)) = grid.clip(&o, &inv_d, f64::INFINITY) else { continue };
-            // Behind the hit the ray goes on, unseeing, to the grid's edge.
-            let t_end = if hit_mark == 0 { t_out.min(self.model.range_m) } else { t_out };
-            walk_cells(geometry, &o, &d, t_in, t_end, |index, t0, t1| {
-                let m = if hit_mark == 0 || t1 <= hit_t {
-                    SEEN_FREE
-                } else if t0 <= hit_t {
-                    hit_mark
-                } else {
-                    behind
-                };
-                self.marks[index] |= m;
-            });
+            if stroke == self.empty[k] {
+                continue;
+            }
+            let cells = &self.crossings[self.span[k]..self.span[k + 1]];
+            let differ = stroke.differs_from(&self.empty[k], cells.len());
+            let counts = &mut self.counts;
+            self.empty[k].paint(cells, differ.clone(), |c, mark| counts[c][slot(mark)] -= 1);
+            let marks = &mut self.marks;
+            stroke.paint(cells, differ, |c, mark| marks[c] |= mark);
         }
-        let mut cells: Vec<u8> = self.marks.iter().map(|&m| resolve(m).byte()).collect();
         let solid_cell = Cell::new(CellState::Occupied, Label::Static).byte();
+        let mut cells: Vec<u8> = self
+            .marks
+            .iter()
+            .zip(&self.counts)
+            .map(|(&m, n)| {
+                let m = EMPTY_MARKS.iter().zip(n).fold(m, |m, (&mark, &n)| if n > 0 { m | mark } else { m });
+                resolve(m).byte()
+            })
+            .collect();
         for &i in solid {
             cells[i] = solid_cell;
         }
-        VoxelGrid::new(stamp_ns, "cell", *geometry, cells)
+        VoxelGrid::new(stamp_ns, "cell", self.geometry, cells)
     }
 }
 
@@ -153,6 +345,11 @@ fn resolve(m: u8) -> Cell {
     } else {
         Cell::new(CellState::Occluded, Label::Unknown)
     }
+}
+
+/// The box the grid covers, cell frame.
+fn grid_bounds(g: &GridGeometry) -> Bounds {
+    Bounds { min_m: g.origin_m, max_m: g.origin_m + Vector3::from(g.size.map(f64::from)) * g.resolution_m }
 }
 
 /// The cells that the scene's static solids fill ([`RayScene::in_solid`]), by index.
@@ -238,8 +435,8 @@ mod tests {
         GridGeometry { origin_m: Point3::new(0.0, -1.0, 0.0), resolution_m: 0.1, size: [40, 20, 20] }
     }
 
-    fn camera(x: f64) -> Camera {
-        Camera::new(CameraModel {
+    fn camera(x: f64, scene: &RayScene) -> Camera {
+        let model = CameraModel {
             name: "c".into(),
             origin_m: Point3::new(x, 0.0, 1.0),
             look_at_m: Point3::new(2.0, 0.0, 1.0),
@@ -248,7 +445,103 @@ mod tests {
             range_m: 8.0,
             noise_m: 0.0,
             dropout: 0.0,
-        })
+        };
+        Camera::new(model, &geometry(), scene)
+    }
+
+    /// The capture as a plain walk of every ray: what [`Camera::capture`] must equal.
+    fn walked_capture(cam: &Camera, scene: &RayScene, rng: &mut impl rand::Rng) -> Vec<u8> {
+        let (g, model) = (&cam.geometry, &cam.model);
+        let mut marks = vec![0u8; g.cell_count()];
+        for ray in &cam.rays {
+            if model.dropout > 0.0 && rng.random::<f64>() < model.dropout {
+                continue;
+            }
+            let (hit_t, hit_mark, behind) = match scene.first_hit(ray) {
+                Some(h) => {
+                    let noise = if model.noise_m > 0.0 { model.noise_m * gaussian(rng) } else { 0.0 };
+                    let (mark, behind) = match h.label {
+                        Label::Human => (HIT_HUMAN, BEHIND_OTHER),
+                        Label::Robot => (HIT_ROBOT, BEHIND_ROBOT),
+                        _ => (HIT_STATIC, BEHIND_OTHER),
+                    };
+                    ((h.t_m + noise).clamp(0.0, model.range_m), mark, behind)
+                }
+                None => (model.range_m, 0, 0),
+            };
+            let (o, d) = (ray.origin_m, ray.dir);
+            let Some((t_in, t_out)) = grid_bounds(g).clip(&o, &d.map(|v| 1.0 / v), f64::INFINITY) else { continue };
+            let t_end = if hit_mark == 0 { t_out.min(model.range_m) } else { t_out };
+            walk_cells(g, &o, &d, t_in, t_end, |index, t0, t1| {
+                marks[index] |= if hit_mark == 0 || t1 <= hit_t {
+                    SEEN_FREE
+                } else if t0 <= hit_t {
+                    hit_mark
+                } else {
+                    behind
+                };
+            });
+        }
+        marks.iter().map(|&m| resolve(m).byte()).collect()
+    }
+
+    /// Seeded random cells, cameras and bodies: the capture, which walks again only the rays
+    /// that differ from the empty cell's, gives the very bytes of walking every ray.
+    #[test]
+    fn a_capture_equals_walking_every_ray_in_random_cells() {
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut p = |lo: f64, hi: f64| lo + (hi - lo) * r.random::<f64>();
+        let mut cells_compared = 0;
+        for case in 0..120 {
+            let res = p(0.05, 0.3);
+            let size = [p(4.0, 30.0) as u32, p(4.0, 30.0) as u32, p(3.0, 16.0) as u32];
+            let g = GridGeometry { origin_m: Point3::new(p(-2.0, 0.0), p(-2.0, 0.0), 0.0), resolution_m: res, size };
+            let extent = grid_bounds(&g);
+            let mut inside = |m: f64| {
+                Point3::new(
+                    p(extent.min_m.x - m, extent.max_m.x + m),
+                    p(extent.min_m.y - m, extent.max_m.y + m),
+                    p(0.0, extent.max_m.z + m),
+                )
+            };
+            let boxes: Vec<Bounds> = (0..(case % 4))
+                .map(|_| {
+                    let (a, b) = (inside(0.0), inside(0.0));
+                    Bounds { min_m: a.inf(&b), max_m: a.sup(&b) }
+                })
+                .collect();
+            let origin = inside(1.0);
+            let look = inside(0.0);
+            let human: Vec<Capsule> = (0..1 + case % 8)
+                .map(|_| Capsule::new(inside(0.0), inside(0.0), 0.05 + 0.1 * f64::from(case % 3)))
+                .collect();
+            let robot: Vec<Capsule> =
+                (0..case % 20).map(|_| Capsule::sphere(inside(0.0), 0.02 + 0.01 * f64::from(case % 7))).collect();
+            let model = CameraModel {
+                name: "c".into(),
+                origin_m: origin,
+                look_at_m: if (look - origin).norm() > 1e-3 { look } else { origin + Vector3::x() },
+                fov_deg: [p(20.0, 120.0), p(20.0, 90.0)],
+                rays: [p(8.0, 60.0) as u32, p(8.0, 60.0) as u32],
+                range_m: p(0.5, 8.0),
+                noise_m: if case % 5 == 0 { 0.0 } else { p(0.0, 0.05) },
+                dropout: if case % 3 == 0 { 0.0 } else { p(0.0, 0.2) },
+            };
+            let mut scene = RayScene::new(&Scene::default(), &Isometry3::identity(), &boxes);
+            let mut cam = Camera::new(model, &g, &scene);
+            // Twice: a capture starts afresh from the empty cell.
+            for bodies in [(&human[..], &robot[..]), (&human[..human.len() / 2], &[][..])] {
+                scene.set_human(bodies.0);
+                scene.set_robot(bodies.1);
+                let seed = p(0.0, 1e9) as u64;
+                let walked = walked_capture(&cam, &scene, &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
+                let map = cam.capture(&scene, &[], 0, &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed)).unwrap();
+                let captured: Vec<u8> = (0..g.cell_count()).map(|i| map.get(g.coords(i)).unwrap().byte()).collect();
+                assert_eq!(captured, walked, "case {case}");
+                cells_compared += walked.len();
+            }
+        }
+        assert!(cells_compared > 100_000, "{cells_compared} cells");
     }
 
     fn rng() -> rand_chacha::ChaCha8Rng {
@@ -283,8 +576,8 @@ mod tests {
         let human = Capsule::new(Point3::new(1.5, 0.0, 0.5), Point3::new(1.5, 0.0, 1.5), 0.2);
         scene.set_human(&[human]);
         scene.set_robot(&[Capsule::sphere(Point3::new(2.5, 0.0, 1.0), 0.2)]);
-        let mut cam = camera(0.0);
-        let map = cam.capture(&scene, &g, &[], 0, &mut rng()).unwrap();
+        let mut cam = camera(0.0, &scene);
+        let map = cam.capture(&scene, &[], 0, &mut rng()).unwrap();
         let eye = Point3::new(0.0, 0.0, 1.0);
         // Hidden by the human: the sight line to some point of the cell passes through the
         // body; within a cell's half diagonal of the centre's sight line, then.
@@ -327,8 +620,8 @@ mod tests {
             reach_m: None,
         });
         scene.set_human(&body);
-        let mut cam = camera(0.0);
-        let map = cam.capture(&scene, &g, &[], 0, &mut rng()).unwrap();
+        let mut cam = camera(0.0, &scene);
+        let map = cam.capture(&scene, &[], 0, &mut rng()).unwrap();
         let surface = |p: &Point3<f64>| body.iter().map(|c| capsule_distance(c, p)).fold(f64::INFINITY, f64::min);
         let mut human = 0;
         for (i, cell) in map.non_free() {
@@ -356,8 +649,8 @@ mod tests {
         scene.set_robot(&[Capsule::sphere(Point3::new(1.5, 0.0, 1.0), 0.2)]);
         let solid = solid_cells(&scene, &g);
         assert_eq!(solid.len(), 5 * 6 * 6, "the box's cells, none beside it");
-        let mut cam = camera(0.0);
-        let map = cam.capture(&scene, &g, &solid, 0, &mut rng()).unwrap();
+        let mut cam = camera(0.0, &scene);
+        let map = cam.capture(&scene, &solid, 0, &mut rng()).unwrap();
         let behind = map.get(g.cell_of(&Point3::new(2.5, 0.0, 1.0)).unwrap()).unwrap();
         assert_eq!((behind.state(), behind.label()), (CellState::Occluded, Label::Robot));
         let inside = map.get(g.cell_of(&Point3::new(3.25, 0.0, 0.3)).unwrap()).unwrap();

@@ -64,10 +64,49 @@ struct Solid {
 #[derive(Debug, Clone, Default)]
 pub struct RayScene {
     solids: Vec<Solid>,
-    human: Vec<Capsule>,
-    human_bounds: Option<Bounds>,
-    robot: Vec<Capsule>,
-    robot_bounds: Option<Bounds>,
+    human: Body,
+    robot: Body,
+}
+
+/// A moving body's capsules, with a box around them all and one around each run of
+/// [`Body::CHUNK`] consecutive capsules: neighbours in a robot's sphere list or a body's
+/// capsule list are neighbours in space, so a ray that passes the body's box mostly passes
+/// most chunks' boxes too.
+#[derive(Debug, Clone, Default)]
+struct Body {
+    capsules: Vec<Capsule>,
+    bounds: Option<Bounds>,
+    chunks: Vec<Bounds>,
+}
+
+impl Body {
+    const CHUNK: usize = 4;
+
+    fn set(&mut self, capsules: &[Capsule]) {
+        self.capsules.clear();
+        self.capsules.extend_from_slice(capsules);
+        self.bounds = (!capsules.is_empty()).then(|| Bounds::of(capsules));
+        self.chunks.clear();
+        self.chunks.extend(capsules.chunks(Self::CHUNK).map(Bounds::of));
+    }
+
+    /// The nearest entry into the body along `ray` before `t_max_m`.
+    fn first_hit(&self, ray: &FixedRay, t_max_m: f64) -> Option<f64> {
+        let (o, inv_d) = (&ray.origin_m, &ray.inv_dir);
+        self.bounds.and_then(|b| b.clip(o, inv_d, t_max_m))?;
+        let mut best: Option<f64> = None;
+        for (chunk, bounds) in self.capsules.chunks(Self::CHUNK).zip(&self.chunks) {
+            if bounds.clip(o, inv_d, best.unwrap_or(t_max_m)).is_none() {
+                continue;
+            }
+            for c in chunk {
+                if let Some(t) = ray_capsule(o, &ray.dir, c).filter(|t| *t < best.unwrap_or(t_max_m)) {
+                    best = Some(t);
+                }
+            }
+        }
+        best
+    }
 }
 
 /// The first surface on a ray.
@@ -103,16 +142,12 @@ impl RayScene {
 
     /// The human's body now.
     pub fn set_human(&mut self, capsules: &[Capsule]) {
-        self.human.clear();
-        self.human.extend_from_slice(capsules);
-        self.human_bounds = (!capsules.is_empty()).then(|| Bounds::of(capsules));
+        self.human.set(capsules);
     }
 
     /// The robot's spheres now.
     pub fn set_robot(&mut self, capsules: &[Capsule]) {
-        self.robot.clear();
-        self.robot.extend_from_slice(capsules);
-        self.robot_bounds = (!capsules.is_empty()).then(|| Bounds::of(capsules));
+        self.robot.set(capsules);
     }
 
     /// Whether a cell of side `cell_m` centred at `p` overlaps a static solid, to within the
@@ -135,49 +170,72 @@ impl RayScene {
         })
     }
 
-    /// The first surface along `o + t d` (`d` a unit vector) before `t_max`. The floor
-    /// (`z = 0`) is static. Where the human and the robot touch at the same distance, the
-    /// human is seen.
-    pub fn first_hit(&self, o: &Point3<f64>, d: &Vector3<f64>, t_max: f64) -> Option<RayHit> {
+    /// What the ray `o + t d` (`d` a unit vector) meets of the static scene before `t_max`.
+    /// The static scene never moves, so a fixed camera asks this once per ray.
+    pub fn fixed_ray(&self, o: Point3<f64>, d: Vector3<f64>, t_max_m: f64) -> FixedRay {
         let inv_d = d.map(|v| 1.0 / v);
-        let mut best: Option<RayHit> = None;
-        let consider = |best: &mut Option<RayHit>, t: f64, label: Label| {
-            if t >= 0.0 && t < best.map_or(t_max, |b| b.t_m) {
-                *best = Some(RayHit { t_m: t, label });
-            }
-        };
-        if d.z < 0.0 && o.z > 0.0 {
-            consider(&mut best, -o.z / d.z, Label::Static);
-        }
-        for (group, bounds, label) in
-            [(&self.human, self.human_bounds, Label::Human), (&self.robot, self.robot_bounds, Label::Robot)]
-        {
-            if bounds.and_then(|b| b.clip(o, &inv_d, t_max)).is_none() {
-                continue;
-            }
-            for c in group {
-                if let Some(t) = ray_capsule(o, d, c) {
-                    consider(&mut best, t, label);
-                }
-            }
-        }
-        let mut limit = best.map_or(t_max, |b| b.t_m);
+        let floor_m = (d.z < 0.0 && o.z > 0.0).then(|| -o.z / d.z).filter(|t| *t < t_max_m);
+        let ray = Ray::new(to_parry_point(&o), parry3d::math::Vector::new(d.x as f32, d.y as f32, d.z as f32));
+        let mut solid_m: Option<f64> = None;
         for s in &self.solids {
-            if s.bounds.clip(o, &inv_d, limit).is_none() {
+            let limit = solid_m.unwrap_or(t_max_m);
+            if s.bounds.clip(&o, &inv_d, limit).is_none() {
                 continue;
             }
-            let ray = Ray::new(to_parry_point(o), parry3d::math::Vector::new(d.x as f32, d.y as f32, d.z as f32));
             let toi = match &s.primitive {
                 Primitive::Box(b) => b.cast_ray(&s.pose, &ray, limit as f32, true),
                 Primitive::Cylinder(c) => c.cast_ray(&s.pose, &ray, limit as f32, true),
                 Primitive::Sphere(b) => b.cast_ray(&s.pose, &ray, limit as f32, true),
             };
-            if let Some(t) = toi {
-                consider(&mut best, f64::from(t), Label::Static);
-                limit = best.map_or(t_max, |b| b.t_m);
+            if let Some(t) = toi.map(f64::from).filter(|t| *t >= 0.0 && *t < limit) {
+                solid_m = Some(t);
             }
         }
-        best
+        FixedRay { origin_m: o, dir: d, inv_dir: inv_d, t_max_m, floor_m, solid_m }
+    }
+
+    /// The first surface along `ray` before its `t_max_m`: the human's and the robot's bodies
+    /// now, against the static hits the ray carries. On a tie the floor is seen before a body,
+    /// the human before the robot, and a body before a solid.
+    pub fn first_hit(&self, ray: &FixedRay) -> Option<RayHit> {
+        let mut best = ray.floor_m.map(|t_m| RayHit { t_m, label: Label::Static });
+        for (body, label) in [(&self.human, Label::Human), (&self.robot, Label::Robot)] {
+            if let Some(t_m) = body.first_hit(ray, best.map_or(ray.t_max_m, |b| b.t_m)) {
+                best = Some(RayHit { t_m, label });
+            }
+        }
+        match ray.solid_m {
+            Some(t_m) if t_m < best.map_or(ray.t_max_m, |b| b.t_m) => Some(RayHit { t_m, label: Label::Static }),
+            _ => best,
+        }
+    }
+}
+
+/// A ray from a fixed point with what it meets of the static scene ([`RayScene::fixed_ray`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedRay {
+    /// Cell frame, m.
+    pub origin_m: Point3<f64>,
+    /// Unit direction, cell frame.
+    pub dir: Vector3<f64>,
+    inv_dir: Vector3<f64>,
+    /// Farthest distance seen, m.
+    pub t_max_m: f64,
+    /// Distance to the floor (`z = 0`), m, if within reach.
+    floor_m: Option<f64>,
+    /// Distance to the nearest static solid, m, if within reach.
+    solid_m: Option<f64>,
+}
+
+impl FixedRay {
+    /// The distance to the static scene along the ray, if within reach: what
+    /// [`RayScene::first_hit`] returns when no body is in the way.
+    pub fn static_hit_m(&self) -> Option<f64> {
+        match (self.floor_m, self.solid_m) {
+            (Some(floor), Some(solid)) if solid < floor => Some(solid),
+            (Some(floor), _) => Some(floor),
+            (None, solid) => solid,
+        }
     }
 }
 
@@ -251,20 +309,23 @@ mod tests {
         let boxes = [Bounds { min_m: Point3::new(3.0, -1.0, 0.0), max_m: Point3::new(4.0, 1.0, 1.0) }];
         let mut scene = RayScene::new(&Scene::default(), &Isometry3::identity(), &boxes);
         let o = Point3::new(0.0, 0.0, 0.5);
-        let hit = scene.first_hit(&o, &Vector3::x(), 10.0).unwrap();
+        let first_hit = |scene: &RayScene, o: Point3<f64>, d: Vector3<f64>, t_max: f64| {
+            scene.first_hit(&scene.fixed_ray(o, d, t_max))
+        };
+        let hit = first_hit(&scene, o, Vector3::x(), 10.0).unwrap();
         assert_eq!(hit.label, Label::Static);
         assert!((hit.t_m - 3.0).abs() < 1e-5);
         scene.set_robot(&[Capsule::sphere(Point3::new(2.0, 0.0, 0.5), 0.25)]);
         scene.set_human(&[Capsule::sphere(Point3::new(1.0, 0.0, 0.5), 0.25)]);
-        let hit = scene.first_hit(&o, &Vector3::x(), 10.0).unwrap();
+        let hit = first_hit(&scene, o, Vector3::x(), 10.0).unwrap();
         assert_eq!((hit.label, (hit.t_m * 1e9).round() / 1e9), (Label::Human, 0.75));
         let down = Vector3::new(1.0, 0.0, -1.0).normalize();
-        let hit = scene.first_hit(&Point3::new(5.0, 0.0, 0.5), &down, 10.0).unwrap();
+        let hit = first_hit(&scene, Point3::new(5.0, 0.0, 0.5), down, 10.0).unwrap();
         assert_eq!(hit.label, Label::Static);
         assert!((hit.t_m - 0.5 * 2f64.sqrt()).abs() < 1e-12, "the floor");
         assert!(scene.in_solid(&Point3::new(3.5, 0.0, 0.5), 0.1));
         assert!(scene.in_solid(&Point3::new(2.96, 0.0, 0.5), 0.1), "a cell the box partly fills");
         assert!(!scene.in_solid(&Point3::new(2.9, 0.0, 0.5), 0.1));
-        assert_eq!(scene.first_hit(&o, &Vector3::x(), 0.5), None, "out of range");
+        assert_eq!(first_hit(&scene, o, Vector3::x(), 0.5), None, "out of range");
     }
 }

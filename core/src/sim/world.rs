@@ -12,13 +12,12 @@ use super::rays::RayScene;
 use super::scenario::Scenario;
 use crate::bag::Problem;
 use crate::replay::{Cell, World, WorldInput};
-use crate::safety::{Capsule, GridGeometry, SafetyError, fuse};
+use crate::safety::{Capsule, SafetyError, fuse};
 
 /// The simulated world of a scenario.
 #[derive(Debug)]
 pub struct SimulatedWorld {
     cameras: Vec<Camera>,
-    geometry: GridGeometry,
     solid: Vec<usize>,
     scene: RayScene,
     human: Human,
@@ -42,8 +41,7 @@ impl SimulatedWorld {
         let scene = RayScene::new(&cell.scene, &cell.base_in_cell, &scenario.static_boxes);
         let solid = solid_cells(&scene, &scenario.grid);
         Self {
-            cameras: scenario.cameras.iter().cloned().map(Camera::new).collect(),
-            geometry: scenario.grid,
+            cameras: scenario.cameras.iter().map(|c| Camera::new(c.clone(), &scenario.grid, &scene)).collect(),
             solid,
             scene,
             human: Human::new(scenario.size, scenario.gait, scenario.rest.clone(), scenario.interventions.clone()),
@@ -68,7 +66,7 @@ impl SimulatedWorld {
         self.scene.set_human(&self.human.capsules());
         let mut maps = Vec::with_capacity(self.cameras.len());
         for camera in &mut self.cameras {
-            maps.push(camera.capture(&self.scene, &self.geometry, &self.solid, now_ns, &mut self.rng)?);
+            maps.push(camera.capture(&self.scene, &self.solid, now_ns, &mut self.rng)?);
             self.rays_cast += camera.ray_count() as u64;
         }
         self.out.push_back(WorldInput::Map(fuse(&maps, 0)?));
