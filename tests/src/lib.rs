@@ -89,8 +89,8 @@ pub fn json(o: &Output) -> serde_json::Value {
         .unwrap_or_else(|e| panic!("stdout is not JSON ({e}):\n{}\nstderr:\n{}", stdout(o), stderr(o)))
 }
 
-/// The Python of the project's venv (`.venv`, made by `.ci/run`) with rosbags, mcap and
-/// mcap-ros2-support. `None` when there is none, unless `HRC_REQUIRE_PYTHON` is set (as in CI),
+/// The Python of the project's venv (`.venv`, made by `.ci/run`) with rosbags, mcap,
+/// mcap-ros2-support and toppra. `None` when there is none, unless `HRC_REQUIRE_PYTHON` is set (as in CI),
 /// where a missing venv fails the test instead of skipping it.
 pub fn python() -> Option<PathBuf> {
     let py = workspace_root().join(".venv/bin/python");

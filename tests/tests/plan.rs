@@ -301,3 +301,63 @@ fn the_readme_example_plans_in_the_bundled_cell() {
     assert!(String::from_utf8_lossy(&o.stdout).starts_with("solved in "));
     assert!(stderr(&o).contains("self-collision is not checked"), "the missing SRDF is said");
 }
+
+/// Blended timing against an independent reference: the `toppra` package (PyPI) times the path
+/// of each trajectory `--trajectory-csv` writes under the limits `--json` reports, on the first
+/// problem of every MotionBenchMaker family. hrc's own time-optimal duration along that path
+/// (`blend.time_optimal_s`) agrees with toppra's within 1 %; the blended trajectory is never
+/// faster than toppra's by more than toppra's discretisation could explain (1 %), and the total
+/// is within 10 % above toppra's (the target).
+#[test]
+fn blended_timing_is_within_ten_percent_of_toppra() {
+    let Some(py) = hrc_tests::python() else { return };
+    let has_toppra = std::process::Command::new(&py).args(["-c", "import toppra"]).output().unwrap().status.success();
+    if !has_toppra {
+        assert!(
+            std::env::var_os("HRC_REQUIRE_PYTHON").is_none(),
+            "HRC_REQUIRE_PYTHON is set but {} has no toppra",
+            py.display()
+        );
+        eprintln!("skipped: {} has no toppra (pip install toppra)", py.display());
+        return;
+    }
+    let script = workspace_root().join("tests/scripts/toppra_duration.py");
+    let dir = hrc_tests::temp_dir("plan-toppra");
+    let urdf = mbm("ur5_spherized.urdf");
+    let model = hrc_core::robot::load_urdf(std::path::Path::new(&urdf), &Default::default()).unwrap();
+    let (mut ours_s, mut reference_s) = (0.0, 0.0);
+    let families =
+        ["bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage", "table_pick", "table_under_pick"];
+    for family in families {
+        let problem = |file: &str| mbm(&format!("problems/{family}_ur5/{file}0001.yaml"));
+        let request = problem("request");
+        let (start, goal) = hrc_core::plan::mbm::load_request(std::path::Path::new(&request), &model).unwrap();
+        let list = |q: &[f64]| q.iter().map(f64::to_string).collect::<Vec<_>>().join(",");
+        let (start, goal) = (format!("--start={}", list(&start)), format!("--goal={}", list(&goal)));
+        let (csv, plan_json) = (dir.join(format!("{family}.csv")), dir.join(format!("{family}.json")));
+        let (srdf, scene, csv_arg) = (mbm("ur5.srdf"), problem("scene"), csv.to_string_lossy().into_owned());
+        let args = ["plan", "--robot", &urdf, "--srdf", &srdf, "--scene", &scene, &start, &goal];
+        let o = run(&[&args[..], &["--time-limit-s", "10", "--trajectory-csv", &csv_arg, "--json"]].concat());
+        if o.status.code() == Some(2) {
+            continue; // an invalid problem (start or goal in collision)
+        }
+        assert_eq!(o.status.code(), Some(0), "{family}: {}", stderr(&o));
+        std::fs::write(&plan_json, &o.stdout).unwrap();
+        let report = json(&o);
+        let ours = report["duration_s"].as_f64().unwrap();
+        let optimal = report["blend"]["time_optimal_s"].as_f64().unwrap();
+        let r = std::process::Command::new(&py).arg(&script).arg(&csv).arg(&plan_json).output().unwrap();
+        assert!(r.status.success(), "{family}: toppra: {}", String::from_utf8_lossy(&r.stderr));
+        let reference = serde_json::from_slice::<serde_json::Value>(&r.stdout).unwrap()["duration_s"].as_f64().unwrap();
+        eprintln!(
+            "{family}: hrc {ours:.4} s (optimal {optimal:.4} s), toppra {reference:.4} s, {:.4}",
+            ours / reference
+        );
+        assert!((optimal / reference - 1.0).abs() < 0.01, "{family}: hrc's optimum {optimal} s, toppra {reference} s");
+        assert!(ours >= 0.99 * reference, "{family}: hrc {ours} s, below toppra's {reference} s");
+        (ours_s, reference_s) = (ours_s + ours, reference_s + reference);
+    }
+    eprintln!("total: hrc {ours_s:.3} s, toppra {reference_s:.3} s, {:.4}", ours_s / reference_s);
+    assert!(reference_s > 0.0, "no problem was timed");
+    assert!(ours_s <= 1.10 * reference_s, "total: hrc {ours_s} s, toppra {reference_s} s");
+}

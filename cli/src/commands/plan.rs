@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use hrc_core::plan::timing::{KNOT_RATE_HZ, limits};
+use hrc_core::plan::timing::{self, KNOT_RATE_HZ, limits};
 use hrc_core::plan::{AllowedPairs, CollisionChecker, PlanError, Planner, PlannerConfig, RrtConfig, Scene, Timing};
 use hrc_core::scale::JointTrajectory;
 use serde_json::json;
@@ -63,6 +63,11 @@ pub struct Args {
     /// `q_1..q_n` (rad), `qd_1..qd_n` (rad/s), `qdd_1..qdd_n` (rad/s^2).
     #[arg(long, value_name = "FILE")]
     trajectory_csv: Option<PathBuf>,
+    /// Print one JSON object: solved, planning_us, simplify_us, waypoints, duration_s, timing,
+    /// limits {velocity, acceleration} per joint, raw_waypoints, samples, robot, seed, and for
+    /// blended timing `blend` {dilation: the uniform slow-down the limit check of the knots
+    /// needed (1 = none), sharp_corners: corners passed at rest, time_optimal_s: the
+    /// time-optimal duration along the same path at the same limits}.
     #[arg(long)]
     json: bool,
 }
@@ -133,7 +138,21 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         }
         other => other.into(),
     })?;
-    let trajectory = planned.path.as_deref().and_then(|p| planner.time(p, args.timing.into(), false));
+    // Blended: also how far the knots' limit check slowed it, and the time-optimal duration
+    // along the same path (TOPP-RA on a finer grid), so a user sees what the timing gives up.
+    let (trajectory, blend) = match (planned.path.as_deref(), Timing::from(args.timing)) {
+        (Some(p), Timing::Blended) => match timing::blended(&mut planner.checker, &mut planner.edges, p, false) {
+            Some(b) => {
+                let optimal_s = timing::time_optimal_s(planner.checker.model(), &b.path);
+                let report =
+                    json!({ "dilation": b.dilation, "sharp_corners": b.sharp_corners, "time_optimal_s": optimal_s });
+                (Some(b.trajectory), report)
+            }
+            None => (None, serde_json::Value::Null),
+        },
+        (Some(p), how) => (planner.time(p, how, false), serde_json::Value::Null),
+        (None, _) => (None, serde_json::Value::Null),
+    };
     let duration_s = trajectory.as_ref().map_or(0.0, JointTrajectory::duration_s);
     if let (Some(file), Some(t)) = (&args.trajectory_csv, &trajectory) {
         write_csv(file, t)?;
@@ -149,6 +168,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "waypoints": waypoints,
             "duration_s": duration_s,
             "timing": Timing::from(args.timing),
+            "blend": blend,
             "limits": { "velocity": velocity, "acceleration": acceleration },
             "raw_waypoints": planned.raw_waypoints,
             "samples": planned.samples,
