@@ -40,6 +40,7 @@ enum Command {
     Schedule(commands::schedule::Args),
     Plan(commands::plan::Args),
     Replay(commands::replay::Args),
+    Report(commands::report::Args),
     Check(commands::check::Args),
     Bench(commands::bench::Args),
 }
@@ -55,6 +56,7 @@ fn main() -> ExitCode {
         Command::Schedule(args) => commands::schedule::run(&args),
         Command::Plan(args) => commands::plan::run(&args),
         Command::Replay(args) => commands::replay::run(&args),
+        Command::Report(args) => commands::report::run(&args),
         Command::Check(args) => commands::check::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };

@@ -1,14 +1,34 @@
-//! `hrc-reports`: the tables `hrc` writes, in formats other tools read.
+//! `hrc-reports`: the tables, figures and HTML page `hrc` makes of what hrc-core computes.
 //!
 //! A [`Table`] is a list of named columns; it writes itself as CSV (RFC 4180, `.` decimal
 //! point, shortest round-trip numbers) or as JSON records. [`write_atomically`] guarantees that
 //! a file is either absent, its old self, or complete: never half written;
 //! [`write_dir_atomically`] does the same for a directory (a replay's run directory).
+//!
+//! A [`Report`] reads run directories ([`Run`], `replay.md`) into polars frames, compares them
+//! ([`comparison`], [`per_task`]), draws the paper's figures for them ([`plot`]) and writes
+//! CSV, Parquet, PNG, SVG and one self-contained HTML page.
 
 mod atomic;
+mod compare;
+mod error;
+mod frame_io;
+mod html;
+pub mod plot;
+mod report;
+mod run;
 mod run_dir;
 mod table;
+mod tasks;
+pub mod thin;
 
 pub use atomic::write_atomically;
+pub use compare::comparison;
+pub use error::ReportError;
+pub use frame_io::json_records;
+pub use html::CSP;
+pub use report::{Format, Report};
+pub use run::{InputFile, RUN_FILES, Run, RunSummary, SETTINGS_FILE};
 pub use run_dir::write_dir_atomically;
 pub use table::{Table, Value};
+pub use tasks::per_task;

@@ -7,6 +7,7 @@ pub mod info;
 pub mod plan;
 pub mod progress;
 pub mod replay;
+pub mod report;
 pub mod robot;
 pub mod schedule;
 pub mod ssm;

@@ -10,7 +10,7 @@ use hrc_core::replay::{
     AfterLog, BagRecorder, LoadedSession, Override, ReplayConfig, ReplayError, ReplayOutput, SessionFiles, Summary,
 };
 use hrc_core::schedule::SchedulerKind;
-use hrc_reports::write_dir_atomically;
+use hrc_reports::{Format, SETTINGS_FILE, write_dir_atomically};
 
 use super::print_json;
 use super::progress::Progress;
@@ -27,8 +27,10 @@ use crate::exit::{Outcome, UsageError};
 /// SESSION is a session directory (session.mcap, cell.toml, job.toml and optionally
 /// events.toml, which the flags override) or a log (an .mcap file or a rosbag2 directory, then
 /// with --cell and --job). The run directory (-o, default runs/<session name>/) holds
-/// summary.json, timings.json, timeline.csv, events.jsonl, gantt.csv and replay.mcap; with
-/// --scheduler both, levels/ and baseline/ and compare.json.
+/// summary.json, timings.json, timeline.csv, events.jsonl, gantt.csv, settings.json (the
+/// cell's settings after --set, for hrc report) and replay.mcap; with --scheduler both,
+/// levels/ and baseline/ and compare.json. --report adds the hrc report of the run(s) in
+/// DIR/report/.
 ///
 /// Examples:
 ///
@@ -75,6 +77,9 @@ pub struct Args {
     /// Print summary.json (with both: compare.json) on stdout.
     #[arg(long)]
     json: bool,
+    /// Write the hrc report of the run(s) (all formats) into DIR/report/.
+    #[arg(long)]
+    report: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -133,6 +138,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             let output = session.replay(&config, after_log, &mut progress).map_err(classify)?;
             drop(progress);
             write_run(&run_dir, &output)?;
+            std::fs::write(run_dir.join(SETTINGS_FILE), settings_json(args, &session)? + "\n")?;
             outputs.push(output);
         }
         if outputs.len() > 1 {
@@ -142,6 +148,9 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     })
     .with_context(|| format!("writing the run directory {}", out_dir.display()))?;
     eprintln!("hrc: wrote {}", out_dir.display());
+    if args.report {
+        super::report::write(std::slice::from_ref(&out_dir), &out_dir.join("report"), &Format::ALL, false)?;
+    }
     if args.json {
         if outputs.len() > 1 {
             print_json(&serde_json::from_str(&compare_json(&outputs)?)?)?;
@@ -164,6 +173,20 @@ fn compare_json(outputs: &[ReplayOutput]) -> anyhow::Result<String> {
         map.insert(o.summary.scheduler.name().to_owned(), serde_json::to_value(&o.summary)?);
     }
     Ok(serde_json::to_string_pretty(&serde_json::Value::Object(map))?)
+}
+
+/// `settings.json`: what a run was replayed with beyond its session, so that `hrc report`
+/// can draw the SSM curve (Fig. 4) and show the settings in which runs differ.
+fn settings_json(args: &Args, session: &LoadedSession) -> anyhow::Result<String> {
+    let cell = &session.cell;
+    Ok(serde_json::to_string_pretty(&serde_json::json!({
+        "solver": args.solver,
+        "timeline_every": args.timeline_every,
+        "after_log": format!("{:?}", args.after_log).to_lowercase(),
+        "safety": cell.safety,
+        "plan": cell.plan,
+        "latency": cell.latency,
+    }))?)
 }
 
 /// The files of one run directory.

@@ -1,0 +1,27 @@
+use std::io;
+use std::path::PathBuf;
+
+/// Why a report could not be made. Input errors name the directory and the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A directory given as a run that lacks one of the run directory's files.
+    #[error("{} is not a run directory: {} is missing", .dir.display(), .missing.display())]
+    NotARun { dir: PathBuf, missing: PathBuf },
+    /// Runs of different sessions in one report, without `--allow-mixed`.
+    #[error(
+        "{} replays session {}, {} replays {}: runs of different sessions are compared only with --allow-mixed",
+        .dir.display(), .session, .first.display(), .first_session
+    )]
+    Mixed { dir: PathBuf, session: String, first: PathBuf, first_session: String },
+    /// A run file that does not parse.
+    #[error("{}: {}", .file.display(), .message)]
+    Invalid { file: PathBuf, message: String },
+    #[error("no run directory given")]
+    NoRuns,
+    #[error(transparent)]
+    Frame(#[from] polars::error::PolarsError),
+    #[error("drawing {figure}: {message}")]
+    Plot { figure: &'static str, message: String },
+    #[error(transparent)]
+    Io(#[from] io::Error),
+}

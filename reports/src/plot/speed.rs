@@ -1,0 +1,64 @@
+//! Fig. 13: the robot's speed towards the human, v_RH, against the bound v_max over time
+//! (m/s, s from the session start), the stretches the robot was held shaded; below, the
+//! margin v_max - v_RH with its zero line, where a violation dips below.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::series::{max_or, min_or, stop_stretches, time_span_s, timeline};
+use super::{legend, palette};
+use crate::Run;
+
+/// v_max is infinite with no human and large with one far away: the axis follows v_RH, which
+/// is what the figure compares against it.
+const SPEED_HEADROOM: f64 = 1.5;
+
+pub fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    run: &Run,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let (t0, t1) = time_span_s(run);
+    let v_max = timeline(run, "v_max_mps");
+    let v_rh = timeline(run, "v_rh_mps");
+    let margin = timeline(run, "margin_mps");
+    let (top, bottom) = root.split_vertically(330);
+
+    let y1 = max_or(&v_rh, 0.1) * SPEED_HEADROOM;
+    let mut chart = ChartBuilder::on(&top)
+        .caption(format!("{}: speed towards the human (Fig. 13)", run.label), ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(55)
+        .build_cartesian_2d(t0..t1, 0.0..y1)?;
+    chart.configure_mesh().x_desc("t [s]").y_desc("speed [m/s]").draw()?;
+    let shade = RGBColor(214, 39, 40).mix(0.15);
+    chart
+        .draw_series(
+            stop_stretches(run, t1).into_iter().map(|(a, b)| Rectangle::new([(a, 0.0), (b, y1)], shade.filled())),
+        )?
+        .label("robot held")
+        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], shade.filled()));
+    for (name, segments, colour) in [("v_max", &v_max, palette(0)), ("v_RH", &v_rh, palette(1))] {
+        for (k, s) in segments.iter().enumerate() {
+            let series = chart.draw_series(LineSeries::new(s.iter().copied(), colour.stroke_width(1)))?;
+            if k == 0 {
+                series.label(name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+            }
+        }
+    }
+    legend(&mut chart)?;
+
+    let lo = min_or(&margin, 0.0);
+    let hi = max_or(&margin, 0.1).min(y1).max(0.1);
+    let mut chart = ChartBuilder::on(&bottom)
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(55)
+        .build_cartesian_2d(t0..t1, (lo - 0.05 * (hi - lo))..hi)?;
+    chart.configure_mesh().x_desc("t [s]").y_desc("margin [m/s]").draw()?;
+    chart.draw_series(LineSeries::new([(t0, 0.0), (t1, 0.0)], RED.stroke_width(1)))?;
+    for s in &margin {
+        chart.draw_series(LineSeries::new(s.iter().copied(), palette(2)))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,201 @@
+//! A report of one or more run directories: read them, make the tables and figures, write
+//! what was asked for.
+
+use std::collections::BTreeSet;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use hrc_core::safety::SsmParams;
+use polars::prelude::DataFrame;
+
+use crate::frame_io::{write_csv, write_parquet};
+use crate::html::Page;
+use crate::plot::{self, Figure};
+use crate::run::SETTINGS_FILE;
+use crate::{ReportError, Run, write_atomically};
+
+/// What a report writes; `hrc report --formats html,csv,parquet,png,svg`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Html,
+    Csv,
+    Parquet,
+    Png,
+    Svg,
+}
+
+impl Format {
+    pub const ALL: [Format; 5] = [Format::Html, Format::Csv, Format::Parquet, Format::Png, Format::Svg];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Html => "html",
+            Format::Csv => "csv",
+            Format::Parquet => "parquet",
+            Format::Png => "png",
+            Format::Svg => "svg",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Format> {
+        Format::ALL.into_iter().find(|f| f.name() == s)
+    }
+}
+
+/// The runs of a report and the tables made of them.
+#[derive(Debug)]
+pub struct Report {
+    pub runs: Vec<Run>,
+    pub comparison: DataFrame,
+    pub tasks: DataFrame,
+    /// Each distinct SSM setting and the runs that used it, for Fig. 4.
+    ssm: Vec<(String, SsmParams)>,
+}
+
+impl Report {
+    /// Reads the run directories. A directory of `hrc replay --scheduler both` (a
+    /// `compare.json` and one run directory per scheduler) counts as its runs. Runs of different
+    /// sessions are refused unless `allow_mixed`.
+    pub fn load(dirs: &[PathBuf], allow_mixed: bool) -> Result<Report, ReportError> {
+        let mut runs: Vec<Run> = Vec::new();
+        for dir in dirs {
+            for (run_dir, label) in expand(dir)? {
+                runs.push(Run::load(&run_dir, unique(label, &runs))?);
+            }
+        }
+        let first = runs.first().ok_or(ReportError::NoRuns)?;
+        if !allow_mixed {
+            let key = first.summary.session_key();
+            if let Some(other) = runs.iter().find(|r| r.summary.session_key() != key) {
+                return Err(ReportError::Mixed {
+                    dir: other.dir.clone(),
+                    session: other.summary.session_key(),
+                    first: first.dir.clone(),
+                    first_session: key,
+                });
+            }
+        }
+        let mut ssm: Vec<(String, SsmParams)> = Vec::new();
+        for run in &runs {
+            let Some(p) = run.ssm()? else { continue };
+            match ssm.iter_mut().find(|(_, q)| *q == p) {
+                Some((names, _)) => *names = format!("{names}, {}", run.label),
+                None => ssm.push((run.label.clone(), p)),
+            }
+        }
+        Ok(Report { comparison: crate::comparison(&runs)?, tasks: crate::per_task(&runs)?, runs, ssm })
+    }
+
+    /// The figures in the order of the page.
+    pub fn figures(&self) -> Vec<Figure<'_>> {
+        let mut out = Vec::new();
+        if !self.ssm.is_empty() {
+            out.push(Figure::VmaxCurve(&self.ssm));
+        }
+        if self.runs.len() > 1 {
+            out.push(Figure::Runs(&self.runs));
+        }
+        for run in &self.runs {
+            out.extend([Figure::Speed(run), Figure::DistanceAlpha(run), Figure::Gantt(run)]);
+        }
+        out
+    }
+
+    /// The sessions the report covers, for its title.
+    pub fn title(&self) -> String {
+        let sessions: BTreeSet<String> = self.runs.iter().map(|r| r.summary.session_key()).collect();
+        format!("hrc report: {}", sessions.into_iter().collect::<Vec<_>>().join("; "))
+    }
+
+    /// Writes `report.html`, `comparison.{csv,parquet}`, `tasks.{csv,parquet}` and
+    /// `figures/<name>.{png,svg}` into `out`, each file atomically, as `formats` asks. Returns
+    /// the files written, in that order.
+    pub fn write(&self, out: &Path, formats: &[Format], version: &str) -> Result<Vec<PathBuf>, ReportError> {
+        std::fs::create_dir_all(out)?;
+        let wants = |f: Format| formats.contains(&f);
+        let mut written = Vec::new();
+        for (name, df) in [("comparison", &self.comparison), ("tasks", &self.tasks)] {
+            if wants(Format::Csv) {
+                written.push(out.join(format!("{name}.csv")));
+                write_csv(df, written.last().expect("just pushed"))?;
+            }
+            if wants(Format::Parquet) {
+                written.push(out.join(format!("{name}.parquet")));
+                write_parquet(df, written.last().expect("just pushed"))?;
+            }
+        }
+        let figures = self.figures();
+        let figure_dir = out.join("figures");
+        if wants(Format::Png) || wants(Format::Svg) {
+            std::fs::create_dir_all(&figure_dir)?;
+        }
+        let mut svgs = Vec::new();
+        for figure in &figures {
+            if wants(Format::Png) {
+                let bytes = plot::png(figure)?;
+                written.push(figure_dir.join(format!("{}.png", figure.name())));
+                write_atomically(written.last().expect("just pushed"), |w| w.write_all(&bytes))?;
+            }
+            if wants(Format::Svg) || wants(Format::Html) {
+                let svg = plot::svg(figure)?;
+                if wants(Format::Svg) {
+                    written.push(figure_dir.join(format!("{}.svg", figure.name())));
+                    write_atomically(written.last().expect("just pushed"), |w| w.write_all(svg.as_bytes()))?;
+                }
+                svgs.push((figure.caption(), svg));
+            }
+        }
+        if wants(Format::Html) {
+            let notes = if self.ssm.is_empty() {
+                vec![format!("No run has a {SETTINGS_FILE} (written by hrc replay): no v_max curve (Fig. 4).")]
+            } else {
+                Vec::new()
+            };
+            let page = Page {
+                title: self.title(),
+                version,
+                comparison: &self.comparison,
+                tasks: &self.tasks,
+                figures: svgs,
+                runs: &self.runs,
+                notes,
+            };
+            let html = page.render();
+            written.push(out.join("report.html"));
+            write_atomically(written.last().expect("just pushed"), |w| w.write_all(html.as_bytes()))?;
+        }
+        Ok(written)
+    }
+}
+
+/// The run directories a directory given on the command line stands for, with their labels.
+fn expand(dir: &Path) -> Result<Vec<(PathBuf, String)>, ReportError> {
+    let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
+    if dir.join("summary.json").is_file() || !dir.join("compare.json").is_file() {
+        // A run directory, or not one at all: `Run::load` names the missing file.
+        return Ok(vec![(dir.to_path_buf(), name)]);
+    }
+    let mut subs: Vec<(PathBuf, String)> = std::fs::read_dir(dir)?
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.join("summary.json").is_file())
+        .map(|p| {
+            let sub = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            (p, format!("{name}/{sub}"))
+        })
+        .collect();
+    subs.sort();
+    if subs.is_empty() {
+        return Err(ReportError::NotARun { dir: dir.to_path_buf(), missing: dir.join("summary.json") });
+    }
+    Ok(subs)
+}
+
+/// `label`, or `label (2)`, `label (3)`, ... if a run already has it: labels name figure files.
+fn unique(label: String, runs: &[Run]) -> String {
+    let taken = |l: &str| runs.iter().any(|r| r.label == l);
+    if !taken(&label) {
+        return label;
+    }
+    (2..).map(|i| format!("{label} ({i})")).find(|l| !taken(l)).expect("some suffix is free")
+}

@@ -1,0 +1,250 @@
+//! One run directory of `hrc replay` (`replay.md`), read into frames.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use hrc_core::replay::cell::SafetySection;
+use hrc_core::safety::SsmParams;
+use polars::prelude::*;
+use serde::Deserialize;
+
+use crate::ReportError;
+
+/// The files a run directory must have, in the order the report lists their hashes.
+pub const RUN_FILES: [&str; 5] = ["summary.json", "timings.json", "timeline.csv", "events.jsonl", "gantt.csv"];
+/// Written by `hrc replay` beside them: the cell's settings after `--set`. Run directories
+/// written before it existed lack it; their report has no v_max curve and no settings columns.
+pub const SETTINGS_FILE: &str = "settings.json";
+
+/// One replay: its figures, its frames, and what it was read from.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// Names the run in tables and legends: the directory's name (`levels`, `baseline` of a
+    /// `--scheduler both` directory are prefixed with their parent's).
+    pub label: String,
+    pub dir: PathBuf,
+    pub summary: RunSummary,
+    /// Wall-clock solve time of each reschedule, ms, the nominal plan first (`timings.json`).
+    pub reschedules_ms: Vec<f64>,
+    /// `timeline.csv`: one row per recorded tick, times in s from the session start.
+    pub timeline: DataFrame,
+    /// `events.jsonl` as columns `t_s`, `kind`, `task` (null for events of no task).
+    pub events: DataFrame,
+    /// `gantt.csv`: `plan,task,actor,level,start_s,end_s,outcome`.
+    pub gantt: DataFrame,
+    /// `settings.json`, when the run directory has it.
+    pub settings: Option<serde_json::Value>,
+    /// Each input file's name, size in bytes and SHA-256 (hex).
+    pub inputs: Vec<InputFile>,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InputFile {
+    pub name: String,
+    pub bytes: u64,
+    pub sha256: String,
+}
+
+/// The part of `summary.json` a report shows; the names are those of the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct RunSummary {
+    pub scheduler: String,
+    pub cell: String,
+    pub session: SessionSummary,
+    pub makespan_s: Option<f64>,
+    pub nominal_makespan_s: f64,
+    pub unfinished: Vec<String>,
+    pub reschedules: Vec<RescheduleSummary>,
+    pub replans: ReplanSummary,
+    pub safety: SafetySummary,
+    pub robot: BusySummary,
+    pub human: BusySummary,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct SessionSummary {
+    pub bag: String,
+    pub start_ns: i64,
+    pub duration_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct RescheduleSummary {
+    pub at_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct ReplanSummary {
+    pub count: u64,
+    pub solved: u64,
+    pub tmp_fails: u64,
+    pub fails: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct SafetySummary {
+    pub min_distance_m: Option<f64>,
+    pub min_margin_mps: Option<f64>,
+    pub violations: ViolationSummary,
+    pub stop_s: f64,
+    pub slowed_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct ViolationSummary {
+    pub count: u64,
+    pub duration_s: f64,
+    pub worst_mps: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct BusySummary {
+    pub busy_s: f64,
+    pub idle_s: f64,
+}
+
+#[derive(Debug, Deserialize)]
+struct TimingsFile {
+    reschedules_ms: Vec<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+struct EventLine {
+    t_s: f64,
+    kind: String,
+    task: Option<String>,
+}
+
+impl RunSummary {
+    /// What makes two runs replays of the same session: the cell, the log and its start.
+    pub fn session_key(&self) -> String {
+        format!("{} ({}, start {} ns)", self.cell, self.session.bag, self.session.start_ns)
+    }
+}
+
+impl Run {
+    /// Reads a run directory; every file of [`RUN_FILES`] must be there.
+    pub fn load(dir: &Path, label: String) -> Result<Run, ReportError> {
+        for name in RUN_FILES {
+            let file = dir.join(name);
+            if !file.is_file() {
+                return Err(ReportError::NotARun { dir: dir.to_path_buf(), missing: file });
+            }
+        }
+        let summary: RunSummary = parse_json(&dir.join("summary.json"))?;
+        let timings: TimingsFile = parse_json(&dir.join("timings.json"))?;
+        let settings_path = dir.join(SETTINGS_FILE);
+        let settings = if settings_path.is_file() { Some(parse_json(&settings_path)?) } else { None };
+        let mut inputs = Vec::new();
+        for name in RUN_FILES.iter().chain(settings.as_ref().map(|_| &SETTINGS_FILE)) {
+            inputs.push(InputFile::read(&dir.join(name))?);
+        }
+        Ok(Run {
+            label,
+            dir: dir.to_path_buf(),
+            summary,
+            reschedules_ms: timings.reschedules_ms,
+            timeline: read_csv(&dir.join("timeline.csv"), timeline_schema())?,
+            events: read_events(&dir.join("events.jsonl"))?,
+            gantt: read_csv(&dir.join("gantt.csv"), gantt_schema())?,
+            settings,
+            inputs,
+        })
+    }
+
+    /// Wall-clock solve time of each reschedule after the nominal plan, ms.
+    pub fn reschedule_solves_ms(&self) -> &[f64] {
+        self.reschedules_ms.get(1..).unwrap_or_default()
+    }
+
+    /// Their mean, ms; `None` with no reschedule.
+    pub fn reschedule_solve_mean_ms(&self) -> Option<f64> {
+        let s = self.reschedule_solves_ms();
+        (!s.is_empty()).then(|| s.iter().sum::<f64>() / s.len() as f64)
+    }
+
+    /// The SSM parameters the run's safety layer used (Sec. V-A2), from `settings.json`.
+    pub fn ssm(&self) -> Result<Option<SsmParams>, ReportError> {
+        let Some(safety) = self.settings.as_ref().and_then(|s| s.get("safety")) else { return Ok(None) };
+        let section = SafetySection::deserialize(safety).map_err(|e| ReportError::Invalid {
+            file: self.dir.join(SETTINGS_FILE),
+            message: format!("safety: {e}"),
+        })?;
+        Ok(Some(section.ssm()))
+    }
+}
+
+impl InputFile {
+    fn read(path: &Path) -> Result<InputFile, ReportError> {
+        use sha2::Digest;
+        let bytes = fs::read(path)?;
+        let digest = sha2::Sha256::digest(&bytes);
+        Ok(InputFile {
+            name: path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+            bytes: bytes.len() as u64,
+            sha256: digest.iter().map(|b| format!("{b:02x}")).collect(),
+        })
+    }
+}
+
+fn parse_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ReportError> {
+    let text = fs::read_to_string(path)?;
+    serde_json::from_str(&text).map_err(|e| ReportError::Invalid { file: path.to_path_buf(), message: e.to_string() })
+}
+
+/// The columns of `timeline.csv`; empty fields (no human seen) read as null.
+fn timeline_schema() -> Schema {
+    let f = DataType::Float64;
+    Schema::from_iter([
+        ("t_s".into(), f.clone()),
+        ("task".into(), DataType::String),
+        ("s".into(), f.clone()),
+        ("alpha".into(), f.clone()),
+        ("v_max_mps".into(), f.clone()),
+        ("v_rh_mps".into(), f.clone()),
+        ("margin_mps".into(), f.clone()),
+        ("distance_m".into(), f),
+        ("stop".into(), DataType::Boolean),
+    ])
+}
+
+fn gantt_schema() -> Schema {
+    Schema::from_iter([
+        ("plan".into(), DataType::String),
+        ("task".into(), DataType::String),
+        ("actor".into(), DataType::String),
+        ("level".into(), DataType::Int64),
+        ("start_s".into(), DataType::Float64),
+        ("end_s".into(), DataType::Float64),
+        ("outcome".into(), DataType::String),
+    ])
+}
+
+/// A CSV file with a fixed schema: inferring it from the first rows would type a column that
+/// starts empty (no human yet) as text.
+fn read_csv(path: &Path, schema: Schema) -> Result<DataFrame, ReportError> {
+    let invalid = |e: PolarsError| ReportError::Invalid { file: path.to_path_buf(), message: e.to_string() };
+    CsvReadOptions::default()
+        .with_has_header(true)
+        .with_schema(Some(Arc::new(schema)))
+        .try_into_reader_with_file_path(Some(path.to_path_buf()))
+        .and_then(|r| r.finish())
+        .map_err(invalid)
+}
+
+fn read_events(path: &Path) -> Result<DataFrame, ReportError> {
+    let text = fs::read_to_string(path)?;
+    let (mut t_s, mut kind, mut task) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let e: EventLine = serde_json::from_str(line)
+            .map_err(|e| ReportError::Invalid { file: path.to_path_buf(), message: format!("line {}: {e}", i + 1) })?;
+        t_s.push(e.t_s);
+        kind.push(e.kind);
+        task.push(e.task);
+    }
+    Ok(DataFrame::new_infer_height(vec![
+        Column::new("t_s".into(), t_s),
+        Column::new("kind".into(), kind),
+        Column::new("task".into(), task),
+    ])?)
+}
