@@ -2,7 +2,6 @@
 //! what was asked for.
 
 use std::collections::BTreeSet;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use hrc_core::safety::SsmParams;

@@ -104,7 +104,7 @@ fn parquet_reads_back_as_the_csv() {
     }
     let tasks = read_parquet(&dir.join("tasks.parquet"));
     // Every executed task of the Gantt charts is a row: 7 per scheduler in the demo.
-    let executed = tasks.column("executed_start_s").unwrap().f64().unwrap().into_iter().flatten().count();
+    let executed = tasks.column("executed_start_s").unwrap().f64().unwrap().iter().flatten().count();
     let gantt = |s: &str| std::fs::read_to_string(demo_run().join(s).join("gantt.csv")).unwrap();
     let expected =
         ["levels", "baseline"].iter().map(|s| gantt(s).lines().filter(|l| l.starts_with("executed,")).count()).sum();

@@ -101,8 +101,8 @@ fn palette(i: usize) -> RGBColor {
 }
 
 /// The legend box every figure with several series uses.
-fn legend<DB: DrawingBackend, X: Ranged, Y: Ranged>(
-    chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+fn legend<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK.mix(0.4)).draw()
 }

@@ -8,14 +8,14 @@ use crate::thin::{min_max_per_column, segments};
 /// which draws nothing: the frames' schemas are fixed when they are read (`run.rs`).
 pub fn floats(df: &polars::prelude::DataFrame, name: &str) -> Vec<Option<f64>> {
     match df.column(name).and_then(|c| c.f64()) {
-        Ok(ca) => ca.into_iter().collect(),
+        Ok(ca) => ca.iter().collect(),
         Err(_) => vec![None; df.height()],
     }
 }
 
 pub fn texts(df: &polars::prelude::DataFrame, name: &str) -> Vec<Option<String>> {
     match df.column(name).and_then(|c| c.str()) {
-        Ok(ca) => ca.into_iter().map(|v| v.map(str::to_owned)).collect(),
+        Ok(ca) => ca.iter().map(|v| v.map(str::to_owned)).collect(),
         Err(_) => vec![None; df.height()],
     }
 }
