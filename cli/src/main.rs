@@ -41,6 +41,7 @@ enum Command {
     Plan(commands::plan::Args),
     Replay(commands::replay::Args),
     Report(commands::report::Args),
+    Record(commands::record::Args),
     Check(commands::check::Args),
     Bench(commands::bench::Args),
 }
@@ -57,6 +58,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => commands::plan::run(&args),
         Command::Replay(args) => commands::replay::run(&args),
         Command::Report(args) => commands::report::run(&args),
+        Command::Record(args) => commands::record::run(&args),
         Command::Check(args) => commands::check::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };
