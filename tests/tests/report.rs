@@ -49,7 +49,7 @@ fn figure(df: &DataFrame, row: usize, column: &str) -> Option<f64> {
 fn comparison_figures_are_the_summaries() {
     let dir = demo_run();
     let df = read_parquet(&dir.join("report/comparison.parquet"));
-    let labels: Vec<String> = df.column("run").unwrap().str().unwrap().into_no_null_iter().map(str::to_owned).collect();
+    let labels: Vec<String> = df.column("run").unwrap().str().unwrap().iter().map(|v| v.unwrap().to_owned()).collect();
     assert_eq!(labels, ["demo/baseline", "demo/levels"]);
     for (row, scheduler) in ["baseline", "levels"].into_iter().enumerate() {
         let s = summary(&dir.join(scheduler));
@@ -106,7 +106,7 @@ fn parquet_reads_back_as_the_csv() {
     // Every executed task of the Gantt charts is a row: 7 per scheduler in the demo.
     let executed = tasks.column("executed_start_s").unwrap().f64().unwrap().iter().flatten().count();
     let gantt = |s: &str| std::fs::read_to_string(demo_run().join(s).join("gantt.csv")).unwrap();
-    let expected =
+    let expected: usize =
         ["levels", "baseline"].iter().map(|s| gantt(s).lines().filter(|l| l.starts_with("executed,")).count()).sum();
     assert_eq!(executed, expected);
 }
@@ -193,7 +193,7 @@ fn chromium(page: &Path, dir: &Path) -> Option<(Vec<String>, PathBuf)> {
 fn grey_deviation(png_path: &Path) -> f64 {
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(png_path).unwrap()));
     let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader.next_frame(&mut buf).unwrap();
     let channels = info.color_type.samples();
     let grey: Vec<f64> = buf[..info.buffer_size()]
@@ -227,7 +227,7 @@ fn bad_input_names_the_directory_and_the_file() {
     let empty = tmp.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     let out = run(&["report", empty.to_str().unwrap(), "-o", tmp.join("out").to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert_eq!(out.status.code(), Some(2), "a usage error: {}", stderr(&out));
     let missing = empty.join("summary.json");
     assert!(
         stderr(&out).contains(&format!("{} is not a run directory: {} is missing", empty.display(), missing.display())),
@@ -240,7 +240,7 @@ fn bad_input_names_the_directory_and_the_file() {
     copy_run(&demo_run().join("levels"), &partial);
     std::fs::remove_file(partial.join("timeline.csv")).unwrap();
     let out = run(&["report", partial.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains(&partial.join("timeline.csv").display().to_string()), "{}", stderr(&out));
     assert!(!partial.join("report").exists(), "nothing written");
 
@@ -251,9 +251,10 @@ fn bad_input_names_the_directory_and_the_file() {
     s["session"]["bag"] = "other.mcap".into();
     std::fs::write(other.join("summary.json"), serde_json::to_string_pretty(&s).unwrap()).unwrap();
     let levels = demo_run().join("levels");
-    let args = ["report", levels.to_str().unwrap(), other.to_str().unwrap(), "-o", tmp.join("mixed").to_str().unwrap()];
+    let mixed = tmp.join("mixed");
+    let args = ["report", levels.to_str().unwrap(), other.to_str().unwrap(), "-o", mixed.to_str().unwrap()];
     let out = run(&args);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(
         stderr(&out).contains(&other.display().to_string()) && stderr(&out).contains("--allow-mixed"),
         "{}",

@@ -2,10 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
-use hrc_reports::{Format, Report};
+use hrc_reports::{Format, Report, ReportError};
 
 use super::print_json;
-use crate::exit::Outcome;
+use crate::exit::{Outcome, UsageError};
 
 /// Compare runs of `hrc replay`: tables (CSV, Parquet), the paper's figures for them (PNG,
 /// SVG) and one self-contained HTML page.
@@ -74,8 +74,19 @@ pub fn write(
     formats: &[Format],
     allow_mixed: bool,
 ) -> anyhow::Result<(Report, Vec<PathBuf>)> {
-    let report = Report::load(runs, allow_mixed)?;
+    let report = Report::load(runs, allow_mixed).map_err(classify)?;
     let files = report.write(out, formats, env!("CARGO_PKG_VERSION"))?;
     eprintln!("hrc: wrote the report of {} run(s) to {}", report.runs.len(), out.display());
     Ok((report, files))
+}
+
+/// Input the user must fix (a directory that is not a run directory, a run file that does not
+/// parse, sessions mixed without --allow-mixed) is a usage error (exit 2); the rest exit 1.
+fn classify(e: ReportError) -> anyhow::Error {
+    match e {
+        ReportError::NotARun { .. } | ReportError::Mixed { .. } | ReportError::Invalid { .. } | ReportError::NoRuns => {
+            UsageError(e.to_string()).into()
+        }
+        other => other.into(),
+    }
 }
