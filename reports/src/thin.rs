@@ -27,7 +27,9 @@ pub fn segments(t_s: &[f64], values: &[Option<f64>]) -> Vec<Vec<(f64, f64)>> {
 /// The first and last keep the line's joins between columns where they are; the minimum and
 /// maximum keep its extent. At most four points per column whatever the series' length.
 pub fn min_max_per_column(points: &[(f64, f64)], t0_s: f64, t1_s: f64, columns: usize) -> Vec<(f64, f64)> {
-    if points.len() <= 4 * columns || columns == 0 || t1_s <= t0_s {
+    // No shortcut for a series shorter than 4 * columns: a segment of a gappy series may
+    // crowd thousands of points into the few columns it spans.
+    if columns == 0 || t1_s <= t0_s {
         return points.to_vec();
     }
     let column = |t: f64| (((t - t0_s) / (t1_s - t0_s) * columns as f64) as usize).min(columns - 1);
@@ -91,6 +93,17 @@ mod tests {
         assert_eq!(max(&thin), max(&points));
         assert_eq!((thin[0], *thin.last().unwrap()), (points[0], points[n - 1]));
         assert!(thin.windows(2).all(|w| w[0].0 < w[1].0), "in time order");
+    }
+
+    /// A segment that spans 10 of 800 columns keeps at most 4 points in each of them, however
+    /// short it is against the whole figure.
+    #[test]
+    fn short_segment_thinned_to_its_columns() {
+        let points: Vec<(f64, f64)> = (0..1000).map(|i| (i as f64 * 0.003, (i % 7) as f64)).collect();
+        let thin = min_max_per_column(&points, 0.0, 240.0, 800);
+        assert!(thin.len() <= 4 * 10, "{} points", thin.len());
+        assert_eq!(min(&thin), 0.0);
+        assert_eq!(max(&thin), 6.0);
     }
 
     #[test]
