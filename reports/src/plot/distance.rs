@@ -4,8 +4,8 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::palette;
 use super::series::{max_or, time_span_s, timeline};
+use super::{palette, time_panel};
 use crate::Run;
 
 pub fn draw<DB: DrawingBackend>(
@@ -17,23 +17,13 @@ pub fn draw<DB: DrawingBackend>(
     let alpha = timeline(run, "alpha");
     let (top, bottom) = root.split_vertically(280);
 
-    let mut chart = ChartBuilder::on(&top)
-        .caption(format!("{}: distance to the human and scaling", run.label), ("sans-serif", 16))
-        .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(55)
-        .build_cartesian_2d(t0..t1, 0.0..max_or(&distance, 0.5) * 1.05)?;
-    chart.configure_mesh().x_desc("t [s]").y_desc("distance [m]").draw()?;
+    let caption = format!("{}: distance to the human and scaling", run.label);
+    let mut chart = time_panel(&top, Some(caption), (t0, t1), 0.0..max_or(&distance, 0.5) * 1.05, "distance [m]")?;
     for s in &distance {
         chart.draw_series(LineSeries::new(s.iter().copied(), palette(0)))?;
     }
 
-    let mut chart = ChartBuilder::on(&bottom)
-        .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(55)
-        .build_cartesian_2d(t0..t1, 0.0..1.05)?;
-    chart.configure_mesh().x_desc("t [s]").y_desc("alpha").draw()?;
+    let mut chart = time_panel(&bottom, None, (t0, t1), 0.0..1.05, "alpha")?;
     for s in &alpha {
         chart.draw_series(LineSeries::new(s.iter().copied(), palette(1)))?;
     }

@@ -13,6 +13,7 @@ mod ssm_curve;
 
 use hrc_core::safety::SsmParams;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 pub use render::{png, svg};
@@ -98,6 +99,28 @@ fn palette(i: usize) -> RGBColor {
         RGBColor(227, 119, 194),
     ];
     COLOURS[i % COLOURS.len()]
+}
+
+/// The axes every panel of these figures has: linear in x and y.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A timeline panel: t [s] from the session start over `t_s`, against `y` labelled `y_desc`,
+/// its mesh drawn; with a caption above when given.
+fn time_panel<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: Option<String>,
+    t_s: (f64, f64),
+    y: std::ops::Range<f64>,
+    y_desc: &str,
+) -> Result<Chart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut builder = ChartBuilder::on(area);
+    if let Some(caption) = caption {
+        builder.caption(caption, ("sans-serif", 16));
+    }
+    let mut chart =
+        builder.margin(8).x_label_area_size(30).y_label_area_size(55).build_cartesian_2d(t_s.0..t_s.1, y)?;
+    chart.configure_mesh().x_desc("t [s]").y_desc(y_desc).draw()?;
+    Ok(chart)
 }
 
 /// The legend box every figure with several series uses.

@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{legend, palette};
+use super::{Chart, legend, palette};
 use crate::Run;
 
 pub fn draw<DB: DrawingBackend>(
@@ -12,28 +12,13 @@ pub fn draw<DB: DrawingBackend>(
     runs: &[Run],
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let (left, right) = root.split_horizontally(super::WIDTH_PX / 2);
-    let n = runs.len() as f64;
-    let labels =
-        |x: &f64| runs.get(x.floor() as usize).filter(|_| x.fract() == 0.5).map_or(String::new(), |r| r.label.clone());
 
     let top_s = runs
         .iter()
         .flat_map(|r| [r.summary.makespan_s.unwrap_or(0.0), r.summary.nominal_makespan_s])
         .fold(1.0, f64::max)
         * 1.1;
-    let mut chart = ChartBuilder::on(&left)
-        .caption("makespan", ("sans-serif", 16))
-        .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(50)
-        .build_cartesian_2d(0.0..n, 0.0..top_s)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(2 * runs.len() + 1)
-        .x_label_formatter(&labels)
-        .y_desc("s")
-        .draw()?;
+    let mut chart = run_panel(&left, "makespan", runs, top_s, "s")?;
     let bars = |x: f64, w: f64, v: f64| Rectangle::new([(x, 0.0), (x + w, v)], palette(0).filled());
     chart
         .draw_series(
@@ -51,19 +36,7 @@ pub fn draw<DB: DrawingBackend>(
     legend(&mut chart)?;
 
     let top_ms = runs.iter().flat_map(|r| r.reschedule_solves_ms()).copied().fold(0.01, f64::max) * 1.2;
-    let mut chart = ChartBuilder::on(&right)
-        .caption("reschedule solve time (wall clock)", ("sans-serif", 16))
-        .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(50)
-        .build_cartesian_2d(0.0..n, 0.0..top_ms)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(2 * runs.len() + 1)
-        .x_label_formatter(&labels)
-        .y_desc("ms")
-        .draw()?;
+    let mut chart = run_panel(&right, "reschedule solve time (wall clock)", runs, top_ms, "ms")?;
     for (i, r) in runs.iter().enumerate() {
         let Some(mean) = r.reschedule_solve_mean_ms() else { continue };
         let max = r.reschedule_solves_ms().iter().copied().fold(0.0, f64::max);
@@ -74,4 +47,31 @@ pub fn draw<DB: DrawingBackend>(
         ])?;
     }
     Ok(())
+}
+
+/// A panel of one slot per run (x in `[i, i + 1)`, labelled with the run's label at its
+/// centre) against `0..top` labelled `y_desc`, its mesh drawn.
+fn run_panel<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    runs: &[Run],
+    top: f64,
+    y_desc: &str,
+) -> Result<Chart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let labels =
+        |x: &f64| runs.get(x.floor() as usize).filter(|_| x.fract() == 0.5).map_or(String::new(), |r| r.label.clone());
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..runs.len() as f64, 0.0..top)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(2 * runs.len() + 1)
+        .x_label_formatter(&labels)
+        .y_desc(y_desc)
+        .draw()?;
+    Ok(chart)
 }

@@ -6,7 +6,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::series::{max_or, min_or, stop_stretches, time_span_s, timeline};
-use super::{legend, palette};
+use super::{legend, palette, time_panel};
 use crate::Run;
 
 /// v_max is infinite with no human and large with one far away: the axis follows v_RH, which
@@ -24,13 +24,8 @@ pub fn draw<DB: DrawingBackend>(
     let (top, bottom) = root.split_vertically(330);
 
     let y1 = max_or(&v_rh, 0.1) * SPEED_HEADROOM;
-    let mut chart = ChartBuilder::on(&top)
-        .caption(format!("{}: speed towards the human (Fig. 13)", run.label), ("sans-serif", 16))
-        .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(55)
-        .build_cartesian_2d(t0..t1, 0.0..y1)?;
-    chart.configure_mesh().x_desc("t [s]").y_desc("speed [m/s]").draw()?;
+    let caption = format!("{}: speed towards the human (Fig. 13)", run.label);
+    let mut chart = time_panel(&top, Some(caption), (t0, t1), 0.0..y1, "speed [m/s]")?;
     let shade = RGBColor(214, 39, 40).mix(0.15);
     chart
         .draw_series(
@@ -50,12 +45,7 @@ pub fn draw<DB: DrawingBackend>(
 
     let lo = min_or(&margin, 0.0);
     let hi = max_or(&margin, 0.1).min(y1).max(0.1);
-    let mut chart = ChartBuilder::on(&bottom)
-        .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(55)
-        .build_cartesian_2d(t0..t1, (lo - 0.05 * (hi - lo))..hi)?;
-    chart.configure_mesh().x_desc("t [s]").y_desc("margin [m/s]").draw()?;
+    let mut chart = time_panel(&bottom, None, (t0, t1), (lo - 0.05 * (hi - lo))..hi, "margin [m/s]")?;
     chart.draw_series(LineSeries::new([(t0, 0.0), (t1, 0.0)], RED.stroke_width(1)))?;
     for s in &margin {
         chart.draw_series(LineSeries::new(s.iter().copied(), palette(2)))?;
