@@ -93,6 +93,41 @@ fn comparison_figures_are_the_summaries() {
     assert!(df.get_column_names().iter().all(|c| !c.starts_with("set.")), "{:?}", df.get_column_names());
 }
 
+/// A parameter changed with `--set` is a `set.` column with each run's value, and Fig. 4 draws
+/// one curve per distinct SSM setting.
+#[test]
+fn differing_settings_are_columns() {
+    let tmp = temp_dir("report-set");
+    let slow = tmp.join("a5");
+    let args = ["replay", "datasets/sessions/demo", "--scheduler", "levels", "--set", "safety.a_max_mps2=5"];
+    let out = run(&[&args[..], &["-o", slow.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let levels = demo_run().join("levels");
+    let report = tmp.join("report");
+    let out = run(&[
+        "report",
+        levels.to_str().unwrap(),
+        slow.to_str().unwrap(),
+        "-o",
+        report.to_str().unwrap(),
+        "--formats",
+        "csv,svg",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let df = read_csv(&report.join("comparison.csv"), None);
+    let set: Vec<String> =
+        df.get_column_names().iter().filter(|c| c.starts_with("set.")).map(|c| c.to_string()).collect();
+    assert_eq!(set, ["set.safety.a_max_mps2"]);
+    assert_eq!(figure(&df, 0, "set.safety.a_max_mps2"), Some(7.5));
+    assert_eq!(figure(&df, 1, "set.safety.a_max_mps2"), Some(5.0));
+    let vmax = std::fs::read_to_string(report.join("figures/vmax.svg")).unwrap();
+    let texts: Vec<&str> =
+        vmax.split("</text>").filter_map(|t| t.rsplit_once('>').map(|(_, text)| text.trim())).collect();
+    for label in ["levels", "a5"] {
+        assert!(texts.contains(&label), "Fig. 4 has a curve labelled {label}: {texts:?}");
+    }
+}
+
 #[test]
 fn parquet_reads_back_as_the_csv() {
     let dir = demo_run().join("report");
