@@ -8,6 +8,7 @@ pub mod plan;
 pub mod progress;
 pub mod record;
 pub mod replay;
+pub mod report;
 pub mod robot;
 pub mod schedule;
 pub mod ssm;
