@@ -4,11 +4,13 @@
 //! Blended ([`blended`]): the waypoints are joined by the certified straight segments with a
 //! certified circular arc at each corner ([`BlendedPath`]), and the whole path is timed at
 //! once by TOPP-RA ([`topp`](super::topp)), so the robot passes the corners without stopping.
-//! The trajectory is stored as knots at [`KNOT_RATE_HZ`] with the exact `q(s(t))`,
-//! `q' s_dot` and `q' s_ddot + q'' s_dot^2`, joined by the scaler's quintic pieces. Continuity:
-//! the path is C1 in `s` and `s_dot(t)` is continuous, so `q` and `q_dot` are continuous;
-//! `q_ddot` jumps where `s_ddot` does (between TOPP-RA stages, and where a line meets an arc)
-//! but stays within the limits; between knots the quintic pieces smooth those jumps. That is
+//! TOPP-RA's `s(t)` is averaged over [`SMOOTHING_S`] (2 ms) first, which ramps its steps in
+//! `s_ddot` (a bang-bang switch) and adds 2 ms to the duration. The trajectory is stored as
+//! knots at [`KNOT_RATE_HZ`] with the exact `q(s(t))` and `q' s_dot` of that average, and the
+//! mean acceleration over the half intervals around each knot, joined by the scaler's quintic
+//! pieces. Continuity: the path is C1 in `s` and `s_dot(t)` is continuous and now has a
+//! continuous derivative, so `q` and `q_dot` are continuous and `q_ddot` jumps only where a
+//! line meets an arc (the centripetal term); between knots the quintic pieces smooth that. That is
 //! what the scaler needs: it follows `q_des(s)` with `s_dot = alpha` (Eq. 2-3) and reads
 //! `q'(s)` and `q''(s)` only as bounded quantities, and its own tracking is bounded by the
 //! joint limits the trajectory respects. After building, the knots' trajectory is checked at
@@ -45,6 +47,12 @@ pub const BLEND_DEVIATION_RAD: f64 = 0.1;
 
 /// TOPP-RA's grid spacing, rad of arc length.
 pub const TOPP_GRID_RAD: f64 = 0.005;
+
+/// The window over which TOPP-RA's profile is averaged before it is sampled into knots, s: its
+/// steps in `s_ddot` become ramps, which the knots' C2 pieces follow without overshooting
+/// them (a bang-bang switch of 8.5 rad/s^2 overshot by 1.5 rad/s^2, and the limit check then
+/// slowed the whole trajectory). It adds this much to the duration.
+pub const SMOOTHING_S: f64 = 2.0 / KNOT_RATE_HZ;
 
 /// Knots per second of a blended trajectory: the control rate.
 pub const KNOT_RATE_HZ: f64 = 500.0;
@@ -119,7 +127,7 @@ pub fn time_optimal_s(model: &RobotModel, path: &BlendedPath) -> Option<f64> {
 /// Knots at [`KNOT_RATE_HZ`] from `t = 0` and one at the end, with the exact position and
 /// velocity of the path and the profile.
 fn sample_knots(path: &BlendedPath, profile: &topp::Profile, dof: usize) -> Vec<Knot> {
-    let duration = profile.duration_s();
+    let duration = profile.duration_s() + SMOOTHING_S;
     let n = (duration * KNOT_RATE_HZ).floor() as usize;
     let mut times: Vec<f64> = (0..=n).map(|k| k as f64 / KNOT_RATE_HZ).collect();
     // The last knot is the end; one closer than a microsecond before it is dropped.
@@ -137,7 +145,7 @@ fn sample_knots(path: &BlendedPath, profile: &topp::Profile, dof: usize) -> Vec<
         })
         .collect();
     let eval = |t_s: f64, q: &mut [f64], q_dot: &mut [f64]| {
-        let (s, s_dot, _) = profile.at(t_s);
+        let (s, s_dot) = profile.smoothed(t_s - 0.5 * SMOOTHING_S, SMOOTHING_S);
         let k = offsets.partition_point(|&o| o <= s).saturating_sub(1);
         let mut d1 = vec![0.0; dof];
         path.pieces[k].eval((s - offsets[k]).min(path.pieces[k].length()), q, &mut d1, &mut []);

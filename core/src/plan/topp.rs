@@ -36,11 +36,40 @@ pub struct Profile {
     u: Vec<f64>,
     /// Time at the grid points, s.
     t: Vec<f64>,
+    /// `integral of s dt` from the start to each grid point, rad s.
+    s_integral: Vec<f64>,
 }
 
 impl Profile {
     pub fn duration_s(&self) -> f64 {
         self.t[self.t.len() - 1]
+    }
+
+    /// `(s, s_dot)` of the profile averaged over the window `[t_s - w_s / 2, t_s + w_s / 2]`
+    /// (at rest at `s = 0` before the start and at the end after it). The average's
+    /// acceleration is the window's mean `s_ddot`: continuous where the profile's steps
+    /// between stages, so that an interpolation through samples of it (C2 pieces) does not
+    /// overshoot them. It starts at rest at `t_s = -w_s / 2` and ends at rest at
+    /// `t_s = duration + w_s / 2`.
+    pub fn smoothed(&self, t_s: f64, w_s: f64) -> (f64, f64) {
+        let (a, b) = (t_s - 0.5 * w_s, t_s + 0.5 * w_s);
+        let s = (self.integral(b) - self.integral(a)) / w_s;
+        let s_dot = (self.at(b).0 - self.at(a).0) / w_s;
+        (s.clamp(0.0, self.s[self.s.len() - 1]), s_dot.max(0.0))
+    }
+
+    /// `integral of s(t) dt` from 0 to `t_s`, with `s` at rest at the end after the profile.
+    fn integral(&self, t_s: f64) -> f64 {
+        let end = self.duration_s();
+        let last = self.s.len() - 1;
+        if t_s <= 0.0 {
+            0.0
+        } else if t_s >= end {
+            self.s_integral[last] + self.s[last] * (t_s - end)
+        } else {
+            let i = self.t.partition_point(|&t| t <= t_s).saturating_sub(1).min(self.u.len() - 1);
+            self.s_integral[i] + stage_integral(self.s[i], self.s_dot[i], self.u[i], t_s - self.t[i])
+        }
     }
 
     /// `(s, s_dot, s_ddot)` at time `t_s`, clamped to the profile's span.
@@ -52,6 +81,11 @@ impl Profile {
         let s = (self.s[i] + self.s_dot[i] * tau + 0.5 * u * tau * tau).clamp(self.s[i], self.s[i + 1]);
         (s, (self.s_dot[i] + u * tau).max(0.0), u)
     }
+}
+
+/// `integral of s dt` over `tau` of a stage that starts at `s` with `s_dot` and keeps `s_ddot = u`.
+fn stage_integral(s: f64, s_dot: f64, u: f64, tau: f64) -> f64 {
+    s * tau + 0.5 * s_dot * tau * tau + u * tau * tau * tau / 6.0
 }
 
 /// Acceleration rows at one grid point: `|cu u + cx x| <= bound` for each.
@@ -149,8 +183,9 @@ pub fn parametrize(path: &BlendedPath, velocity: &[f64], acceleration: &[f64], d
         let (lo, hi) = u_range(&rows[i], x[i], step, h[i + 1]);
         u[i] = hi.max(lo.min(0.0));
         x[i + 1] = (x[i] + 2.0 * step * u[i]).clamp(0.0, h[i + 1]);
-        // The stage's s_ddot from its two ends, so that s(t) meets every grid point exactly.
-        u[i] = (x[i + 1] - x[i]) / (2.0 * step);
+        // The stage's s_ddot from its two ends, so that s(t) meets every grid point exactly
+        // (a zero-length stage, between a piece of zero length's grid points, takes none).
+        u[i] = if step > 0.0 { (x[i + 1] - x[i]) / (2.0 * step) } else { 0.0 };
     }
     let s_dot: Vec<f64> = x.iter().map(|v| v.sqrt()).collect();
     let mut t = vec![0.0; n + 1];
@@ -161,7 +196,11 @@ pub fn parametrize(path: &BlendedPath, velocity: &[f64], acceleration: &[f64], d
         }
         t[i + 1] = t[i] + 2.0 * (s[i + 1] - s[i]) / v;
     }
-    Some(Profile { s, s_dot, u, t })
+    let mut s_integral = vec![0.0; s.len()];
+    for i in 0..u.len() {
+        s_integral[i + 1] = s_integral[i] + stage_integral(s[i], s_dot[i], u[i], t[i + 1] - t[i]);
+    }
+    Some(Profile { s, s_dot, u, t, s_integral })
 }
 
 /// The admissible `u` at `x` of a stage of length `step` whose next controllable set is
@@ -192,6 +231,32 @@ mod tests {
             assert!((p.duration_s() - want).abs() < 1e-3 * want, "{len}: {} vs {want}", p.duration_s());
             let (s_end, v_end, _) = p.at(p.duration_s());
             assert!((s_end - len).abs() < 1e-12 && v_end.abs() < 1e-12);
+        }
+    }
+
+    /// The averaged profile starts and ends at rest half a window beyond the profile, never
+    /// goes back, keeps its speed within the profile's, and ramps the bang-bang switches: its
+    /// acceleration changes by at most `2 a dt / w` between samples `dt` apart, where the
+    /// profile's jumps by `2 a`.
+    #[test]
+    fn the_averaged_profile_ramps_the_switches_and_rests_at_both_ends() {
+        let (len, v, a, w) = (2.0, 0.5, 1.0, 0.004);
+        let path = BlendedPath { pieces: vec![Piece::Line { a: vec![0.0], d: vec![1.0], length: len }] };
+        let p = parametrize(&path, &[v], &[a], 1e-3).unwrap();
+        assert_eq!(p.smoothed(-0.5 * w, w), (0.0, 0.0));
+        let (s_end, v_end) = p.smoothed(p.duration_s() + 0.5 * w, w);
+        assert!((s_end - len).abs() < 1e-12 && v_end.abs() < 1e-12, "{s_end} {v_end}");
+        let dt = 1e-4;
+        let n = ((p.duration_s() + w) / dt) as usize;
+        let samples: Vec<(f64, f64)> = (0..=n).map(|k| p.smoothed(-0.5 * w + k as f64 * dt, w)).collect();
+        let mut last_accel = 0.0;
+        for pair in samples.windows(2) {
+            let ((s0, v0), (s1, v1)) = (pair[0], pair[1]);
+            assert!(s1 >= s0 - 1e-12 && v1 <= v + 1e-9, "{pair:?}");
+            let accel = (v1 - v0) / dt;
+            assert!(accel.abs() <= a * (1.0 + 1e-6), "{accel}");
+            assert!((accel - last_accel).abs() <= 2.0 * a * dt / w * 1.01 + 1e-6, "a step: {last_accel} -> {accel}");
+            last_accel = accel;
         }
     }
 }
