@@ -3,9 +3,19 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use hrc_core::schedule::SchedulerKind;
 use polars::prelude::*;
 
 use crate::{ReportError, Run};
+
+/// The scheduler as `hrc replay --scheduler` names it; the literal baseline with its big-M,
+/// since it is told apart from the tight one only by that.
+fn scheduler_label(kind: SchedulerKind) -> String {
+    match kind {
+        SchedulerKind::BaselineLiteral { big_m } => format!("baseline (literal, big-M {big_m})"),
+        other => other.name().to_owned(),
+    }
+}
 
 /// One row per run, in the order given. Columns: `run`, `session`, `scheduler`, one
 /// `set.<key path>` column (the JSON text of the value) per setting of `settings.json` that
@@ -19,8 +29,8 @@ pub fn comparison(runs: &[Run]) -> Result<DataFrame, ReportError> {
     let int = |name: &str, f: &dyn Fn(&Run) -> u64| Column::new(name.into(), runs.iter().map(f).collect::<Vec<_>>());
     let mut columns = vec![
         text("run", &|r| r.label.clone()),
-        text("session", &|r| r.summary.session_key()),
-        text("scheduler", &|r| r.summary.scheduler.clone()),
+        text("session", &|r| r.session_key()),
+        text("scheduler", &|r| scheduler_label(r.summary.scheduler)),
     ];
     for (key, values) in differing_settings(runs) {
         columns.push(Column::new(format!("set.{key}").into(), values));

@@ -28,7 +28,7 @@ pub use error::ReportError;
 pub use frame_io::json_records;
 pub use html::CSP;
 pub use report::{Format, Report};
-pub use run::{InputFile, RUN_FILES, Run, RunSummary, SETTINGS_FILE};
+pub use run::{InputFile, RUN_FILES, Run, SETTINGS_FILE};
 pub use run_dir::write_dir_atomically;
 pub use table::{Table, Value};
 pub use tasks::per_task;

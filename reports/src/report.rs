@@ -64,11 +64,11 @@ impl Report {
         }
         let first = runs.first().ok_or(ReportError::NoRuns)?;
         if !allow_mixed {
-            let key = first.summary.session_key();
-            if let Some(other) = runs.iter().find(|r| r.summary.session_key() != key) {
+            let key = first.session_key();
+            if let Some(other) = runs.iter().find(|r| r.session_key() != key) {
                 return Err(ReportError::Mixed {
                     dir: other.dir.clone(),
-                    session: other.summary.session_key(),
+                    session: other.session_key(),
                     first: first.dir.clone(),
                     first_session: key,
                 });
@@ -102,7 +102,7 @@ impl Report {
 
     /// The sessions the report covers, for its title.
     pub fn title(&self) -> String {
-        let sessions: BTreeSet<String> = self.runs.iter().map(|r| r.summary.session_key()).collect();
+        let sessions: BTreeSet<String> = self.runs.iter().map(|r| r.session_key()).collect();
         format!("hrc report: {}", sessions.into_iter().collect::<Vec<_>>().join("; "))
     }
 

@@ -4,6 +4,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use hrc_core::replay::cell::SafetySection;
+use hrc_core::replay::summary::Summary;
 use hrc_core::safety::SsmParams;
 use polars::prelude::*;
 use serde::Deserialize;
@@ -23,7 +24,8 @@ pub struct Run {
     /// `--scheduler both` directory are prefixed with their parent's).
     pub label: String,
     pub dir: PathBuf,
-    pub summary: RunSummary,
+    /// `summary.json`, read into the type `hrc replay` writes it from.
+    pub summary: Summary,
     /// Wall-clock solve time of each reschedule, ms, the nominal plan first (`timings.json`).
     pub reschedules_ms: Vec<f64>,
     /// `timeline.csv`: one row per recorded tick, times in s from the session start.
@@ -45,64 +47,6 @@ pub struct InputFile {
     pub sha256: String,
 }
 
-/// The part of `summary.json` a report shows; the names are those of the file.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct RunSummary {
-    pub scheduler: String,
-    pub cell: String,
-    pub session: SessionSummary,
-    pub makespan_s: Option<f64>,
-    pub nominal_makespan_s: f64,
-    pub unfinished: Vec<String>,
-    pub reschedules: Vec<RescheduleSummary>,
-    pub replans: ReplanSummary,
-    pub safety: SafetySummary,
-    pub robot: BusySummary,
-    pub human: BusySummary,
-}
-
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct SessionSummary {
-    pub bag: String,
-    pub start_ns: i64,
-    pub duration_s: f64,
-}
-
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct RescheduleSummary {
-    pub at_s: f64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-pub struct ReplanSummary {
-    pub count: u64,
-    pub solved: u64,
-    pub tmp_fails: u64,
-    pub fails: u64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-pub struct SafetySummary {
-    pub min_distance_m: Option<f64>,
-    pub min_margin_mps: Option<f64>,
-    pub violations: ViolationSummary,
-    pub stop_s: f64,
-    pub slowed_s: f64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-pub struct ViolationSummary {
-    pub count: u64,
-    pub duration_s: f64,
-    pub worst_mps: f64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-pub struct BusySummary {
-    pub busy_s: f64,
-    pub idle_s: f64,
-}
-
 #[derive(Debug, Deserialize)]
 struct TimingsFile {
     reschedules_ms: Vec<f64>,
@@ -115,14 +59,13 @@ struct EventLine {
     task: Option<String>,
 }
 
-impl RunSummary {
+impl Run {
     /// What makes two runs replays of the same session: the cell, the log and its start.
     pub fn session_key(&self) -> String {
-        format!("{} ({}, start {} ns)", self.cell, self.session.bag, self.session.start_ns)
+        let s = &self.summary;
+        format!("{} ({}, start {} ns)", s.cell, s.session.bag, s.session.start_ns)
     }
-}
 
-impl Run {
     /// Reads a run directory; every file of [`RUN_FILES`] must be there.
     pub fn load(dir: &Path, label: String) -> Result<Run, ReportError> {
         for name in RUN_FILES {
@@ -131,7 +74,7 @@ impl Run {
                 return Err(ReportError::NotARun { dir: dir.to_path_buf(), missing: file });
             }
         }
-        let summary: RunSummary = parse_json(&dir.join("summary.json"))?;
+        let summary: Summary = parse_json(&dir.join("summary.json"))?;
         let timings: TimingsFile = parse_json(&dir.join("timings.json"))?;
         let settings_path = dir.join(SETTINGS_FILE);
         let settings = if settings_path.is_file() { Some(parse_json(&settings_path)?) } else { None };

@@ -128,6 +128,24 @@ fn differing_settings_are_columns() {
     }
 }
 
+/// A run of the literal baseline, whose `summary.json` names its scheduler with the big-M
+/// (`{"baseline_literal": {"big_m": ..}}`), is read like any other; reading it as a plain
+/// name once made `hrc report` refuse it.
+#[test]
+fn a_literal_baseline_run_is_reported_with_its_big_m() {
+    let tmp = temp_dir("report-literal");
+    let dir = tmp.join("literal");
+    let args = ["replay", "datasets/sessions/demo", "--scheduler", "baseline", "--baseline-model", "literal"];
+    let out = run(&[&args[..], &["--big-m", "5000", "-o", dir.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let report = tmp.join("report");
+    let out = run(&["report", dir.to_str().unwrap(), "-o", report.to_str().unwrap(), "--formats", "csv"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let df = read_csv(&report.join("comparison.csv"), None);
+    assert_eq!(df.column("scheduler").unwrap().str().unwrap().get(0), Some("baseline (literal, big-M 5000)"));
+    assert_eq!(figure(&df, 0, "makespan_s"), summary(&dir)["makespan_s"].as_f64());
+}
+
 #[test]
 fn parquet_reads_back_as_the_csv() {
     let dir = demo_run().join("report");

@@ -1,11 +1,11 @@
 //! Damage met while reading a log: a [`Problem`] of a [`ProblemKind`], never an error.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// What kind of damage a [`Problem`] is, so that a caller (`hrc check`, a report, a user's
 /// script reading `--json`) can tell damage apart without parsing its text. In JSON: the
 /// snake_case name (`"chunk_crc"`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum ProblemKind {

@@ -1,7 +1,7 @@
 //! What a replay reports (`replay.md`): `summary.json` (deterministic), `timings.json` (wall
 //! clock, never compared), the timeline, the events and the Gantt chart.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::bag::{Problem, ProblemKind};
 use crate::plan::Blocked;
@@ -10,10 +10,12 @@ use crate::schedule::{Actor, Cause, SchedulerKind, TaskOutcome};
 
 pub const SCHEMA: &str = "hrc.replay/1";
 
-/// `summary.json`: the same bytes for the same inputs on any machine.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// `summary.json`: the same bytes for the same inputs on any machine. It reads back with
+/// serde (`hrc report` does), so a reader of run directories shares these types.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
-    pub schema: &'static str,
+    /// [`SCHEMA`].
+    pub schema: String,
     pub scheduler: SchedulerKind,
     pub cell: String,
     pub session: SessionFigures,
@@ -33,7 +35,7 @@ pub struct Summary {
     pub problems: Vec<ProblemFigures>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SessionFigures {
     /// The log's file name.
     pub bag: String,
@@ -46,7 +48,7 @@ pub struct SessionFigures {
     pub replayed_s: f64,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TaskFigures {
     pub id: String,
     pub actor: Actor,
@@ -57,7 +59,7 @@ pub struct TaskFigures {
     pub outcome: TaskOutcome,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RescheduleFigures {
     pub at_s: f64,
     pub cause: Vec<Cause>,
@@ -65,7 +67,7 @@ pub struct RescheduleFigures {
     pub makespan_s: f64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ReplanFigures {
     /// Collisions found in the horizon (Alg. 2 line 8), replanned or not.
     pub count: u64,
@@ -79,7 +81,7 @@ pub struct ReplanFigures {
     pub fails: u64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Violations {
     /// Ticks where the robot's speed towards the human exceeded `v_max` by more than 1e-6 m/s.
     pub count: u64,
@@ -91,7 +93,7 @@ pub struct Violations {
     pub outside_give_ups: u64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SafetyFigures {
     /// Over the maps' closest pairs; `None` (null) when no human was ever seen.
     pub min_distance_m: Option<f64>,
@@ -107,7 +109,7 @@ pub struct SafetyFigures {
     pub stale_maps: u64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Busy {
     pub busy_s: f64,
     pub idle_s: f64,
@@ -115,7 +117,7 @@ pub struct Busy {
 
 /// A problem met reading the log: the file, its kind (`"truncated"`, `"chunk_crc"`, ...: see
 /// [`ProblemKind`]), what was found and the messages lost, as `hrc info --json` gives it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ProblemFigures {
     pub file: String,
     pub kind: ProblemKind,

@@ -1,6 +1,6 @@
 //! A plan of either model, and which model plans.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::{
     Backend, Job, LevelPlan, ModelSize, ScheduleError, SequencePlan, solve_baseline, solve_levels, solve_literal,
@@ -10,7 +10,7 @@ use super::{
 ///
 /// The two baselines plan the same kind of schedule and are dispatched alike; they differ in
 /// the MILP only. [`SchedulerKind::baseline`] makes either from a [`BaselineModel`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SchedulerKind {
     /// Eq. 16 and Alg. 1: an actor takes its next task of the current level; a level ends

@@ -64,7 +64,7 @@ pub(super) fn summarize(
     let mut gantt: Vec<GanttLine> = nominal.gantt.iter().map(|g| line("nominal", g, false)).collect();
     gantt.extend(execution.gantt.iter().map(|g| line("executed", g, true)));
     let summary = Summary {
-        schema: SCHEMA,
+        schema: SCHEMA.to_owned(),
         scheduler,
         cell: cell.name.clone(),
         session: f.session,
