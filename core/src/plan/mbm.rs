@@ -7,11 +7,12 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use nalgebra::Point3;
 use parry3d::shape::{Ball, Cuboid};
 
 use super::scene::Primitive;
-use super::{PlanError, Scene};
-use crate::robot::RobotModel;
+use super::{AllowedPairs, CollisionChecker, PlanError, Scene};
+use crate::robot::{RobotModel, Sphere};
 
 /// One problem of the benchmark.
 #[derive(Debug, Clone)]
@@ -160,4 +161,151 @@ pub fn vamp_scene(scene: &Scene, family: &str) -> Scene {
         }
     }
     out
+}
+
+/// The forearm's spheres in VAMP's UR5 code of its published MotionBenchMaker figures (608 of
+/// 700 valid, `resources/README.md`; the generated `src/impl/vamp/robots/ur5/fk.hh`, VAMP
+/// commit 34a5b3f1, 36 spheres): one of 0.08 m at the link origin and four of 0.06 m every
+/// 0.0975 m along the link's z axis, forearm_link frame, metres. The benchmark's
+/// `ur5_spherized.urdf`, and VAMP's later `ur5.hh`, cover the same forearm with eight of
+/// 0.04 m from 0.10 to 0.38 m: 2 cm thinner.
+const VAMP_FOREARM: [([f64; 3], f64); 5] = [
+    ([0.0, 0.0, 0.0], 0.08),
+    ([0.0, 0.0, 0.0975], 0.06),
+    ([0.0, 0.0, 0.195], 0.06),
+    ([0.0, 0.0, 0.2925], 0.06),
+    ([0.0, 0.0, 0.39], 0.06),
+];
+
+/// Radius of the finger-tip spheres in the same code, m (0.015 m in the URDF; same centres).
+const VAMP_FINGER_TIP_M: f64 = 0.02;
+
+/// The only links that same code tests for self-collision: every sphere pair it tests has one
+/// of these on one side (the pairs the SRDF leaves enabled, restricted so). The forearm against
+/// the wrist and the gripper, which hrc tests, is never tested there.
+const VAMP_SELF_TESTED: [&str; 3] = ["base_link", "shoulder_link", "upper_arm_link"];
+
+/// Links that code tests against the scene only, never for self-collision.
+const VAMP_SCENE_ONLY: [&str; 2] = ["wrist_3_link", "fts_robotside"];
+
+/// Links that code never tests against the scene (those tests are commented out there): the
+/// base and the shoulder, which stay put on their pedestal.
+const VAMP_NO_SCENE: [&str; 2] = ["base_link", "shoulder_link"];
+
+/// Validity as VAMP decided it for its published MotionBenchMaker UR5 figures
+/// (`resources/problem_tar_to_pkl_json.py`: a problem is valid when `validate` passes its start
+/// and its goal; `scripts/evaluate_mbm.py` counts those): the scene as VAMP reads it
+/// ([`vamp_scene`]), the forearm and finger-tip spheres of its generated code of the time
+/// ([`VAMP_FOREARM`], [`VAMP_FINGER_TIP_M`]), its self-collision pairs ([`VAMP_SELF_TESTED`],
+/// [`VAMP_SCENE_ONLY`]) and no scene test of the base and shoulder ([`VAMP_NO_SCENE`]). Like
+/// `validate`, it tests no joint limits.
+#[derive(Debug, Clone)]
+pub struct VampRules {
+    /// The robot without the base and shoulder spheres: against the scene, and the
+    /// self-collision pairs without those links.
+    arm: CollisionChecker,
+    /// The whole robot in an empty scene: the self-collision pairs with the base or the shoulder.
+    base: CollisionChecker,
+}
+
+impl VampRules {
+    /// The rules for `model`, the benchmark's spherized UR5, and `srdf`, its SRDF. An error
+    /// names `urdf` and the link VAMP's code has that the model lacks.
+    pub fn new(model: &RobotModel, srdf: &AllowedPairs, urdf: &Path) -> Result<Self, PlanError> {
+        let mut vamp = model.clone();
+        let link = |name: &str| {
+            vamp.links.iter().position(|l| l.name == name).ok_or_else(|| PlanError::Request {
+                file: urdf.display().to_string(),
+                message: format!("no link {name}, which VAMP's UR5 has"),
+            })
+        };
+        let forearm = link("forearm_link")?;
+        let tips = [link("robotiq_85_left_finger_tip_link")?, link("robotiq_85_right_finger_tip_link")?];
+        for &name in VAMP_SELF_TESTED.iter().chain(&VAMP_SCENE_ONLY).chain(&VAMP_NO_SCENE) {
+            link(name)?;
+        }
+        vamp.links[forearm].spheres =
+            VAMP_FOREARM.iter().map(|&([x, y, z], r)| Sphere { centre_m: Point3::new(x, y, z), radius_m: r }).collect();
+        for t in tips {
+            vamp.links[t].spheres.iter_mut().for_each(|s| s.radius_m = VAMP_FINGER_TIP_M);
+        }
+        let tested = |a: &str, b: &str| {
+            !srdf.contains(a, b)
+                && (VAMP_SELF_TESTED.contains(&a) || VAMP_SELF_TESTED.contains(&b))
+                && !VAMP_SCENE_ONLY.contains(&a)
+                && !VAMP_SCENE_ONLY.contains(&b)
+        };
+        let names: Vec<&str> = vamp.links.iter().filter(|l| !l.spheres.is_empty()).map(|l| l.name.as_str()).collect();
+        // Each checker tests the link pairs `keep` selects among those VAMP tests; the checker
+        // takes the pairs it must not test.
+        let untested = |keep: &dyn Fn(&str, &str) -> bool| -> AllowedPairs {
+            let mut out = AllowedPairs::default();
+            for (i, &a) in names.iter().enumerate() {
+                for &b in &names[i + 1..] {
+                    if !(tested(a, b) && keep(a, b)) {
+                        out.insert(a, b);
+                    }
+                }
+            }
+            out
+        };
+        let with_base = |a: &str, b: &str| VAMP_NO_SCENE.contains(&a) || VAMP_NO_SCENE.contains(&b);
+        let base = CollisionChecker::new(vamp.clone(), Scene::default(), Some(&untested(&with_base)));
+        let arm_pairs = untested(&|a, b| !with_base(a, b));
+        for l in vamp.links.iter_mut().filter(|l| VAMP_NO_SCENE.contains(&l.name.as_str())) {
+            l.spheres.clear();
+        }
+        Ok(Self { arm: CollisionChecker::new(vamp, Scene::default(), Some(&arm_pairs)), base })
+    }
+
+    /// Whether `problem` is valid by VAMP's rules: its start and goal free.
+    pub fn is_valid(&mut self, problem: &Problem) -> bool {
+        self.arm.set_scene(vamp_scene(&problem.scene, &problem.family));
+        [&problem.start, &problem.goal].into_iter().all(|q| self.arm.is_free(q, false) && self.base.is_free(q, false))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::load_urdf;
+
+    fn bundled() -> (PathBuf, RobotModel, AllowedPairs) {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
+        let model = load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
+        let srdf = AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
+        (dir, model, srdf)
+    }
+
+    /// VAMP's rules count on the bundled set what VAMP published, 608 of 700, and per family
+    /// what was measured once (hrc's own rules: 689).
+    #[test]
+    fn vamp_rules_count_the_608_valid_problems_vamp_published() {
+        let (dir, model, srdf) = bundled();
+        let mut rules = VampRules::new(&model, &srdf, &dir.join("ur5_spherized.urdf")).unwrap();
+        let mut valid = std::collections::BTreeMap::<String, usize>::new();
+        for p in load_problems(&dir, &model, None).unwrap() {
+            *valid.entry(p.family.clone()).or_default() += usize::from(rules.is_valid(&p));
+        }
+        let expected = [
+            ("bookshelf_small", 78),
+            ("bookshelf_tall", 69),
+            ("bookshelf_thin", 74),
+            ("box", 100),
+            ("cage", 94),
+            ("table_pick", 99),
+            ("table_under_pick", 94),
+        ];
+        assert_eq!(valid, expected.into_iter().map(|(f, n)| (f.to_owned(), n)).collect());
+        assert_eq!(valid.values().sum::<usize>(), 608);
+    }
+
+    #[test]
+    fn vamp_rules_name_the_urdf_and_the_missing_link() {
+        let (dir, mut model, srdf) = bundled();
+        let forearm = model.link_index("forearm_link").unwrap();
+        model.links[forearm].name = "elbow_link".into();
+        let e = VampRules::new(&model, &srdf, &dir.join("ur5_spherized.urdf")).unwrap_err().to_string();
+        assert!(e.contains("ur5_spherized.urdf: no link forearm_link"), "{e}");
+    }
 }
