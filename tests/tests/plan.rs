@@ -177,8 +177,9 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     let count = |key: &str| v[key].as_u64().unwrap_or_else(|| panic!("{key}: {v}"));
     assert_eq!([count("problems"), count("valid"), count("solved"), count("invalid_paths")], [3, 3, 3, 0], "{v}");
     assert_eq!((v["seed"].clone(), v["waypoints_median"].clone()), (0.into(), 4.0.into()), "{v}");
-    // VAMP's reading of the scenes encloses the cylinders: it can only count fewer valid.
-    assert_eq!(count("valid_vamp_geometry"), 3, "{v}");
+    // By the rules of VAMP's published count these three are valid too; the first of
+    // table_under_pick is not (VAMP's thicker forearm touches the table).
+    assert_eq!(count("valid_vamp_rules"), 3, "{v}");
     assert_eq!(v["unsolved"], serde_json::json!([]));
     assert_eq!(count("solved") + v["unsolved"].as_array().unwrap().len() as u64, count("valid"));
     for key in ["planning_us", "simplify_us"] {
@@ -191,7 +192,7 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     for key in [
         "problems",
         "valid",
-        "valid_vamp_geometry",
+        "valid_vamp_rules",
         "solved",
         "invalid_paths",
         "unsolved",
@@ -206,6 +207,10 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     let (rest, blended, optimal) = (total("rest_to_rest"), total("blended"), total("time_optimal"));
     assert!(0.0 < optimal && optimal <= blended && blended <= 0.75 * rest && blended <= 1.1 * optimal, "{v}");
     assert_eq!((count("invalid_trajectories"), count("sharp_corners")), (0, 0), "{v}");
+    let o = run(&["bench", "planner", "--family", "table_under_pick", "--first", "1", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!((v["problems"].as_u64(), v["valid_vamp_rules"].as_u64()), (Some(1), Some(0)), "{v}");
     let o = run(&["bench", "planner", "--mbm", &mbm(""), "--family", "kitchen"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no family \"kitchen\"") && stderr(&o).contains("table_pick"), "{}", stderr(&o));

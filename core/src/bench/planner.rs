@@ -11,12 +11,13 @@ use crate::plan::{CollisionChecker, Planner, PlannerConfig, timing};
 pub struct FamilyBench {
     pub family: String,
     pub problems: usize,
-    /// Problems whose start and goal are within the limits and collision-free.
+    /// Problems whose start and goal are within the limits and collision-free with the
+    /// benchmark's own robot (`ur5_spherized.urdf`, `ur5.srdf`) and scene.
     pub valid: usize,
-    /// Problems whose start and goal are collision-free with the scene as VAMP reads it
-    /// ([`mbm::vamp_scene`]: cylinders as capsules, or as boxes in the `box` family), which
-    /// is how VAMP counts the valid problems it reports (its `problems.pkl`, `valid`).
-    pub valid_vamp_geometry: usize,
+    /// Problems valid by the rules VAMP counted its published figures with
+    /// ([`mbm::VampRules`]: its reading of the scene, the spheres and self-collision pairs of
+    /// its UR5 code of the time); 608 of the 700 there.
+    pub valid_vamp_rules: usize,
     pub solved: usize,
     /// Solved paths that failed the re-check by plain sampling.
     pub invalid_paths: usize,
@@ -60,7 +61,7 @@ pub struct PlannerBench {
 struct Tally {
     problems: usize,
     valid: usize,
-    valid_vamp_geometry: usize,
+    valid_vamp_rules: usize,
     solved: usize,
     invalid_paths: usize,
     planning_us: Vec<f64>,
@@ -78,7 +79,7 @@ impl Tally {
             family,
             problems: self.problems,
             valid: self.valid,
-            valid_vamp_geometry: self.valid_vamp_geometry,
+            valid_vamp_rules: self.valid_vamp_rules,
             solved: self.solved,
             invalid_paths: self.invalid_paths,
             planning_us: Percentiles::of(&mut self.planning_us),
@@ -93,13 +94,14 @@ impl Tally {
 }
 
 /// Plans every problem with `checker`'s robot (its scene replaced by each problem's), one
-/// seed for all, and re-checks every solved path by plain sampling, configurations at most
+/// seed for all, counts the problems valid by `vamp`'s rules too, and re-checks every solved path by plain sampling, configurations at most
 /// `recheck_m` of sphere travel apart. Each solved path is timed rest-to-rest and blended, the
 /// blended trajectory re-checked the same way, and compared with the time-optimal duration
 /// along its path. `progress` is called after each family.
 pub fn planner_mbm(
     problems: Vec<Problem>,
     checker: CollisionChecker,
+    mut vamp: mbm::VampRules,
     config: PlannerConfig,
     recheck_m: f64,
     mut progress: impl FnMut(&FamilyBench),
@@ -117,12 +119,11 @@ pub fn planner_mbm(
             current = Some((p.family.clone(), Tally::default()));
         }
         let Some((_, tally)) = current.as_mut() else { continue };
-        planner.checker.set_scene(mbm::vamp_scene(&p.scene, &p.family));
-        let vamp_valid = planner.checker.is_free(&p.start, false) && planner.checker.is_free(&p.goal, false);
+        let vamp_valid = vamp.is_valid(&p);
         planner.checker.set_scene(p.scene);
         for t in [&mut *tally, &mut all] {
             t.problems += 1;
-            t.valid_vamp_geometry += usize::from(vamp_valid);
+            t.valid_vamp_rules += usize::from(vamp_valid);
         }
         // An invalid problem is an error of the query, which the benchmark counts, not fails on.
         let Ok(planned) = planner.plan(&p.start, &p.goal, false) else { continue };

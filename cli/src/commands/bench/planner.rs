@@ -17,7 +17,9 @@ const DEFAULT_MBM: &str = "datasets/benchmarks/mbm-ur5";
 /// RRT-Connect on the MotionBenchMaker UR5 problems (7 families x 100), with the spherized UR5
 /// and the SRDF of the benchmark directory; by default the set bundled with the repository,
 /// datasets/benchmarks/mbm-ur5, found from the current directory (run from the repository's
-/// root). A problem is valid when its start and goal are within the limits and collision-free.
+/// root). A problem is valid when its start and goal are within the limits and collision-free
+/// (valid); valid_vamp_rules counts them by the rules of VAMP's published 608 instead
+/// (hrc_core::plan::mbm::VampRules, the benchmark's README says why they differ).
 /// The planner's edge checks are certified (an accepted edge is free along its whole length);
 /// every solved path is re-checked independently by plain sampling at --recheck-m of sphere
 /// travel, a quarter of the 2 cm a sampling checker would use (invalid_paths). VAMP reports all
@@ -65,7 +67,7 @@ fn family_json(f: &FamilyBench) -> serde_json::Value {
         "family": f.family,
         "problems": f.problems,
         "valid": f.valid,
-        "valid_vamp_geometry": f.valid_vamp_geometry,
+        "valid_vamp_rules": f.valid_vamp_rules,
         "solved": f.solved,
         "invalid_paths": f.invalid_paths,
         "planning_us": p(&f.planning_us),
@@ -88,8 +90,10 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         };
         return Err(UsageError(format!("--mbm: no benchmark directory {}{hint}", path.display())).into());
     }
-    let model = load_urdf(&args.mbm.join("ur5_spherized.urdf"), &Default::default())?;
+    let urdf = args.mbm.join("ur5_spherized.urdf");
+    let model = load_urdf(&urdf, &Default::default())?;
     let allowed = AllowedPairs::load(&args.mbm.join("ur5.srdf"))?;
+    let vamp = mbm::VampRules::new(&model, &allowed, &urdf)?;
     eprintln!("hrc: bench planner: loading problems from {}", args.mbm.display());
     let mut problems = mbm::load_problems(&args.mbm, &model, args.family.as_deref())?;
     if let Some(n) = args.first {
@@ -112,10 +116,10 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         ..PlannerConfig::default()
     };
     eprintln!("hrc: bench planner: {} problems", problems.len());
-    let r = bench::planner_mbm(problems, checker, config, args.recheck_m, |f| {
+    let r = bench::planner_mbm(problems, checker, vamp, config, args.recheck_m, |f| {
         eprintln!(
-            "hrc: bench planner: {}: {}/{} valid solved, median {:.0} us",
-            f.family, f.solved, f.valid, f.planning_us.median
+            "hrc: bench planner: {}: {}/{} valid solved ({} valid by VAMP's rules), median {:.0} us",
+            f.family, f.solved, f.valid, f.valid_vamp_rules, f.planning_us.median
         );
     });
     if args.json {
@@ -133,16 +137,26 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         let mut out = std::io::stdout().lock();
         writeln!(
             out,
-            "{:<18} {:>8} {:>6} {:>7} {:>8} {:>10} {:>10} {:>10} {:>10}",
-            "family", "problems", "valid", "solved", "invalid", "plan_med", "plan_p95", "plan_max", "simp_med"
+            "{:<18} {:>8} {:>6} {:>10} {:>7} {:>8} {:>10} {:>10} {:>10} {:>10}",
+            "family",
+            "problems",
+            "valid",
+            "valid_vamp",
+            "solved",
+            "invalid",
+            "plan_med",
+            "plan_p95",
+            "plan_max",
+            "simp_med"
         )?;
         for f in r.families.iter().chain([&r.all]) {
             writeln!(
                 out,
-                "{:<18} {:>8} {:>6} {:>7} {:>8} {:>8.0}us {:>8.0}us {:>8.0}us {:>8.0}us",
+                "{:<18} {:>8} {:>6} {:>10} {:>7} {:>8} {:>8.0}us {:>8.0}us {:>8.0}us {:>8.0}us",
                 f.family,
                 f.problems,
                 f.valid,
+                f.valid_vamp_rules,
                 f.solved,
                 f.invalid_paths,
                 f.planning_us.median,
