@@ -72,8 +72,9 @@ pub struct Args {
     json: bool,
 }
 
+/// `--timing`, for the commands that time paths.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
-enum TimingArg {
+pub enum TimingArg {
     RestToRest,
     Blended,
 }
@@ -141,7 +142,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     // Blended: also how far the knots' limit check slowed it, and the time-optimal duration
     // along the same path (TOPP-RA on a finer grid), so a user sees what the timing gives up.
     let (trajectory, blend) = match (planned.path.as_deref(), Timing::from(args.timing)) {
-        (Some(p), Timing::Blended) => match timing::blended(&mut planner.checker, &mut planner.edges, p, false) {
+        (Some(p), Timing::Blended) => match planner.time_blended(p, false) {
             Some(b) => {
                 let optimal_s = timing::time_optimal_s(planner.checker.model(), &b.path);
                 let report =

@@ -3,7 +3,8 @@
 
 use std::time::Instant;
 
-use super::{CollisionChecker, EdgeChecker, PlanError, RrtConfig, RrtConnect, RrtOutcome, Timing, timing};
+use super::timing::{self, Blended};
+use super::{CollisionChecker, EdgeChecker, PlanError, RrtConfig, RrtConnect, RrtOutcome, Timing};
 use crate::scale::JointTrajectory;
 
 #[derive(Debug, Clone, PartialEq)]
@@ -128,8 +129,16 @@ impl Planner {
     pub fn time(&mut self, path: &[Vec<f64>], how: Timing, dynamic: bool) -> Option<JointTrajectory> {
         match how {
             Timing::RestToRest => timing::time_parametrize(self.checker.model(), path),
-            Timing::Blended => timing::blended(&mut self.checker, &mut self.edges, path, dynamic).map(|b| b.trajectory),
+            Timing::Blended => self.time_blended(path, dynamic).map(|b| b.trajectory),
         }
+    }
+
+    /// `path` timed through its waypoints without stopping ([`timing::blended`]): arcs at the
+    /// corners certified against the static scene, or with the human too if `dynamic`, and
+    /// TOPP-RA at the model's limits; `None` when the path does not move. The one entry point
+    /// to blended timing, for `hrc plan` and Alg. 2 alike.
+    pub fn time_blended(&mut self, path: &[Vec<f64>], dynamic: bool) -> Option<Blended> {
+        timing::blended(&mut self.checker, &mut self.edges, path, dynamic)
     }
 
     /// Whether every edge of `path` is free when sampled at `resolution_m`, without
