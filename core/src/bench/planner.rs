@@ -140,7 +140,7 @@ pub fn planner_mbm(
                 let ok = planner.path_is_free(path, recheck_m, false);
                 let model = planner.checker.model().clone();
                 let rest = timing::time_parametrize(&model, path).map_or(0.0, |t| t.duration_s());
-                let blended = timing::blended(&mut planner.checker, &mut planner.edges, path, false);
+                let blended = planner.time_blended(path, false);
                 let (duration, optimal, sharp, traj_ok) = match &blended {
                     None => (0.0, 0.0, 0, true),
                     Some(b) => (

@@ -136,7 +136,7 @@ impl Planner {
     /// `path` timed through its waypoints without stopping ([`timing::blended`]): arcs at the
     /// corners certified against the static scene, or with the human too if `dynamic`, and
     /// TOPP-RA at the model's limits; `None` when the path does not move. The one entry point
-    /// to blended timing, for `hrc plan` and Alg. 2 alike.
+    /// to blended timing, for `hrc plan` and `hrc bench planner` alike.
     pub fn time_blended(&mut self, path: &[Vec<f64>], dynamic: bool) -> Option<Blended> {
         timing::blended(&mut self.checker, &mut self.edges, path, dynamic)
     }

@@ -67,9 +67,6 @@ pub const LIMIT_CHECKS_PER_KNOT: usize = 32;
 #[derive(Debug, Clone)]
 pub struct Blended {
     pub trajectory: JointTrajectory,
-    /// The knots `trajectory` interpolates, from `t = 0` (for a caller that appends them to
-    /// a trajectory of its own, as Alg. 2 does).
-    pub knots: Vec<Knot>,
     /// The geometric path the trajectory follows.
     pub path: BlendedPath,
     /// Corners whose arc was not free at any deviation tried: the trajectory stops there.
@@ -117,7 +114,7 @@ pub fn blended(
     } else {
         trajectory
     };
-    Some(Blended { trajectory, knots, path: geometry, sharp_corners, dilation })
+    Some(Blended { trajectory, path: geometry, sharp_corners, dilation })
 }
 
 /// The time-optimal duration along `path` at the model's limits, s: TOPP-RA on a grid eight
