@@ -8,12 +8,12 @@ use polars::prelude::*;
 
 use crate::{ReportError, Run};
 
-/// The scheduler as `hrc replay --scheduler` names it; the literal baseline with its big-M,
-/// since it is told apart from the tight one only by that.
+/// The scheduler as `hrc replay --scheduler` names it; the literal baseline with its model and
+/// big-M in the words of `hrc schedule`, since only they tell it from the tight one.
 fn scheduler_label(kind: SchedulerKind) -> String {
-    match kind {
-        SchedulerKind::BaselineLiteral { big_m } => format!("baseline (literal, big-M {big_m})"),
-        other => other.name().to_owned(),
+    match (kind.baseline_model(), kind.big_m()) {
+        (Some(model), Some(big_m)) => format!("{} ({} model, big-M {big_m})", kind.name(), model.name()),
+        _ => kind.name().to_owned(),
     }
 }
 

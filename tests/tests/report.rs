@@ -142,7 +142,7 @@ fn a_literal_baseline_run_is_reported_with_its_big_m() {
     let out = run(&["report", dir.to_str().unwrap(), "-o", report.to_str().unwrap(), "--formats", "csv"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let df = read_csv(&report.join("comparison.csv"), None);
-    assert_eq!(df.column("scheduler").unwrap().str().unwrap().get(0), Some("baseline (literal, big-M 5000)"));
+    assert_eq!(df.column("scheduler").unwrap().str().unwrap().get(0), Some("baseline (literal model, big-M 5000)"));
     assert_eq!(figure(&df, 0, "makespan_s"), summary(&dir)["makespan_s"].as_f64());
 }
 

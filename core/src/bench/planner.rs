@@ -94,8 +94,8 @@ impl Tally {
 }
 
 /// Plans every problem with `checker`'s robot (its scene replaced by each problem's), one
-/// seed for all, counts the problems valid by `vamp`'s rules too, and re-checks every solved path by plain sampling, configurations at most
-/// `recheck_m` of sphere travel apart. Each solved path is timed rest-to-rest and blended, the
+/// seed for all, counts the problems valid by `vamp`'s rules too, and re-checks every solved
+/// path by plain sampling, configurations at most `recheck_m` of sphere travel apart. Each solved path is timed rest-to-rest and blended, the
 /// blended trajectory re-checked the same way, and compared with the time-optimal duration
 /// along its path. `progress` is called after each family.
 pub fn planner_mbm(

@@ -535,9 +535,7 @@ pub(crate) mod tests {
 
     #[test]
     fn srdf_pairs_are_left_out_of_self_collision() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
-        let model = crate::robot::load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
-        let allowed = AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
+        let (_, model, allowed) = crate::plan::mbm::bundled();
         let mut with = CollisionChecker::new(model.clone(), Scene::default(), Some(&allowed));
         let everything = CollisionChecker::new(model, Scene::default(), Some(&AllowedPairs::default()));
         let home = [0.0, -1.57, 0.0, -1.57, 0.0, 0.0];
@@ -562,9 +560,7 @@ pub(crate) mod tests {
     #[test]
     fn the_last_hit_first_changes_no_decision() {
         use rand::{RngExt, SeedableRng};
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
-        let model = crate::robot::load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
-        let allowed = AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
+        let (dir, model, allowed) = crate::plan::mbm::bundled();
         let scene = Scene::load(&dir.join("problems/bookshelf_small_ur5/scene0001.yaml")).unwrap();
         // Never probed, so without history; cloned for each fresh check.
         let pristine = CollisionChecker::new(model, scene, Some(&allowed));

@@ -265,17 +265,19 @@ impl VampRules {
     }
 }
 
+/// The benchmark bundled with the repository, for tests: its directory, its spherized UR5 and
+/// its SRDF.
+#[cfg(test)]
+pub(crate) fn bundled() -> (PathBuf, RobotModel, AllowedPairs) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
+    let model = crate::robot::load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
+    let srdf = AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
+    (dir, model, srdf)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::robot::load_urdf;
-
-    fn bundled() -> (PathBuf, RobotModel, AllowedPairs) {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
-        let model = load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
-        let srdf = AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
-        (dir, model, srdf)
-    }
 
     /// VAMP's rules count on the bundled set what VAMP published, 608 of 700, and per family
     /// what was measured once (hrc's own rules: 689).

@@ -247,9 +247,7 @@ mod tests {
 
         use crate::plan::scene::Primitive;
 
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
-        let model = crate::robot::load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
-        let allowed = crate::plan::AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
+        let (_, model, allowed) = crate::plan::mbm::bundled();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x13);
         let (mut solved, mut prefilter_misses) = (0, 0);
         let problems = 40;
