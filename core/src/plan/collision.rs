@@ -8,8 +8,10 @@ use parry3d::math::Vector;
 
 use crate::robot::{Kinematics, RobotModel};
 
+use super::body_frames::{Anchored, BodyFrames};
 use super::distance::Spheres;
 use super::scene::to_parry_point;
+use super::self_collision::{SelfPairs, half_gap};
 use super::{AllowedPairs, HumanObstacles, Scene};
 
 /// What a configuration collides with.
@@ -44,6 +46,8 @@ struct BodySphere {
     link: usize,
     centre_m: nalgebra::Point3<f64>,
     radius_m: f32,
+    /// The centre, fixed to the body that carries the link.
+    anchor: Anchored,
 }
 
 /// Checks configurations of one robot in one scene. Not shared between threads: it keeps the
@@ -51,7 +55,7 @@ struct BodySphere {
 #[derive(Debug, Clone)]
 pub struct CollisionChecker {
     model: RobotModel,
-    kinematics: Kinematics,
+    frames: BodyFrames,
     scene: Scene,
     human: HumanObstacles,
     spheres: Vec<BodySphere>,
@@ -65,15 +69,8 @@ pub struct CollisionChecker {
     /// What the last probe in collision hit: the likeliest to be hit by the next (probes
     /// follow each other along edges), so it is tested before anything else.
     last_hit: Option<Hit>,
-    /// Sphere pairs checked for self-collision, grouped by link pair.
-    self_pairs: Vec<(u32, u32)>,
-    /// Per link pair with pairs to check: the two links' bounding spheres and the range of
-    /// `self_pairs`, so that links far apart skip all their sphere pairs.
-    link_pairs: Vec<LinkPair>,
-    bounds: Vec<Bound>,
-    bound_world: Vec<Vector>,
-    /// Per bound, the largest clearance of its spheres in the current probe.
-    bound_slack: Vec<f32>,
+    /// Sphere pairs checked for self-collision.
+    self_pairs: SelfPairs,
     /// Ranges of `spheres` that move together (the links between two joints), each tested
     /// against the scene as one box first.
     bodies: Vec<std::ops::Range<usize>>,
@@ -84,68 +81,11 @@ pub struct CollisionChecker {
     /// Per sphere and joint, the lever arm (speed per unit joint speed) of the last probe
     /// that asked for them.
     levers: Vec<f64>,
-    jacobian: Vec<nalgebra::Vector3<f64>>,
     always_in_contact: Vec<(String, String)>,
-}
-
-/// A sphere that encloses all spheres of one link, link frame.
-#[derive(Debug, Clone, Copy)]
-struct Bound {
-    link: usize,
-    centre_m: nalgebra::Point3<f64>,
-    radius_m: f32,
-    /// The link's spheres, a range of `CollisionChecker::spheres`.
-    first: u32,
-    end: u32,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct LinkPair {
-    a: u32,
-    b: u32,
-    start: u32,
-    end: u32,
 }
 
 /// Random configurations that decide which link pairs are in contact by construction.
 pub const ALWAYS_SAMPLES: usize = 1000;
-
-/// Sorts `pairs` by link pair and returns the links' bounding spheres and the groups.
-fn group_pairs(spheres: &[BodySphere], pairs: &mut [(u32, u32)]) -> (Vec<Bound>, Vec<LinkPair>) {
-    let mut bounds: Vec<Bound> = Vec::new();
-    let mut bound_of = std::collections::BTreeMap::new();
-    // The spheres of a link are contiguous (model order).
-    let mut links: Vec<usize> = spheres.iter().map(|s| s.link).collect();
-    links.dedup();
-    for link in links {
-        let first = spheres.iter().position(|s| s.link == link).unwrap_or(0);
-        let end = first + spheres[first..].iter().take_while(|s| s.link == link).count();
-        let own = &spheres[first..end];
-        let centre = nalgebra::Point3::from(
-            own.iter().map(|s| s.centre_m.coords).sum::<nalgebra::Vector3<f64>>() / own.len() as f64,
-        );
-        let radius = own.iter().map(|s| (s.centre_m - centre).norm() + f64::from(s.radius_m)).fold(0.0, f64::max);
-        bound_of.insert(link, bounds.len() as u32);
-        bounds.push(Bound {
-            link,
-            centre_m: centre,
-            radius_m: radius as f32 * (1.0 + 1e-6) + 1e-6,
-            first: first as u32,
-            end: end as u32,
-        });
-    }
-    let key = |&(a, b): &(u32, u32)| link_pair(spheres[a as usize].link, spheres[b as usize].link);
-    pairs.sort_by_key(key);
-    let mut groups = Vec::new();
-    let mut start = 0;
-    while start < pairs.len() {
-        let k = key(&pairs[start]);
-        let end = start + pairs[start..].iter().take_while(|p| key(p) == k).count();
-        groups.push(LinkPair { a: bound_of[&k.0], b: bound_of[&k.1], start: start as u32, end: end as u32 });
-        start = end;
-    }
-    (bounds, groups)
-}
 
 /// Runs of spheres whose links the same joints move (in a chain, the links between two
 /// joints): they stay close together, so one box around them prunes the scene well for all.
@@ -212,9 +152,15 @@ impl CollisionChecker {
     /// self-collision is not checked at all, since a generic model does not say which links may
     /// touch.
     pub fn new(model: RobotModel, scene: Scene, allowed: Option<&AllowedPairs>) -> Self {
+        let frames = BodyFrames::new(&model);
         let spheres: Vec<BodySphere> = model
             .spheres()
-            .map(|(link, s)| BodySphere { link, centre_m: s.centre_m, radius_m: s.radius_m as f32 })
+            .map(|(link, s)| BodySphere {
+                link,
+                centre_m: s.centre_m,
+                radius_m: s.radius_m as f32,
+                anchor: frames.anchor(link, &s.centre_m),
+            })
             .collect();
         let mut kinematics = Kinematics::new(&model);
         let mut self_pairs = Vec::new();
@@ -233,28 +179,23 @@ impl CollisionChecker {
         }
         let always_in_contact =
             always.iter().map(|&(a, b)| (model.links[a].name.clone(), model.links[b].name.clone())).collect();
-        let (bounds, link_pairs) = group_pairs(&spheres, &mut self_pairs);
+        let link_of: Vec<usize> = spheres.iter().map(|s| s.link).collect();
         Self {
-            kinematics,
+            frames,
             centres_m: vec![nalgebra::Point3::origin(); spheres.len()],
             world: vec![Vector::ZERO; spheres.len()],
             soa: Spheres::new(spheres.iter().map(|s| s.radius_m).collect()),
             scratch: vec![0.0; spheres.len()],
             last_hit: None,
-            bound_world: vec![Vector::ZERO; bounds.len()],
-            bound_slack: vec![0.0; bounds.len()],
             bodies: bodies(&model, &spheres),
             candidates: Vec::new(),
             clearances: vec![0.0; spheres.len()],
             levers: vec![0.0; spheres.len() * model.dof()],
-            jacobian: vec![nalgebra::Vector3::zeros(); model.dof()],
             model,
             scene,
             human: HumanObstacles::empty(),
             spheres,
-            self_pairs,
-            link_pairs,
-            bounds,
+            self_pairs: SelfPairs::new(self_pairs, &link_of),
             always_in_contact,
         }
     }
@@ -324,10 +265,7 @@ impl CollisionChecker {
         if free {
             let dof = self.model.dof();
             for (i, (s, centre)) in self.spheres.iter().zip(&self.centres_m).enumerate() {
-                self.kinematics.point_jacobian(&self.model, s.link, centre, &mut self.jacobian);
-                for (l, c) in self.levers[i * dof..(i + 1) * dof].iter_mut().zip(&self.jacobian) {
-                    *l = c.norm();
-                }
+                self.frames.levers(centre, self.model.moved_by(s.link), &mut self.levers[i * dof..(i + 1) * dof]);
             }
         }
         free
@@ -341,16 +279,13 @@ impl CollisionChecker {
     }
 
     fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<f32, Hit> {
-        self.kinematics.update(&self.model, q);
+        self.frames.update(q);
         for (i, ((s, c), w)) in
             self.spheres.iter().zip(self.centres_m.iter_mut()).zip(self.world.iter_mut()).enumerate()
         {
-            *c = self.kinematics.pose(s.link) * s.centre_m;
+            *c = self.frames.point(&s.anchor);
             *w = to_parry_point(c);
             self.soa.set(i, *w);
-        }
-        for (b, w) in self.bounds.iter().zip(self.bound_world.iter_mut()) {
-            *w = to_parry_point(&(self.kinematics.pose(b.link) * b.centre_m));
         }
         if let Some(hit) = self.last_hit
             && self.hits_again(hit, dynamic)
@@ -378,9 +313,7 @@ impl CollisionChecker {
                     &mut self.clearances[sphere..sphere + 1],
                 )
                 .is_err(),
-            Hit::SelfCollision { a, b } => {
-                half_gap(self.world[a], self.world[b], self.spheres[a].radius_m + self.spheres[b].radius_m) < 0.0
-            }
+            Hit::SelfCollision { a, b } => half_gap(&self.soa, a, b) < 0.0,
             Hit::Human { sphere, .. } => {
                 dynamic && self.human.sphere_clearance(self.world[sphere], self.spheres[sphere].radius_m, 0.0).is_err()
             }
@@ -406,52 +339,15 @@ impl CollisionChecker {
                 )
                 .map_err(|(i, obstacle)| Hit::Scene { sphere: own.start + i, obstacle })?;
         }
-        if !self.link_pairs.is_empty() {
-            // A pair can only lower a sphere's clearance below what the obstacles left it if
-            // they are within twice that clearance of each other.
-            for (b, m) in self.bounds.iter().zip(self.bound_slack.iter_mut()) {
-                *m = self.clearances[b.first as usize..b.end as usize].iter().copied().fold(0.0, f32::max);
-            }
-            for lp in &self.link_pairs {
-                let (a, b) = (lp.a as usize, lp.b as usize);
-                let reach = self.bounds[a].radius_m
-                    + self.bounds[b].radius_m
-                    + 2.0 * self.bound_slack[a].max(self.bound_slack[b]);
-                if self.bound_world[a].distance_squared(self.bound_world[b]) >= reach * reach {
-                    continue;
-                }
-                let bound_b = &self.bounds[b];
-                let mut skip_a = u32::MAX;
-                for &(a, b) in &self.self_pairs[lp.start as usize..lp.end as usize] {
-                    if a == skip_a {
-                        continue;
-                    }
-                    let (a, b) = (a as usize, b as usize);
-                    // Sphere a against link b's bounding sphere first: one test for all of b.
-                    let ca = self.clearances[a];
-                    let reach_b = self.spheres[a].radius_m
-                        + bound_b.radius_m
-                        + 2.0 * if ca > self.bound_slack[lp.b as usize] { ca } else { self.bound_slack[lp.b as usize] };
-                    if self.world[a].distance_squared(self.bound_world[lp.b as usize]) >= reach_b * reach_b {
-                        skip_a = a as u32;
-                        continue;
-                    }
-                    let r = self.spheres[a].radius_m + self.spheres[b].radius_m;
-                    let cb = self.clearances[b];
-                    let reach = r + 2.0 * if ca > cb { ca } else { cb };
-                    if self.world[a].distance_squared(self.world[b]) < reach * reach {
-                        let half_gap = half_gap(self.world[a], self.world[b], r);
-                        if half_gap < 0.0 {
-                            return Err(Hit::SelfCollision { a, b });
-                        }
-                        if half_gap < ca {
-                            self.clearances[a] = half_gap;
-                        }
-                        if half_gap < cb {
-                            self.clearances[b] = half_gap;
-                        }
-                    }
-                }
+        if !self.self_pairs.is_empty() {
+            // With no clearances to measure (`cap_m` 0) only an overlap matters.
+            let overlap = if cap_m > 0.0 {
+                self.self_pairs.lower_clearances(&self.soa, &mut self.clearances, &mut self.scratch).err()
+            } else {
+                self.self_pairs.first_overlap(&self.soa)
+            };
+            if let Some((a, b)) = overlap {
+                return Err(Hit::SelfCollision { a, b });
             }
         }
         if dynamic && !self.human.is_empty() {
@@ -465,12 +361,6 @@ impl CollisionChecker {
         }
         Ok(self.clearances.iter().copied().fold(cap_m, f32::min))
     }
-}
-
-/// Half the gap between two spheres, centres `a` and `b`, radii adding up to `radii_m`:
-/// the clearance each may keep so that they cannot meet (negative: they overlap).
-fn half_gap(a: Vector, b: Vector, radii_m: f32) -> f32 {
-    0.5 * (a.distance(b) - radii_m)
 }
 
 #[cfg(test)]

@@ -140,9 +140,11 @@ impl Placed {
 }
 
 /// Axis-aligned bounding boxes (base frame, m) as a structure of arrays, for the first, cheap
-/// test of every obstacle against a ball.
+/// test of every obstacle against a ball. The arrays are padded to whole blocks of
+/// [`BLOCK`] with empty boxes (`lo` above `hi`), which overlap nothing.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Boxes {
+    len: usize,
     lo: [Vec<f32>; 3],
     hi: [Vec<f32>; 3],
 }
@@ -153,10 +155,16 @@ const BLOCK: usize = 8;
 
 impl Boxes {
     pub fn push(&mut self, b: &parry3d::bounding_volume::Aabb) {
-        for (k, (lo, hi)) in self.lo.iter_mut().zip(self.hi.iter_mut()).enumerate() {
-            lo.push(b.mins[k]);
-            hi.push(b.maxs[k]);
+        if self.len.is_multiple_of(BLOCK) {
+            for (lo, hi) in self.lo.iter_mut().zip(self.hi.iter_mut()) {
+                lo.resize(self.len + BLOCK, f32::INFINITY);
+                hi.resize(self.len + BLOCK, f32::NEG_INFINITY);
+            }
         }
+        for (k, (lo, hi)) in self.lo.iter_mut().zip(self.hi.iter_mut()).enumerate() {
+            (lo[self.len], hi[self.len]) = (b.mins[k], b.maxs[k]);
+        }
+        self.len += 1;
     }
 
     /// The squared distance from `p` to box `i`.
@@ -166,20 +174,23 @@ impl Boxes {
         x * x + y * y + z * z
     }
 
-    /// Appends to `out` the boxes that overlap the box `[lo, hi]` (base frame, m): the only
-    /// obstacles any ball inside it can touch.
+    /// Appends to `out` the boxes that overlap the box `[lo, hi]` (base frame, m), in order:
+    /// the only obstacles any ball inside it can touch.
     pub fn overlapping(&self, lo: [f32; 3], hi: [f32; 3], out: &mut Vec<u32>) {
-        let mut apart = [false; BLOCK];
         for start in (0..self.lo[0].len()).step_by(BLOCK) {
-            let end = (start + BLOCK).min(self.lo[0].len());
-            apart.fill(false);
+            let mut apart = [false; BLOCK];
             for k in 0..3 {
-                let (los, his) = (&self.lo[k][start..end], &self.hi[k][start..end]);
-                for ((a, l), h) in apart.iter_mut().zip(los).zip(his) {
-                    *a |= (*l > hi[k]) | (*h < lo[k]);
+                let los: &[f32; BLOCK] = self.lo[k][start..][..BLOCK].try_into().expect("whole blocks");
+                let his: &[f32; BLOCK] = self.hi[k][start..][..BLOCK].try_into().expect("whole blocks");
+                for j in 0..BLOCK {
+                    apart[j] |= (los[j] > hi[k]) | (his[j] < lo[k]);
                 }
             }
-            out.extend((start..end).filter(|&j| !apart[j - start]).map(|j| j as u32));
+            let mut near = (0..BLOCK).fold(0u32, |m, j| m | (u32::from(!apart[j]) << j));
+            while near != 0 {
+                out.push((start + near.trailing_zeros() as usize) as u32);
+                near &= near - 1;
+            }
         }
     }
 }

@@ -4,8 +4,10 @@
 //! - [`srdf`]: the link pairs a SRDF declares unable to collide.
 //! - [`human`]: the dynamic part of the scene, the human and occluded cells of the latest voxel
 //!   map, kept out by the admissible distance `d_adm` of Eq. 1.
-//! - [`collision`]: the robot's spheres against the scene, itself and the human;
-//!   [`distance`]: sphere-to-primitive distances for many spheres at once, vectorised.
+//! - [`collision`]: the robot's spheres against the scene, itself and the human, posed by
+//!   `body_frames` (the joint frames only, fixed links folded in);
+//!   [`distance`]: sphere-to-primitive distances for many spheres at once, vectorised;
+//!   `self_collision`: the sphere pairs of links that may not touch, vectorised too.
 //! - [`motion`]: certified edge checks: an accepted edge is collision-free along its whole
 //!   length, not only at samples.
 //! - [`planner`]: one query end to end (endpoint checks, planning, shortcutting, timings).
@@ -29,6 +31,7 @@
 
 pub mod alg2;
 pub mod blend;
+mod body_frames;
 pub mod collision;
 pub mod distance;
 mod error;
@@ -39,6 +42,7 @@ pub mod motion;
 pub mod planner;
 pub mod rrt;
 pub mod scene;
+mod self_collision;
 pub mod simplify;
 pub mod srdf;
 #[cfg(test)]

@@ -1,0 +1,198 @@
+//! Forward kinematics for collision checking: the frames of the rigid bodies the joints move,
+//! and the points fixed to them (sphere centres), base frame, metres.
+//!
+//! [`Kinematics`](crate::robot::Kinematics) poses every link with a quaternion chain, which
+//! the scaler and the safety layer need. A collision probe needs much less: where the spheres
+//! are and, for the certified edge check, how fast each joint moves them. Every link is rigidly
+//! attached to the frame of the last joint that moves it (or to the base), so here a point of
+//! a link is stored once in that joint's frame, fixed links folded in, and a probe computes
+//! one rotation matrix per joint and one matrix-vector product per point. The results are
+//! those of `Kinematics` up to rounding (the tests compare them).
+
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+
+use crate::robot::{JointKind, RobotModel};
+
+/// A point fixed to a link, stored in the frame it moves with.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Anchored {
+    /// The joint whose frame carries the point, `None` for the base (then `local_m` is the
+    /// point in the base frame).
+    body: Option<usize>,
+    local_m: Vector3<f64>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct JointStep {
+    /// The joint frame that carries this joint's origin, `None` for the base.
+    parent: Option<usize>,
+    /// The joint's frame before its motion, in `parent`'s frame.
+    rotation: Matrix3<f64>,
+    translation_m: Vector3<f64>,
+    axis: Vector3<f64>,
+    kind: JointKind,
+}
+
+/// Frames of the bodies the joints move, as of the last [`update`](Self::update).
+#[derive(Debug, Clone)]
+pub(crate) struct BodyFrames {
+    steps: Vec<JointStep>,
+    /// Per link, where it is attached: its frame's origin and rotation in a body frame.
+    links: Vec<(Option<usize>, Isometry3<f64>)>,
+    rotation: Vec<Matrix3<f64>>,
+    translation_m: Vec<Vector3<f64>>,
+    /// Per joint, its axis and origin in the base frame, as structures of arrays for
+    /// [`levers`](Self::levers).
+    axis: [Vec<f64>; 3],
+    origin_m: [Vec<f64>; 3],
+    /// Per joint, 1 if it is revolute.
+    revolute: Vec<bool>,
+}
+
+impl BodyFrames {
+    pub fn new(model: &RobotModel) -> Self {
+        let mut links: Vec<(Option<usize>, Isometry3<f64>)> = Vec::with_capacity(model.links.len());
+        let mut steps = Vec::with_capacity(model.dof());
+        for link in &model.links {
+            let (parent, at_parent) = link.parent.map_or((None, Isometry3::identity()), |p| links[p]);
+            links.push(match link.joint {
+                None => (parent, at_parent * link.pre * link.post),
+                Some(j) => {
+                    let before = at_parent * link.pre;
+                    debug_assert_eq!(j, steps.len(), "joints along the chain, in order");
+                    steps.push(JointStep {
+                        parent,
+                        rotation: before.rotation.to_rotation_matrix().into_inner(),
+                        translation_m: before.translation.vector,
+                        axis: model.joints[j].axis.into_inner(),
+                        kind: model.joints[j].kind,
+                    });
+                    (Some(j), link.post)
+                }
+            });
+        }
+        let dof = steps.len();
+        Self {
+            links,
+            rotation: vec![Matrix3::identity(); dof],
+            translation_m: vec![Vector3::zeros(); dof],
+            axis: [vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]],
+            origin_m: [vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]],
+            revolute: model.joints.iter().map(|j| j.kind == JointKind::Revolute).collect(),
+            steps,
+        }
+    }
+
+    /// The point `p_m` of `link` (link frame).
+    pub fn anchor(&self, link: usize, p_m: &Point3<f64>) -> Anchored {
+        let (body, at) = &self.links[link];
+        Anchored { body: *body, local_m: (at * p_m).coords }
+    }
+
+    /// Computes the joint frames at `q` (`q.len()` must be the model's dof).
+    pub fn update(&mut self, q: &[f64]) {
+        for (j, step) in self.steps.iter().enumerate() {
+            let (rotation, translation_m) = match step.parent {
+                Some(p) => {
+                    (self.rotation[p] * step.rotation, self.rotation[p] * step.translation_m + self.translation_m[p])
+                }
+                None => (step.rotation, step.translation_m),
+            };
+            let axis = rotation * step.axis;
+            // The joint's origin is its frame's: a rotation about the axis leaves it in place.
+            for k in 0..3 {
+                (self.axis[k][j], self.origin_m[k][j]) = (axis[k], translation_m[k]);
+            }
+            (self.rotation[j], self.translation_m[j]) = match step.kind {
+                JointKind::Revolute => (rotation * axis_rotation(&step.axis, q[j]), translation_m),
+                JointKind::Prismatic => (rotation, translation_m + axis * q[j]),
+            };
+        }
+    }
+
+    /// Where `point` is, base frame.
+    #[inline]
+    pub fn point(&self, point: &Anchored) -> Point3<f64> {
+        Point3::from(match point.body {
+            Some(j) => self.rotation[j] * point.local_m + self.translation_m[j],
+            None => point.local_m,
+        })
+    }
+
+    /// Per joint, the speed of the point `p_m` (base frame) per unit speed of the joint, into
+    /// `out` (one per joint): its distance to the joint's axis, 1 for a prismatic joint, 0
+    /// for the joints from `moved` on, which do not move it.
+    pub fn levers(&self, p_m: &Point3<f64>, moved: usize, out: &mut [f64]) {
+        let n = self.revolute.len();
+        let ([ax, ay, az], [ox, oy, oz]) = (&self.axis, &self.origin_m);
+        let (ax, ay, az, ox, oy, oz, revolute, out) =
+            (&ax[..n], &ay[..n], &az[..n], &ox[..n], &oy[..n], &oz[..n], &self.revolute[..n], &mut out[..n]);
+        // Branch-free, one joint per lane; term by term as nalgebra's `cross` and `norm`.
+        for j in 0..n {
+            let (rx, ry, rz) = (p_m.x - ox[j], p_m.y - oy[j], p_m.z - oz[j]);
+            let (cx, cy, cz) = (ay[j] * rz - az[j] * ry, az[j] * rx - ax[j] * rz, ax[j] * ry - ay[j] * rx);
+            let lever = if revolute[j] { (cx * cx + cy * cy + cz * cz).sqrt() } else { 1.0 };
+            out[j] = if j < moved { lever } else { 0.0 };
+        }
+    }
+}
+
+/// The rotation by `angle_rad` about the unit `axis` (Rodrigues).
+fn axis_rotation(axis: &Vector3<f64>, angle_rad: f64) -> Matrix3<f64> {
+    let (s, c) = angle_rad.sin_cos();
+    let k = 1.0 - c;
+    let (x, y, z) = (axis.x, axis.y, axis.z);
+    Matrix3::new(
+        c + x * x * k,
+        x * y * k - z * s,
+        x * z * k + y * s,
+        y * x * k + z * s,
+        c + y * y * k,
+        y * z * k - x * s,
+        z * x * k - y * s,
+        z * y * k + x * s,
+        c + z * z * k,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+
+    use super::*;
+    use crate::robot::{Kinematics, UrModel};
+
+    /// Sphere centres and lever arms agree with `Kinematics` and its point Jacobian on random
+    /// configurations, for a DH model (the UR10e) and a URDF one with fixed links (the MBM
+    /// UR5 with its gripper).
+    #[test]
+    fn points_and_levers_agree_with_the_kinematics() {
+        let (_, ur5, _) = crate::plan::mbm::bundled();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for model in [UrModel::Ur10e.model(), ur5] {
+            let (mut frames, mut kinematics) = (BodyFrames::new(&model), Kinematics::new(&model));
+            let points: Vec<(usize, Point3<f64>)> = model
+                .spheres()
+                .map(|(link, s)| (link, s.centre_m))
+                .chain((0..model.links.len()).map(|l| (l, Point3::new(0.1, -0.2, 0.3))))
+                .collect();
+            let (mut jacobian, mut levers) = (vec![Vector3::zeros(); model.dof()], vec![0.0; model.dof()]);
+            for _ in 0..500 {
+                let q: Vec<f64> =
+                    model.joints.iter().map(|j| rng.random_range(j.limits.lower..=j.limits.upper)).collect();
+                frames.update(&q);
+                kinematics.update(&model, &q);
+                for &(link, p) in &points {
+                    let here = frames.point(&frames.anchor(link, &p));
+                    let there = kinematics.pose(link) * p;
+                    assert!((here - there).norm() < 1e-12, "{}: {here} vs {there}", model.links[link].name);
+                    kinematics.point_jacobian(&model, link, &there, &mut jacobian);
+                    frames.levers(&here, model.moved_by(link), &mut levers);
+                    for (j, (lever, column)) in levers.iter().zip(&jacobian).enumerate() {
+                        assert!((lever - column.norm()).abs() < 1e-12, "joint {j}: {lever} vs {}", column.norm());
+                    }
+                }
+            }
+        }
+    }
+}
