@@ -412,6 +412,34 @@ fn with_nobody_in_the_cell_the_robot_never_slows_and_tasks_take_their_motions_ti
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--set plan.timing=blended`: with nobody in the cell the robot still never slows and each
+/// robot task takes the time of its motions and dwells; every motion (the same plan, timed
+/// through its waypoints) is shorter than rest-to-rest's, and so is the makespan.
+#[test]
+fn blended_timing_shortens_every_motion_and_the_makespan() {
+    let dir = temp_dir("replay-blended");
+    let session = write_session(&dir.join("s"), &sweep(nobody, 8.0, Base::Origin));
+    let run = |name: &str, set: &[&str]| {
+        let out = dir.join(name);
+        let mut args = vec!["--scheduler", "levels"];
+        args.extend(set);
+        ok(&replay(&dir, &session, &out, &args));
+        (read_json(&out.join("summary.json")), events(&out), timeline(&out))
+    };
+    let (rest, rest_events, _) = run("rest", &[]);
+    let (blended, blended_events, rows) = run("blended", &["--set", "plan.timing=blended"]);
+    robot_tasks_take_their_motions_time(&blended, &blended_events);
+    assert!(rows.iter().all(|r| num(r, "alpha") == Some(1.0)), "the scaler never slows a blended motion");
+    for id in ["r1", "r2"] {
+        let durations = |ev: &[Value]| of_kind(ev, "motion", Some(id)).iter().map(|m| f(&m["duration_s"])).collect();
+        let (r, b): (Vec<f64>, Vec<f64>) = (durations(&rest_events), durations(&blended_events));
+        assert_eq!(r.len(), b.len(), "{id}");
+        assert!(r.iter().zip(&b).all(|(r, b)| b < r), "{id}: blended {b:?}, rest-to-rest {r:?}");
+    }
+    assert!(f(&blended["makespan_s"]) < f(&rest["makespan_s"]), "{} vs {}", blended["makespan_s"], rest["makespan_s"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// The rows of a timeline where the robot's speed towards the human exceeded the bound by
 /// more than the summary's 1e-6 m/s (no bound: no human, nothing to exceed).
 fn rows_over_the_bound(rows: &[Row]) -> usize {

@@ -64,7 +64,7 @@ pub struct Args {
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     out: Option<PathBuf>,
     /// Override a cell-file value by its key path, e.g. --set safety.a_max_mps2=5
-    /// --set plan.horizon_steps=10 (repeatable).
+    /// --set plan.horizon_steps=10 --set plan.timing=blended (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = Override::parse)]
     set: Vec<Override>,
     /// One timeline.csv row every N ticks of 2 ms (1: all).

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::{LayerShares, Percentiles, ticks_in};
 use crate::bag::Problem;
-use crate::plan::{Blocked, CollisionChecker, Scene};
+use crate::plan::{Blocked, CollisionChecker, Scene, Timing};
 use crate::replay::summary::{Event, EventKind, Layers, ReplanFigures, Violations};
 use crate::replay::{Cell as CellFile, NullRecorder, ReplayConfig, ReplayError, ReplayInputs, World, WorldInput, run};
 use crate::robot::{Kinematics, RobotModel, UrModel};
@@ -31,6 +31,8 @@ pub struct ReplanSetup {
     /// Pick-and-place cycles (two motions each) in one task of the job.
     pub cycles_per_task: usize,
     pub seed: u64,
+    /// How Alg. 2 times its plans, replans and retries (`plan.timing` of the cell).
+    pub timing: Timing,
 }
 
 impl Default for ReplanSetup {
@@ -45,6 +47,7 @@ impl Default for ReplanSetup {
             budget: 2000,
             cycles_per_task: 5,
             seed: 1,
+            timing: Timing::RestToRest,
         }
     }
 }
@@ -328,6 +331,7 @@ pub fn replan_session(setup: &ReplanSetup) -> Result<(CellFile, Job, ReplanWorld
     let mut cell = CellFile::parse(&cell, std::path::Path::new("bench-replan/cell.toml"), &[])?;
     // The scene is bundled (a cell file names a scene file): the poses were drawn free in it.
     cell.scene = replan_cell();
+    cell.plan.timing = setup.timing;
     let job = Job::parse(&job, "bench-replan/job.toml")?;
     Ok((cell, job, ReplanWorld::new(rng, setup)))
 }

@@ -5,7 +5,8 @@
 //!    (`End_R = false`, `Fail = true`).
 //! 2. At each map update, `checkTraj(q_c, h_P)`: the trajectory from the current nominal time
 //!    `s` to `s + h_P * step_s` is checked against the dynamic scene (static + human with
-//!    `d_adm`), along the path itself, with the planner's certified edge checks.
+//!    `d_adm`), along the curve the scaler follows, with the planner's certified curve check
+//!    (see the horizon check below).
 //! 3. On a collision in step `k`, `q_free` is the trajectory at the end of step `k - 1`, and
 //!    `replan(q_des, q_free, q_f)` merges: the trajectory is braked along its own path so that it
 //!    comes to rest exactly at `q_free`, and the new piece, planned from `q_free` on the
@@ -30,19 +31,47 @@
 //! forward from `s_a` to `s_free` without overshoot; `sigma_dot` goes from 1 to 0 and
 //! `sigma_ddot` is 0 at both ends, so `q`, `q_dot = q_old' sigma_dot` and
 //! `q_ddot = q_old'' sigma_dot^2 + q_old' sigma_ddot` match the old trajectory at `s_a` and are
-//! zero at `q_free`. The brake is stored as knots every `BRAKE_KNOT_S` with the exact values:
-//! the old trajectory is on one straight segment there, so the quintic pieces between the
-//! knots are on it too.
+//! zero at `q_free`. The brake is stored as knots every `BRAKE_KNOT_S` with the exact values.
+//! On a rest-to-rest old trajectory the knots lie on one straight segment, and so do the
+//! quintic pieces between them: the brake runs on certified segments. On a blended one the
+//! pieces leave the old curve slightly, so the brake's own curve is certified against the
+//! dynamic scene with the horizon check's curve check (below), and
+//! rebuilt with knots four times denser while it is not, down to `MIN_BRAKE_KNOT_S`; a brake
+//! not certified even then is kept (stopping is the safest motion there is) and counted in
+//! [`Alg2Stats::uncertified_brakes`]. Position, velocity and acceleration stay continuous at
+//! the merge whatever the spacing: the first brake knot is the old trajectory's state at `s_a`.
+//!
+//! Timing ([`Alg2Config::timing`]): the first plan, the replans and the retries are timed
+//! rest-to-rest (a stop at every waypoint) or blended (through the waypoints, TOPP-RA along
+//! the certified segments and arcs, knots at 500 Hz; see [`timing`](super::timing)). A blended
+//! piece starts and ends at rest, so it joins the brake or the end of the trajectory as a
+//! rest-to-rest one does.
+//!
+//! The horizon check. Between knots the trajectory is a quintic. With rest-to-rest knots it
+//! lies on the straight segment between them, so a step is certified as the straight edges
+//! through the knots inside it (exact). A blended trajectory's quintics leave every chord, so
+//! each step `[t0, t1]` is certified as the curve `q(t0 + t (t1 - t0))`, `t` in `[0, 1]`, by
+//! `EdgeChecker::curve_is_free`, which needs `speed[j] >= |dq_j/dt|` on it: `(t1 - t0)` times
+//! a bound of `|q_dot_j|` over the step from the Bezier control points of each quintic piece
+//! in it (a polynomial's derivative lies in the convex hull of its own control points). That
+//! bound holds for any knots, with no appeal to the joint limits or to sampling, so a brake
+//! along a blended trajectory is certified the same way. (The curve check would be sound for
+//! rest-to-rest knots too, but it probes other configurations than the chords and so moves the
+//! replans of the recorded sessions; rest-to-rest keeps the exact chord check.)
 
 use std::time::Instant;
 
 use super::joint_space::max_abs_diff;
 use super::timing::rest_knots;
-use super::{Budget, HumanObstacles, PlanError, Planner};
+use super::{Budget, HumanObstacles, PlanError, Planner, Timing};
 use crate::scale::{JointTrajectory, Knot};
 
 /// Spacing of the knots that store a brake, nominal s.
 const BRAKE_KNOT_S: f64 = 0.01;
+
+/// The densest brake knots tried when the brake's curve is not certified, nominal s: a
+/// sixteenth of [`BRAKE_KNOT_S`], finer than a blended trajectory's own knots.
+const MIN_BRAKE_KNOT_S: f64 = BRAKE_KNOT_S / 16.0;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Alg2Config {
@@ -55,11 +84,19 @@ pub struct Alg2Config {
     /// What a replan (and a retry) may spend: samples for replays (the same on any machine),
     /// seconds on a live cell.
     pub replan_budget: Budget,
+    /// How the first plan, the replans and the retries are timed.
+    pub timing: Timing,
 }
 
 impl Default for Alg2Config {
     fn default() -> Self {
-        Self { horizon_steps: 20, step_s: 0.05, retry_after_s: 1.0, replan_budget: Budget::Seconds(0.05) }
+        Self {
+            horizon_steps: 20,
+            step_s: 0.05,
+            retry_after_s: 1.0,
+            replan_budget: Budget::Seconds(0.05),
+            timing: Timing::RestToRest,
+        }
     }
 }
 
@@ -133,6 +170,9 @@ pub struct Alg2Stats {
     /// Brakes that had to exceed the joint acceleration limits to stop at `q_free` (the
     /// collision was too close for the limits; the scaler's own limits still apply).
     pub hard_brakes: usize,
+    /// Brakes whose curve the certified check did not accept even with the densest knots
+    /// (see the module docs): the robot still brakes along it, the safest motion it has.
+    pub uncertified_brakes: usize,
     /// Largest jump, over all merges, between the old and the new trajectory at the junction:
     /// position, velocity, acceleration.
     pub junction_jump: [f64; 3],
@@ -165,11 +205,25 @@ impl TrajectoryPlanner {
             stats: Alg2Stats::default(),
         };
         if let Some(path) = planned.path {
-            me.knots = rest_knots(me.planner.checker.model(), &path, 0.0);
+            me.knots = me.timed_knots(&path, 0.0, false);
             me.phase = Phase::Executing;
             me.rebuild();
         }
         Ok(me)
+    }
+
+    /// Knots along `path` from `t0_s` as the configuration's timing says, blends certified on
+    /// the static scene or with the human too (`dynamic`). A path TOPP-RA cannot time is
+    /// timed rest-to-rest, which always can.
+    fn timed_knots(&mut self, path: &[Vec<f64>], t0_s: f64, dynamic: bool) -> Vec<Knot> {
+        let blended = match self.config.timing {
+            Timing::Blended => self.planner.time_blended(path, dynamic),
+            Timing::RestToRest => None,
+        };
+        match blended {
+            Some(b) => b.knots.into_iter().map(|k| Knot { t_s: k.t_s + t0_s, ..k }).collect(),
+            None => rest_knots(self.planner.checker.model(), path, t0_s),
+        }
     }
 
     pub fn phase(&self) -> Phase {
@@ -232,31 +286,8 @@ impl TrajectoryPlanner {
     /// The start time of the first step of the horizon that collides, if any.
     fn first_blocked_step(&mut self, s: f64) -> Option<f64> {
         let traj = self.trajectory.as_ref()?;
-        let end = traj.end_s();
-        let dof = traj.dof();
-        let mut prev = vec![0.0; dof];
-        traj.eval(s, &mut prev, &mut [], &mut []);
-        let mut prev_s = s;
-        for k in 1..=self.config.horizon_steps {
-            let next_s = (s + k as f64 * self.config.step_s).min(end);
-            if next_s <= prev_s {
-                break;
-            }
-            // The path between the two samples: through every knot in between.
-            let mut chain = vec![prev.clone()];
-            chain.extend(self.knots.iter().filter(|kn| kn.t_s > prev_s && kn.t_s < next_s).map(|kn| kn.q.clone()));
-            let mut q = vec![0.0; dof];
-            traj.eval(next_s, &mut q, &mut [], &mut []);
-            chain.push(q.clone());
-            let blocked =
-                chain.windows(2).any(|w| !self.planner.edges.is_free(&mut self.planner.checker, &w[0], &w[1], true));
-            if blocked {
-                return Some(prev_s);
-            }
-            prev = q;
-            prev_s = next_s;
-        }
-        None
+        let to_s = (s + self.config.horizon_steps as f64 * self.config.step_s).min(traj.end_s());
+        first_blocked(&mut self.planner, traj, &self.knots, (s, to_s), self.config.step_s, self.config.timing)
     }
 
     /// Lines 8-12: brake to rest at `q_free`, plan from there on the dynamic scene, merge.
@@ -267,12 +298,30 @@ impl TrajectoryPlanner {
         let result = self.extend_from_end(t_stop, &q_free);
         let planning_us = began.elapsed().as_secs_f64() * 1e6;
         match result {
-            Ok(()) => Alg2Event::Replanned { s_free, planning_us },
+            Ok(()) => {
+                self.certify_junction(t_stop);
+                Alg2Event::Replanned { s_free, planning_us }
+            }
             Err(why) => {
                 self.stats.tmp_fails += 1;
                 self.phase = Phase::TmpFail { since_s: now_s };
                 Alg2Event::TmpFail { s_free, planning_us, why }
             }
+        }
+    }
+
+    /// The brake's last piece ends with the new motion's acceleration rather than the rest it
+    /// was certified with (see [`extend_from_end`](Self::extend_from_end)): a blended
+    /// trajectory's piece up to `t_stop` is certified again, and counted in
+    /// [`Alg2Stats::uncertified_brakes`] if the check rejects it. A rest-to-rest motion leaves
+    /// at rest: nothing changed.
+    fn certify_junction(&mut self, t_stop: f64) {
+        let (Timing::Blended, Some(traj)) = (self.config.timing, self.trajectory.as_ref()) else { return };
+        let at = self.knots.partition_point(|k| k.t_s < t_stop);
+        let Some(before) = at.checked_sub(1).map(|i| self.knots[i].t_s) else { return };
+        let span = (before, t_stop);
+        if first_blocked(&mut self.planner, traj, &self.knots, span, self.config.step_s, Timing::Blended).is_some() {
+            self.stats.uncertified_brakes += 1;
         }
     }
 
@@ -303,8 +352,15 @@ impl TrajectoryPlanner {
             other => Blocked::Refused(crate::error_chain(&other)),
         })?;
         let path = planned.path.ok_or(Blocked::NoPath)?;
-        let more = rest_knots(self.planner.checker.model(), &path, t_s);
-        self.knots.extend(more.into_iter().skip(1));
+        // The new piece's first knot is `q` at `t_s`, where the trajectory ends at rest
+        // already; its acceleration replaces the rest's (a blended motion leaves with one: a
+        // zero there would make its first quintic overshoot the limits to catch up).
+        let mut more = self.timed_knots(&path, t_s, true).into_iter();
+        if let (Some(first), Some(last)) = (more.next(), self.knots.last_mut()) {
+            last.q_dot = first.q_dot;
+            last.q_ddot = first.q_ddot;
+        }
+        self.knots.extend(more);
         self.rebuild();
         Ok(())
     }
@@ -332,39 +388,31 @@ impl TrajectoryPlanner {
             delta = self.config.step_s / 4.0;
         }
         self.knots.retain(|k| k.t_s < s_a);
-        self.knots.push(Knot { t_s: s_a, q, q_dot: v, q_ddot: a });
+        let from = Knot { t_s: s_a, q, q_dot: v, q_ddot: a };
         if delta > 1e-9 {
-            let pieces = ((2.0 * delta / BRAKE_KNOT_S).ceil() as usize).max(2);
-            let (mut qo, mut vo, mut ao) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
-            let mut hard = false;
-            for i in 1..=pieces {
-                let tau = i as f64 / pieces as f64;
-                let sigma = s_a + delta * (2.0 * tau - 2.0 * tau.powi(3) + tau.powi(4));
-                let sd = (1.0 - tau).powi(2) * (1.0 + 2.0 * tau);
-                let sdd = (12.0 * tau * tau - 12.0 * tau) / (4.0 * delta);
-                old.eval(sigma, &mut qo, &mut vo, &mut ao);
-                let last = i == pieces;
-                let knot = Knot {
-                    t_s: s_a + 2.0 * delta * tau,
-                    q: qo.clone(),
-                    q_dot: if last { vec![0.0; dof] } else { vo.iter().map(|x| x * sd).collect() },
-                    q_ddot: if last {
-                        vec![0.0; dof]
-                    } else {
-                        ao.iter().zip(&vo).map(|(a, v)| a * sd * sd + v * sdd).collect()
-                    },
-                };
-                hard |= knot
-                    .q_ddot
-                    .iter()
-                    .zip(&self.planner.checker.model().joints)
-                    .any(|(x, j)| x.abs() > j.limits.acceleration * (1.0 + 1e-9));
-                self.knots.push(knot);
-            }
+            // Sparse knots first; denser ones while the certified check rejects the curve
+            // they make (the quintics between them leave a curved old trajectory slightly).
+            let (mut spacing_s, step_s, timing) = (BRAKE_KNOT_S, self.config.step_s, self.config.timing);
+            let (knots, hard, certified) = loop {
+                let (knots, hard) = self.brake_knots(&old, &from, delta, spacing_s);
+                // A rest-to-rest brake is on the old trajectory's certified segments.
+                let certified = timing == Timing::RestToRest
+                    || JointTrajectory::new(&knots).is_ok_and(|brake| {
+                        let span = (s_a, brake.end_s());
+                        first_blocked(&mut self.planner, &brake, &knots, span, step_s, timing).is_none()
+                    });
+                if certified || spacing_s <= MIN_BRAKE_KNOT_S {
+                    break (knots, hard, certified);
+                }
+                spacing_s /= 4.0;
+            };
             self.stats.hard_brakes += usize::from(hard);
-        } else if let Some(k) = self.knots.last_mut() {
+            self.stats.uncertified_brakes += usize::from(!certified);
+            self.knots.extend(knots);
+        } else {
             // Already at rest at q_free.
-            k.q_dot.iter_mut().chain(k.q_ddot.iter_mut()).for_each(|x| *x = 0.0);
+            let zero = vec![0.0; dof];
+            self.knots.push(Knot { q_dot: zero.clone(), q_ddot: zero, ..from });
         }
         self.rebuild();
         if let Some(new) = &self.trajectory {
@@ -375,6 +423,42 @@ impl TrajectoryPlanner {
             }
         }
         self.knots.last().map_or(s, |k| k.t_s)
+    }
+
+    /// The brake of the module docs from `from` (the old trajectory's state at `s_a`) over
+    /// `2 delta`, as knots about `spacing_s` apart from `from` on, and whether one of them
+    /// exceeds the joint acceleration limits.
+    fn brake_knots(&self, old: &JointTrajectory, from: &Knot, delta: f64, spacing_s: f64) -> (Vec<Knot>, bool) {
+        let (s_a, dof) = (from.t_s, from.q.len());
+        let pieces = ((2.0 * delta / spacing_s).ceil() as usize).max(2);
+        let (mut qo, mut vo, mut ao) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
+        let mut hard = false;
+        let mut knots = vec![from.clone()];
+        for i in 1..=pieces {
+            let tau = i as f64 / pieces as f64;
+            let sigma = s_a + delta * (2.0 * tau - 2.0 * tau.powi(3) + tau.powi(4));
+            let sd = (1.0 - tau).powi(2) * (1.0 + 2.0 * tau);
+            let sdd = (12.0 * tau * tau - 12.0 * tau) / (4.0 * delta);
+            old.eval(sigma, &mut qo, &mut vo, &mut ao);
+            let last = i == pieces;
+            let knot = Knot {
+                t_s: s_a + 2.0 * delta * tau,
+                q: qo.clone(),
+                q_dot: if last { vec![0.0; dof] } else { vo.iter().map(|x| x * sd).collect() },
+                q_ddot: if last {
+                    vec![0.0; dof]
+                } else {
+                    ao.iter().zip(&vo).map(|(a, v)| a * sd * sd + v * sdd).collect()
+                },
+            };
+            hard |= knot
+                .q_ddot
+                .iter()
+                .zip(&self.planner.checker.model().joints)
+                .any(|(x, j)| x.abs() > j.limits.acceleration * (1.0 + 1e-9));
+            knots.push(knot);
+        }
+        (knots, hard)
     }
 
     fn rebuild(&mut self) {
@@ -389,6 +473,104 @@ impl TrajectoryPlanner {
             }
             _ => JointTrajectory::new(&self.knots).ok(),
         };
+    }
+}
+
+/// `checkTraj`: the start of the first step (`step_s` long, from `from_s`; the last one ends at
+/// `to_s`) of `traj` (through `knots`) that collides with the dynamic scene, if any.
+///
+/// `Timing::RestToRest`: every piece between knots lies on the straight segment between them
+/// (a rest-to-rest quintic, or a brake along one), so a step is certified as the chain of
+/// straight edges from the step's start through the knots inside it to its end
+/// ([`EdgeChecker::is_free`](super::EdgeChecker::is_free), exact there). `Timing::Blended`:
+/// the pieces are quintics off any chord, so a step `[t0, t1]` is certified as the curve
+/// `eval(t) = q(t0 + t (t1 - t0))`, `t` in `[0, 1]`, with
+/// [`EdgeChecker::curve_is_free`](super::EdgeChecker::curve_is_free) and
+/// `speed = (t1 - t0) max |q_dot|` from [`speed_bound`].
+fn first_blocked(
+    planner: &mut Planner,
+    traj: &JointTrajectory,
+    knots: &[Knot],
+    (from_s, to_s): (f64, f64),
+    step_s: f64,
+    timing: Timing,
+) -> Option<f64> {
+    let dof = traj.dof();
+    let (mut prev, mut q, mut speed) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
+    traj.eval(from_s, &mut prev, &mut [], &mut []);
+    let mut t0 = from_s;
+    for k in 1.. {
+        let t1 = (from_s + f64::from(k) * step_s).min(to_s);
+        if t1 <= t0 {
+            break;
+        }
+        let free = match timing {
+            Timing::RestToRest => {
+                let inside = knots.iter().filter(|kn| kn.t_s > t0 && kn.t_s < t1).map(|kn| kn.q.as_slice());
+                traj.eval(t1, &mut q, &mut [], &mut []);
+                let chain: Vec<&[f64]> = std::iter::once(prev.as_slice()).chain(inside).chain([q.as_slice()]).collect();
+                chain.windows(2).all(|w| planner.edges.is_free(&mut planner.checker, w[0], w[1], true))
+            }
+            Timing::Blended => {
+                speed_bound(traj, knots, t0, t1, &mut speed);
+                let span = t1 - t0;
+                speed.iter_mut().for_each(|v| *v *= span);
+                planner.edges.curve_is_free(&mut planner.checker, &speed, true, |t, q| {
+                    traj.eval(t0 + t * span, q, &mut [], &mut []);
+                })
+            }
+        };
+        if !free {
+            return Some(t0);
+        }
+        std::mem::swap(&mut prev, &mut q);
+        t0 = t1;
+    }
+    None
+}
+
+/// Per joint, an upper bound of `|q_dot_j|` over `[t0, t1]` of `traj`, rad/s (or m/s), into
+/// `out`. Between two knots the trajectory is one quintic, and so is its restriction to any
+/// sub-interval `[u0, u1]`, `h = u1 - u0`, fixed by `(q, q_dot, q_ddot)` at its ends; its
+/// Bezier control points are `P0 = q0`, `P1 = q0 + h v0 / 5`, `P2 = q0 + 2 h v0 / 5 + h^2 a0 / 20`,
+/// `P3 = q1 - 2 h v1 / 5 + h^2 a1 / 20`, `P4 = q1 - h v1 / 5`, `P5 = q1`, and its derivative is
+/// the quartic Bezier curve with control points `5 (P_{i+1} - P_i) / h`, inside their convex
+/// hull. So `max_i 5 |P_{i+1} - P_i| / h` bounds `|q_dot|` on the sub-interval, exactly (no
+/// limit or sampling assumed), and tightly for short ones. The sub-intervals are `[t0, t1]`
+/// cut at the knots inside it; the ends come from `traj.eval`, the knots' values are exact.
+fn speed_bound(traj: &JointTrajectory, knots: &[Knot], t0: f64, t1: f64, out: &mut [f64]) {
+    let dof = traj.dof();
+    let at = |t_s: f64| {
+        let (mut q, mut q_dot, mut q_ddot) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
+        traj.eval(t_s, &mut q, &mut q_dot, &mut q_ddot);
+        Knot { t_s, q, q_dot, q_ddot }
+    };
+    let (first, last) = (at(t0), at(t1));
+    let inside = &knots[knots.partition_point(|k| k.t_s <= t0)..knots.partition_point(|k| k.t_s < t1)];
+    let chain: Vec<&Knot> = std::iter::once(&first).chain(inside).chain(std::iter::once(&last)).collect();
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for w in chain.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let h = b.t_s - a.t_s;
+        for j in 0..dof {
+            let bound = if h < 1e-9 {
+                // Too short for the control points' differences to be resolved in f64: the
+                // speed changes by at most |q_ddot| h there (a few nrad/s).
+                a.q_dot[j].abs().max(b.q_dot[j].abs()) + a.q_ddot[j].abs().max(b.q_ddot[j].abs()) * h + 1e-9
+            } else {
+                let p = [
+                    a.q[j],
+                    a.q[j] + h * a.q_dot[j] / 5.0,
+                    a.q[j] + 2.0 * h * a.q_dot[j] / 5.0 + h * h * a.q_ddot[j] / 20.0,
+                    b.q[j] - 2.0 * h * b.q_dot[j] / 5.0 + h * h * b.q_ddot[j] / 20.0,
+                    b.q[j] - h * b.q_dot[j] / 5.0,
+                    b.q[j],
+                ];
+                p.windows(2).map(|d| (d[1] - d[0]).abs()).fold(0.0, f64::max) * 5.0 / h
+            };
+            // A relative 1e-9 covers the rounding of the control points and of `traj.eval`.
+            out[j] = out[j].max(bound * (1.0 + 1e-9));
+        }
     }
 }
 
@@ -493,8 +675,17 @@ mod tests {
 
     #[test]
     fn a_human_on_the_path_is_avoided_and_the_merge_is_c2() {
-        let mut alg =
-            TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+        a_human_on_the_path_is_avoided_with(Timing::RestToRest);
+    }
+
+    #[test]
+    fn a_human_on_a_blended_path_is_avoided_and_the_merge_is_c2() {
+        a_human_on_the_path_is_avoided_with(Timing::Blended);
+    }
+
+    fn a_human_on_the_path_is_avoided_with(timing: Timing) {
+        let config = Alg2Config { timing, ..Alg2Config::default() };
+        let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
         assert_eq!(alg.phase(), Phase::Executing, "admissible on the static map");
         let old = alg.trajectory().unwrap().clone();
         // The robot is moving when the human steps onto the middle of its path, 1 s ahead.
@@ -537,6 +728,7 @@ mod tests {
         // Run it out: the goal is reached.
         assert!(matches!(update(&mut alg, 1.0, new.end_s(), human_at(tool_at(&mid), 0.15)), Alg2Event::Finished));
         assert_eq!(alg.outcome(), Some(MotionOutcome::Reached));
+        assert_eq!(alg.stats().uncertified_brakes, 0);
     }
 
     #[test]
@@ -607,33 +799,46 @@ mod tests {
 
     #[test]
     fn the_scaler_does_not_notice_a_replan() {
+        the_scaler_does_not_notice_a_replan_with(Timing::RestToRest, 132);
+    }
+
+    /// The blended motion is at speed sooner: seen at the fifth map, the human halfway leaves
+    /// 0.2 s to stop, and the brake would exceed the acceleration limits (a hard brake, which
+    /// the scaler must notice), so the human appears at the second map.
+    #[test]
+    fn the_scaler_does_not_notice_a_blended_replan() {
+        the_scaler_does_not_notice_a_replan_with(Timing::Blended, 33);
+    }
+
+    /// The human appears halfway along the motion at tick `appears` (a map every 33 ticks).
+    fn the_scaler_does_not_notice_a_replan_with(timing: Timing, appears: usize) {
         use crate::robot::{SimConfig, SimulatedArm};
         use crate::scale::{Eq17Solver, PathVelocity, SafetyInput, Scaler, ScalerConfig};
         let model = UrModel::Ur10e.model();
-        let mut alg =
-            TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
+        let config = Alg2Config { timing, ..Alg2Config::default() };
+        let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
         let old = alg.trajectory().unwrap().clone();
         let human = human_at(tool_at(&eval(&old, old.end_s() / 2.0)[0]), 0.15);
         let mut scaler = Scaler::new(&model, PathVelocity::new(old), ScalerConfig::default(), Eq17Solver::Fast);
         let mut arm = SimulatedArm::new(&model, &START, SimConfig::default());
         let free = SafetyInput { v_max_mps: f64::INFINITY, n_rh: nalgebra::Vector3::zeros(), stop: false };
-        let (mut replanned, mut prev_cmd) = (false, START.map(|_| 0.0).to_vec());
+        let (mut events, mut prev_cmd) = (Vec::new(), START.map(|_| 0.0).to_vec());
         let mut worst_step: f64 = 0.0;
         for tick in 0..5000 {
-            // A map every 33 ticks (15 Hz); the human appears at the fifth.
-            if tick % 33 == 0
-                && tick >= 132
-                && matches!(
-                    update(&mut alg, tick as f64 * 0.002, scaler.s(), human.clone()),
-                    Alg2Event::Replanned { .. }
-                )
-            {
-                scaler.replace_path(PathVelocity::new(alg.trajectory().unwrap().clone()));
-                replanned = true;
+            // A map every 33 ticks (15 Hz).
+            if tick % 33 == 0 && tick >= appears {
+                let event = update(&mut alg, tick as f64 * 0.002, scaler.s(), human.clone());
+                if matches!(event, Alg2Event::Replanned { .. }) {
+                    scaler.replace_path(PathVelocity::new(alg.trajectory().unwrap().clone()));
+                }
+                if event != Alg2Event::Clear {
+                    events.push((tick, event));
+                }
             }
             let r = scaler.tick(&free, arm.q(), arm.q_dot());
-            assert_eq!(r.alpha, 1.0, "tick {tick}: the scaler had to slow down");
-            assert!(!r.accel_relaxed, "tick {tick}");
+            let why = || format!("tick {tick}: {events:?}, {:?}", alg.stats());
+            assert_eq!(r.alpha, 1.0, "the scaler had to slow down: {}", why());
+            assert!(!r.accel_relaxed, "{}", why());
             let cmd = scaler.q_dot_cmd().to_vec();
             worst_step = worst_step.max(max_diff(&cmd, &prev_cmd));
             prev_cmd = cmd;
@@ -642,24 +847,74 @@ mod tests {
                 break;
             }
         }
-        assert!(replanned);
-        assert_eq!(alg.stats().hard_brakes, 0);
+        assert!(events.iter().any(|(_, e)| matches!(e, Alg2Event::Replanned { .. })), "{events:?}");
+        assert_eq!((alg.stats().hard_brakes, alg.stats().uncertified_brakes), (0, 0));
         // The commanded speed never changes by more than the acceleration limit allows in a tick.
         assert!(worst_step <= 5.0 * 0.002 * (1.0 + 1e-6), "{worst_step}");
         assert!(max_diff(arm.q(), &GOAL) < 1e-3, "{:?}", arm.q());
     }
 
+    /// The control-point bound of `|q_dot|` holds over random steps of a blended trajectory
+    /// and of a rest-to-rest one (sampled 200 times a step), and is not loose: within 2 % of
+    /// the sampled peak on steps of 50 ms.
+    #[test]
+    fn the_speed_bound_of_a_step_holds_and_is_tight() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for timing in [Timing::RestToRest, Timing::Blended] {
+            let config = Alg2Config { timing, ..Alg2Config::default() };
+            let alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
+            let traj = alg.trajectory().unwrap();
+            let (mut bound, mut v) = (vec![0.0; 6], vec![0.0; 6]);
+            for _ in 0..200 {
+                let t0 = rng.random_range(0.0..traj.end_s() - 0.05);
+                let t1 = t0 + 0.05;
+                speed_bound(traj, &alg.knots, t0, t1, &mut bound);
+                let mut peak = [0.0f64; 6];
+                for i in 0..=200 {
+                    traj.eval(t0 + (t1 - t0) * f64::from(i) / 200.0, &mut [], &mut v, &mut []);
+                    for (p, x) in peak.iter_mut().zip(&v) {
+                        *p = p.max(x.abs());
+                    }
+                }
+                for j in 0..6 {
+                    assert!(bound[j] >= peak[j], "{timing:?}: joint {j} at {t0} s: {} < {}", bound[j], peak[j]);
+                    assert!(bound[j] <= peak[j] * 1.02 + 1e-6, "{timing:?}: joint {j} at {t0} s: {} loose", bound[j]);
+                }
+            }
+        }
+    }
+
+    /// Blended timing makes the motion shorter than rest-to-rest along the same plan, and a
+    /// replan around the human keeps it blended (the merged motion is still shorter).
+    #[test]
+    fn blended_motions_are_shorter_before_and_after_a_replan() {
+        let run = |timing| {
+            let config = Alg2Config { timing, replan_budget: Budget::Samples(5_000), ..Alg2Config::default() };
+            let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
+            let first = alg.trajectory().unwrap().end_s();
+            let mid = eval(alg.trajectory().unwrap(), first / 2.0)[0].clone();
+            let e = alg.on_map(0.0, 0.2, human_at(tool_at(&mid), 0.15));
+            assert!(matches!(e, Alg2Event::Replanned { .. }), "{timing:?}: {e:?}");
+            (first, alg.trajectory().unwrap().end_s())
+        };
+        let (rest, blended) = (run(Timing::RestToRest), run(Timing::Blended));
+        assert!(blended.0 < rest.0, "first plan: {blended:?} vs {rest:?}");
+        assert!(blended.1 < rest.1, "after the replan: {blended:?} vs {rest:?}");
+    }
+
     #[test]
     fn seeded_runs_are_reproducible() {
-        let run = || {
-            let mut alg =
-                TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL)
-                    .unwrap();
+        let run = |timing| {
+            let config = Alg2Config { timing, ..Alg2Config::default() };
+            let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
             let mid = eval(alg.trajectory().unwrap(), 1.0)[0].clone();
             update(&mut alg, 0.0, 0.2, human_at(tool_at(&mid), 0.15));
             let t = alg.trajectory().unwrap().clone();
             (0..200).map(|i| eval(&t, t.end_s() * f64::from(i) / 199.0)[0].clone()).collect::<Vec<_>>()
         };
-        assert_eq!(run(), run());
+        for timing in [Timing::RestToRest, Timing::Blended] {
+            assert_eq!(run(timing), run(timing), "{timing:?}");
+        }
     }
 }

@@ -12,7 +12,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use super::ReplayError;
-use crate::plan::{AllowedPairs, Budget, CollisionChecker, Planner, PlannerConfig, RrtConfig, Scene};
+use crate::plan::{AllowedPairs, Budget, CollisionChecker, Planner, PlannerConfig, RrtConfig, Scene, Timing};
 use crate::robot::{self, RobotModel, UrdfOptions};
 use crate::safety::{ForbiddenZone, HumanSide, SafetyConfig, SsmParams};
 use crate::schedule::{Actor, Job};
@@ -148,11 +148,23 @@ pub struct PlanSection {
     pub range: f64,
     /// Random shortcut attempts after each plan.
     pub shortcut_attempts: usize,
+    /// How Alg. 2 times its plans, replans and retries: `"rest-to-rest"` (a stop at every
+    /// waypoint) or `"blended"` (through the waypoints, as a real controller moves).
+    pub timing: Timing,
 }
 
 impl Default for PlanSection {
     fn default() -> Self {
-        Self { horizon_steps: 20, step_s: 0.05, retry_s: 1.0, seed: 0, budget: 2000, range: 1.0, shortcut_attempts: 20 }
+        Self {
+            horizon_steps: 20,
+            step_s: 0.05,
+            retry_s: 1.0,
+            seed: 0,
+            budget: 2000,
+            range: 1.0,
+            shortcut_attempts: 20,
+            timing: Timing::RestToRest,
+        }
     }
 }
 
@@ -442,6 +454,13 @@ mod tests {
         assert_eq!(c.robot_task("r1").unwrap().dwell_s, [1.0, 0.5]);
         let c = parse(CELL, &["safety.a_max_mps2=5", "plan.horizon_steps=10", "name=other"]).unwrap();
         assert_eq!((c.safety.a_max_mps2, c.plan.horizon_steps, c.name.as_str()), (5.0, 10, "other"));
+        // The timing: rest-to-rest unless the file or a `--set` says otherwise (a bare word
+        // on the command line is taken as a string).
+        assert_eq!(parse(CELL, &[]).unwrap().plan.timing, Timing::RestToRest);
+        assert_eq!(parse(CELL, &["plan.timing=blended"]).unwrap().plan.timing, Timing::Blended);
+        let in_file = format!("{CELL}\n[plan]\ntiming = \"blended\"\n");
+        assert_eq!(parse(&in_file, &["plan.timing=rest-to-rest"]).unwrap().plan.timing, Timing::RestToRest);
+        assert_eq!(parse(&in_file, &[]).unwrap().plan.timing, Timing::Blended);
     }
 
     #[test]
@@ -452,6 +471,7 @@ mod tests {
             (CELL.replace("a = [0.5,", "a = [9.5,"), vec![], "poses.a"),
             (CELL.to_owned(), vec!["safety.a_max_mps2=-1"], "safety"),
             (CELL.to_owned(), vec!["plan.bogus=1"], "bogus"),
+            (CELL.to_owned(), vec!["plan.timing=smooth"], "unknown variant `smooth`"),
             (CELL.to_owned(), vec!["safety=1"], "safety"),
             (CELL.replace("ur10e", "ur99"), vec![], "robot.model"),
         ] {

@@ -144,12 +144,13 @@ impl RobotRun {
     }
 }
 
-/// Alg. 2's settings in a replay: the cell's horizon and retry, and a budget in samples.
+/// Alg. 2's settings in a replay: the cell's horizon, retry and timing, and a budget in samples.
 pub fn alg2_config(cell: &Cell) -> Alg2Config {
     Alg2Config {
         horizon_steps: cell.plan.horizon_steps,
         step_s: cell.plan.step_s,
         retry_after_s: cell.plan.retry_s,
         replan_budget: Budget::Samples(cell.plan.budget),
+        timing: cell.plan.timing,
     }
 }

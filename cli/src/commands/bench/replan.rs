@@ -6,6 +6,7 @@ use hrc_core::bench::{self, ReplanSetup};
 use serde_json::json;
 
 use super::layers_table;
+use crate::commands::plan::TimingArg;
 use crate::commands::print_json;
 use crate::exit::Outcome;
 
@@ -54,6 +55,9 @@ pub struct Args {
     /// Seeds the poses, the human's walk and the planner.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// How Alg. 2 times its plans, replans and retries (the time of a replan includes it).
+    #[arg(long, value_enum, default_value_t = TimingArg::RestToRest)]
+    timing: TimingArg,
     #[arg(long)]
     json: bool,
 }
@@ -65,6 +69,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         horizon_steps: args.horizon_steps as usize,
         budget: args.budget as usize,
         seed: args.seed,
+        timing: args.timing.into(),
         ..ReplanSetup::default()
     };
     eprintln!(
