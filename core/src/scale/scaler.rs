@@ -219,26 +219,59 @@ impl Scaler {
     /// acceleration limits (safety demanded a slower speed than the arm can brake to), the arm
     /// moved by what it could, not by the command, and `s` advances by the arm's own progress
     /// along the path: the joint speed it held over the tick, `q_dot_after`, projected on
-    /// `q'(s)`. Returns the alpha the arm realised. After a tick the arm followed, `s` stays
-    /// where Eq. 19 put it and the commanded alpha is returned.
+    /// `q'(s)`, and never farther along the path than the arm moved (below). Returns the alpha
+    /// the arm realised. After a tick the arm followed, `s` stays where Eq. 19 put it and the
+    /// commanded alpha is returned.
+    ///
+    /// The projection `ds = t q_dot_after . q' / |q'|^2` is `q'` at the tick's start taken as
+    /// constant over `ds`. Near a point where the path is at rest (the end of a brake, where a
+    /// retry or a replan goes on) `|q'|` is nearly zero and grows quickly after it: the `ds`
+    /// of the arm's speed there is huge (in `hrc bench replan`, blended: 0.7 s of path in one
+    /// tick, 0.84 rad of `q_c`, while the arm moved 0.6 mrad; rest-to-rest: a jump to the end of
+    /// a motion 2.7 rad away, which then counted as arrived). Since the scaler drives the arm by speed
+    /// alone, such a jump of `q_c` stays as an offset of the arm from the trajectory for the
+    /// rest of the motion, off the certified curve. So `ds` is cut back (by bisection) to
+    /// where `q(s)` has moved no farther from `q(s_before)` than the arm did, `t |q_dot_after|`.
     pub fn follow_measured(&mut self, q_dot_after: &[f64], commanded_alpha: f64) -> f64 {
         let LastTick { s_dot, accel_relaxed } = self.last;
         if !accel_relaxed || s_dot <= 0.0 {
             return commanded_alpha;
         }
-        let (mut along, mut norm2) = (0.0, 0.0);
+        let (mut along, mut norm2, mut speed2) = (0.0, 0.0, 0.0);
         for j in 0..self.dq_ds.len() {
             along += self.dq_ds[j] * q_dot_after[j];
             norm2 += self.dq_ds[j] * self.dq_ds[j];
+            speed2 += q_dot_after[j] * q_dot_after[j];
         }
         if norm2 <= 0.0 {
             return commanded_alpha;
         }
         let t = self.config.period_s;
-        let ds = (along / norm2).max(0.0) * t;
+        let mut ds = ((along / norm2).max(0.0) * t).min(self.path.s_end() - self.s_before);
+        let travel2 = speed2 * t * t;
+        if self.moved2(ds) > travel2 {
+            // `moved2(0) = 0`: `lo` always meets the bound.
+            let (mut lo, mut hi) = (0.0, ds);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if self.moved2(mid) <= travel2 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            ds = lo;
+        }
         self.s = (self.s_before + ds).min(self.path.s_end());
         self.path.eval(self.s, &mut self.q_c, &mut []);
         ds / (s_dot * t)
+    }
+
+    /// `|q(s_before + ds) - q(s_before)|^2`, with `q(s_before)` from the last tick (`q_ref`);
+    /// `q_c` is the scratch buffer.
+    fn moved2(&mut self, ds: f64) -> f64 {
+        self.path.eval(self.s_before + ds, &mut self.q_c, &mut []);
+        self.q_c.iter().zip(&self.q_ref).map(|(a, b)| (a - b) * (a - b)).sum()
     }
 
     /// The robot's speed towards the human for joint speeds `q_dot`, at the configuration and
@@ -391,6 +424,90 @@ mod tests {
             }
             last = r.alpha;
         }
+    }
+
+    fn knot(t_s: f64, q: Vec<f64>, q_dot: Vec<f64>) -> crate::scale::Knot {
+        let n = q.len();
+        crate::scale::Knot { t_s, q, q_dot, q_ddot: vec![0.0; n] }
+    }
+
+    fn along(q0: &[f64], u: &[f64], x: f64) -> Vec<f64> {
+        q0.iter().zip(u).map(|(q, u)| q + x * u).collect()
+    }
+
+    /// A tick the arm could not follow, just past a point where the path is at rest (the end
+    /// of a brake, where Alg. 2 appends a retry): `q'(s)` is nearly zero there, so the arm's
+    /// speed projected on it is a huge `ds` by the linearisation, and `q_c` must still move
+    /// only as far along the path as the arm did (here exactly that: the path goes on along
+    /// the arm's motion), or the arm, driven by speed alone, is left off the path for good.
+    #[test]
+    fn following_the_arm_past_a_rest_point_moves_q_c_as_far_as_the_arm() {
+        let m = UrModel::Ur10e.model();
+        let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
+        let u = [0.6, 1.0, -0.5, 0.4, 0.3, -0.2];
+        let zero = vec![0.0; 6];
+        let knots = [
+            knot(0.0, q0.to_vec(), zero.clone()),
+            knot(1.0, along(&q0, &u, 0.5), zero.clone()),
+            knot(2.0, along(&q0, &u, 1.0), zero.clone()),
+        ];
+        let traj = JointTrajectory::new(&knots).unwrap();
+        let mut sc = Scaler::new(&m, PathVelocity::new(traj), ScalerConfig::default(), Eq17Solver::Fast);
+        sc.s = 1.0 + 1e-3;
+        let mut q_c = [0.0; 6];
+        sc.path().eval(sc.s, &mut q_c, &mut []);
+        // The arm overshoots the rest point at 0.3 rad/s along the path, faster than it can brake.
+        let v_arm: Vec<f64> = u.iter().map(|u| 0.3 * u).collect();
+        let r = sc.tick(&free(), &q_c, &v_arm);
+        assert!(r.accel_relaxed, "{r:?}");
+        let v_after: Vec<f64> = u.iter().map(|u| 0.29 * u).collect();
+        sc.follow_measured(&v_after, r.alpha);
+        let t = ScalerConfig::default().period_s;
+        let arm_moved: Vec<f64> = q_c.iter().zip(&v_after).map(|(q, v)| q + v * t).collect();
+        let off = sc.q_c().iter().zip(&arm_moved).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(off < 1e-9, "q_c is {off} rad from where the arm went (s = {})", sc.s());
+        assert!(sc.s() > 1.0 + 1e-3 && sc.s() < 1.2, "{}", sc.s());
+    }
+
+    /// Closed through the simulated arm, a path that brakes to rest far harder than the arm can
+    /// (Alg. 2's brake when the collision is in the next step) and goes on from there: the arm
+    /// overshoots the rest point, the path parameter follows it, and the arm never leaves
+    /// `q_c = q(s)` by more than a few mrad, to the end of the path.
+    #[test]
+    fn the_arm_stays_on_the_path_through_a_hard_brake_to_rest() {
+        let m = UrModel::Ur10e.model();
+        let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
+        let u = [0.6, 1.0, -0.5, 0.4, 0.3, -0.2];
+        let zero = vec![0.0; 6];
+        let cruise: Vec<f64> = u.to_vec();
+        let knots = [
+            knot(0.0, q0.to_vec(), zero.clone()),
+            knot(1.0, along(&q0, &u, 0.5), cruise),
+            // At rest 25 ms later: 80 rad/s^2 where the arm has 5.
+            knot(1.025, along(&q0, &u, 0.5125), zero.clone()),
+            knot(3.0, along(&q0, &u, 1.5125), zero.clone()),
+        ];
+        let goal = knots[3].q.clone();
+        let traj = JointTrajectory::new(&knots).unwrap();
+        let mut sc = Scaler::new(&m, PathVelocity::new(traj), ScalerConfig::default(), Eq17Solver::Fast);
+        let mut arm = SimulatedArm::new(&m, &q0, SimConfig::default());
+        let (mut worst, mut relaxed) = (0.0f64, 0);
+        for tick in 0..5000 {
+            let r = sc.tick(&free(), arm.q(), arm.q_dot());
+            arm.step(sc.q_dot_cmd());
+            sc.follow_measured(arm.q_dot(), r.alpha);
+            relaxed += usize::from(r.accel_relaxed);
+            let gap = arm.q().iter().zip(sc.q_c()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            worst = worst.max(gap);
+            assert!(gap < 5e-3, "tick {tick}: the arm is {gap} rad from q_c at s = {}", sc.s());
+            if r.done {
+                break;
+            }
+        }
+        assert!(relaxed > 10, "the brake must be beyond the arm: {relaxed} relaxed ticks");
+        assert!(sc.s() >= 3.0, "{}", sc.s());
+        let off = arm.q().iter().zip(&goal).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(off < 5e-3, "the arm ends {off} rad from the goal (worst gap {worst})");
     }
 
     /// Seeded random runs of the simulated arm with a human moving about: wherever the
