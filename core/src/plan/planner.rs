@@ -136,7 +136,7 @@ impl Planner {
     /// `path` timed through its waypoints without stopping ([`timing::blended`]): arcs at the
     /// corners certified against the static scene, or with the human too if `dynamic`, and
     /// TOPP-RA at the model's limits; `None` when the path does not move. The one entry point
-    /// to blended timing, for `hrc plan` and Alg. 2 alike.
+    /// to blended timing, for `hrc plan`, `hrc bench planner` and Alg. 2 alike.
     pub fn time_blended(&mut self, path: &[Vec<f64>], dynamic: bool) -> Option<Blended> {
         timing::blended(&mut self.checker, &mut self.edges, path, dynamic)
     }
@@ -247,9 +247,7 @@ mod tests {
 
         use crate::plan::scene::Primitive;
 
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5");
-        let model = crate::robot::load_urdf(&dir.join("ur5_spherized.urdf"), &Default::default()).unwrap();
-        let allowed = crate::plan::AllowedPairs::load(&dir.join("ur5.srdf")).unwrap();
+        let (_, model, allowed) = crate::plan::mbm::bundled();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x13);
         let (mut solved, mut prefilter_misses) = (0, 0);
         let problems = 40;
