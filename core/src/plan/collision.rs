@@ -6,7 +6,7 @@ use std::fmt;
 
 use parry3d::math::Vector;
 
-use crate::robot::{Kinematics, RobotModel};
+use crate::robot::RobotModel;
 
 use super::body_frames::{Anchored, BodyFrames};
 use super::distance::Spheres;
@@ -44,7 +44,6 @@ enum Hit {
 #[derive(Debug, Clone, Copy)]
 struct BodySphere {
     link: usize,
-    centre_m: nalgebra::Point3<f64>,
     radius_m: f32,
     /// The centre, fixed to the body that carries the link.
     anchor: Anchored,
@@ -108,7 +107,7 @@ fn link_pair(a: usize, b: usize) -> (usize, usize) {
 /// configurations drawn uniformly in the joint limits from a fixed seed.
 fn links_always_in_contact(
     model: &RobotModel,
-    kinematics: &mut Kinematics,
+    frames: &mut BodyFrames,
     spheres: &[BodySphere],
     pairs: &[(u32, u32)],
 ) -> Vec<(usize, usize)> {
@@ -120,8 +119,8 @@ fn links_always_in_contact(
         for (v, j) in q.iter_mut().zip(&model.joints) {
             *v = rng.random_range(j.limits.lower..=j.limits.upper);
         }
-        kinematics.update(model, &q);
-        let world: Vec<_> = spheres.iter().map(|s| kinematics.pose(s.link) * s.centre_m).collect();
+        frames.update(&q);
+        let world: Vec<_> = spheres.iter().map(|s| frames.point(&s.anchor)).collect();
         let touching: std::collections::BTreeSet<(usize, usize)> = pairs
             .iter()
             .filter(|&&(a, b)| {
@@ -152,17 +151,11 @@ impl CollisionChecker {
     /// self-collision is not checked at all, since a generic model does not say which links may
     /// touch.
     pub fn new(model: RobotModel, scene: Scene, allowed: Option<&AllowedPairs>) -> Self {
-        let frames = BodyFrames::new(&model);
+        let mut frames = BodyFrames::new(&model);
         let spheres: Vec<BodySphere> = model
             .spheres()
-            .map(|(link, s)| BodySphere {
-                link,
-                centre_m: s.centre_m,
-                radius_m: s.radius_m as f32,
-                anchor: frames.anchor(link, &s.centre_m),
-            })
+            .map(|(link, s)| BodySphere { link, radius_m: s.radius_m as f32, anchor: frames.anchor(link, &s.centre_m) })
             .collect();
-        let mut kinematics = Kinematics::new(&model);
         let mut self_pairs = Vec::new();
         let mut always = Vec::new();
         if let Some(allowed) = allowed {
@@ -173,7 +166,7 @@ impl CollisionChecker {
                     }
                 }
             }
-            always = links_always_in_contact(&model, &mut kinematics, &spheres, &self_pairs);
+            always = links_always_in_contact(&model, &mut frames, &spheres, &self_pairs);
             self_pairs
                 .retain(|&(a, b)| !always.contains(&link_pair(spheres[a as usize].link, spheres[b as usize].link)));
         }
@@ -368,7 +361,7 @@ pub(crate) mod tests {
     use nalgebra::{Isometry3, Point3, Translation3};
 
     use super::*;
-    use crate::robot::UrModel;
+    use crate::robot::{Kinematics, UrModel};
 
     /// UR10e sphere positions at `q`, for placing obstacles by hand.
     pub(crate) fn sphere_world(model: &RobotModel, q: &[f64]) -> Vec<(String, Point3<f64>, f64)> {
