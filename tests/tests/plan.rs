@@ -238,7 +238,8 @@ fn bench_replan_json_reports_the_closed_loop_figures() {
     let o = run(&["bench", "replan", "--sim-s", "10", "--seed", "5", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
-    assert_eq!((v["maps"].as_u64(), v["ticks"].as_u64()), (Some(151), Some(5001)), "15 Hz and 500 Hz for 10 s");
+    // The ticks before 10 s, and the maps that came in them.
+    assert_eq!((v["maps"].as_u64(), v["ticks"].as_u64()), (Some(150), Some(5000)), "15 Hz and 500 Hz for 10 s");
     // Seeded, with a sample budget: these counts are the same on any machine.
     let r = &v["replans"];
     let counts: Vec<_> = ["count", "solved", "tmp_fails", "retries", "retries_solved", "fails"]

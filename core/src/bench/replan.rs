@@ -436,8 +436,9 @@ mod tests {
         assert_eq!(why.goal + why.start + why.no_path + why.refused, r.tmp_fails);
         assert_eq!(a.safety.violations.outside_give_ups, 0);
         assert!(a.realtime_factor > 0.0 && a.wall_s > 0.0);
-        // 15 Hz for 20 s, the first map at 0 and one at 20 s; the engine's last tick is at 20 s.
-        assert_eq!((a.maps, a.ticks), (301, 10_001));
+        // 15 Hz for 20 s, the first map at 0 and the last before 20 s; 500 Hz ticks from 0 up to
+        // 20 s, the tick at 20 s not included.
+        assert_eq!((a.maps, a.ticks), (300, 10_000));
         // Seeded, with a sample budget: the same counts on any machine.
         let expected = ReplanFigures { count: 18, solved: 15, tmp_fails: 3, retries: 2, retries_solved: 2, fails: 0 };
         assert_eq!(a.replans, expected);

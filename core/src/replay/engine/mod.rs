@@ -55,7 +55,8 @@ pub struct ReplayConfig {
     pub backend: Backend,
     /// One timeline row every this many ticks (1: every tick).
     pub timeline_every: usize,
-    /// Stop after this much simulated time, s (a job that cannot finish).
+    /// Stop after this much simulated time, s (a job that cannot finish): the ticks before it
+    /// run, so 600 s are 300000 ticks, the last at 599.998 s.
     pub max_duration_s: f64,
     /// Measure the wall time of each layer (two clock reads per layer and tick).
     pub profile_layers: bool,
@@ -532,7 +533,7 @@ pub fn run(
             && human.is_none()
             && inputs_due.is_empty();
         let log_over = world.exhausted() && state.stop;
-        if finished || log_over || tick > max_ticks {
+        if finished || log_over || tick >= max_ticks {
             break;
         }
     }
