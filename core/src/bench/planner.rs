@@ -22,10 +22,15 @@ pub struct FamilyBench {
     /// Solved paths that failed the re-check by plain sampling.
     pub invalid_paths: usize,
     /// Planning (RRT-Connect) time of the valid problems, us; unsolved ones count at the time
-    /// they gave up.
+    /// they gave up. With sampled checks while growing, the path it ends with is not yet
+    /// certified (see [`Planner::plan`](crate::plan::Planner::plan)).
     pub planning_us: Percentiles,
-    /// Shortcutting time of the solved problems, us.
+    /// Shortcutting time of the solved problems, with the certification of what the shortcut
+    /// path kept from the trees, us.
     pub simplify_us: Percentiles,
+    /// Planning and shortcutting together, the time to a certified shortened path, of the
+    /// valid problems, us (unsolved ones: planning alone).
+    pub total_us: Percentiles,
     /// Waypoints after shortcutting, median.
     pub waypoints_median: f64,
     /// Numbers of the valid problems left unsolved.
@@ -66,6 +71,7 @@ struct Tally {
     invalid_paths: usize,
     planning_us: Vec<f64>,
     simplify_us: Vec<f64>,
+    total_us: Vec<f64>,
     waypoints: Vec<f64>,
     unsolved: Vec<u32>,
     durations: Durations,
@@ -84,6 +90,7 @@ impl Tally {
             invalid_paths: self.invalid_paths,
             planning_us: Percentiles::of(&mut self.planning_us),
             simplify_us: Percentiles::of(&mut self.simplify_us),
+            total_us: Percentiles::of(&mut self.total_us),
             waypoints_median: Percentiles::of(&mut self.waypoints).median,
             unsolved: self.unsolved,
             duration_s_total: self.durations,
@@ -130,6 +137,7 @@ pub fn planner_mbm(
         for t in [&mut *tally, &mut all] {
             t.valid += 1;
             t.planning_us.push(planned.planning_us);
+            t.total_us.push(planned.planning_us + planned.simplify_us);
         }
         match &planned.path {
             None => {

@@ -11,7 +11,7 @@ use crate::robot::RobotModel;
 use super::body_frames::{Anchored, BodyFrames};
 use super::distance::Spheres;
 use super::scene::to_parry_point;
-use super::self_collision::{SelfPairs, half_gap};
+use super::self_collision::{SelfPairs, gap};
 use super::{AllowedPairs, HumanObstacles, Scene};
 
 /// What a configuration collides with.
@@ -75,7 +75,7 @@ pub struct CollisionChecker {
     bodies: Vec<std::ops::Range<usize>>,
     /// Obstacles near the body being probed.
     candidates: Vec<u32>,
-    /// Per sphere, the clearance of the last probe.
+    /// The clearance slots of the last probe (see [`probe_spheres`](Self::probe_spheres)).
     clearances: Vec<f32>,
     /// Per sphere and joint, the lever arm (speed per unit joint speed) of the last probe
     /// that asked for them.
@@ -173,6 +173,7 @@ impl CollisionChecker {
         let always_in_contact =
             always.iter().map(|&(a, b)| (model.links[a].name.clone(), model.links[b].name.clone())).collect();
         let link_of: Vec<usize> = spheres.iter().map(|s| s.link).collect();
+        let level_of: Vec<usize> = spheres.iter().map(|s| model.moved_by(s.link)).collect();
         Self {
             frames,
             centres_m: vec![nalgebra::Point3::origin(); spheres.len()],
@@ -182,13 +183,13 @@ impl CollisionChecker {
             last_hit: None,
             bodies: bodies(&model, &spheres),
             candidates: Vec::new(),
-            clearances: vec![0.0; spheres.len()],
+            clearances: vec![0.0; spheres.len() * model.dof().max(1)],
             levers: vec![0.0; spheres.len() * model.dof()],
             model,
             scene,
             human: HumanObstacles::empty(),
             spheres,
-            self_pairs: SelfPairs::new(self_pairs, &link_of),
+            self_pairs: SelfPairs::new(self_pairs, &link_of, &level_of),
             always_in_contact,
         }
     }
@@ -237,22 +238,27 @@ impl CollisionChecker {
         })
     }
 
-    /// Per sphere, the clearance of the last probe that found no collision (see
-    /// [`probe_spheres`](Self::probe_spheres)).
+    /// The clearance slots of the last probe that found no collision (see
+    /// [`probe_spheres`](Self::probe_spheres)): one clearance per sphere for each level
+    /// `k` in `0..dof`, slot after slot (`[k * sphere_count + s]`).
     pub fn sphere_clearances(&self) -> &[f32] {
         &self.clearances
     }
 
-    /// Number of spheres (the length of [`sphere_clearances`](Self::sphere_clearances)).
+    /// Number of spheres (the length of one slot of
+    /// [`sphere_clearances`](Self::sphere_clearances)).
     pub fn sphere_count(&self) -> usize {
         self.spheres.len()
     }
 
-    /// Measures every sphere's clearance at `q`, capped at `cap_m`, into
-    /// [`sphere_clearances`](Self::sphere_clearances): the gap to the nearest obstacle, half
-    /// the gap to any sphere it may not touch (so that two spheres that each keep within their
-    /// clearance cannot meet), and, if `dynamic`, the gap to the human beyond `d_adm`. Whether
-    /// `q` is free.
+    /// Measures the clearances at `q`, capped at `cap_m`, into
+    /// [`sphere_clearances`](Self::sphere_clearances). Slot `k` of sphere `s` bounds what
+    /// may come closer to `s` when only joints `k..` move, in the frame of the links the
+    /// first `k` joints move: slot 0 holds the gap to the nearest obstacle, to the human
+    /// beyond `d_adm` if `dynamic`, and to the spheres of the links no joint moves that `s`
+    /// may not touch; slot `k > 0` the gap to the spheres moved by exactly the first `k`
+    /// joints that `s` may not touch, when more joints move `s` (a pair moved by the same
+    /// joints keeps its gap and books none; see `self_collision`). Whether `q` is free.
     pub fn probe_spheres(&mut self, q: &[f64], dynamic: bool, cap_m: f64) -> bool {
         let free = self.probe(q, dynamic, cap_m as f32).is_ok();
         if free {
@@ -271,7 +277,7 @@ impl CollisionChecker {
         &self.levers
     }
 
-    fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<f32, Hit> {
+    fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<(), Hit> {
         self.frames.update(q);
         for (i, ((s, c), w)) in
             self.spheres.iter().zip(self.centres_m.iter_mut()).zip(self.world.iter_mut()).enumerate()
@@ -306,7 +312,7 @@ impl CollisionChecker {
                     &mut self.clearances[sphere..sphere + 1],
                 )
                 .is_err(),
-            Hit::SelfCollision { a, b } => half_gap(&self.soa, a, b) < 0.0,
+            Hit::SelfCollision { a, b } => gap(&self.soa, a, b) < 0.0,
             Hit::Human { sphere, .. } => {
                 dynamic && self.human.sphere_clearance(self.world[sphere], self.spheres[sphere].radius_m, 0.0).is_err()
             }
@@ -315,7 +321,9 @@ impl CollisionChecker {
 
     /// The clearances of the current centres (see [`probe_spheres`](Self::probe_spheres)), or
     /// the first collision.
-    fn measure(&mut self, dynamic: bool, cap_m: f32) -> Result<f32, Hit> {
+    fn measure(&mut self, dynamic: bool, cap_m: f32) -> Result<(), Hit> {
+        let n = self.spheres.len();
+        self.clearances[n..].fill(cap_m);
         // The obstacles whose bounding boxes overlap each body's, grown by the cap, first: an
         // obstacle outside cannot lower the clearance of its spheres below the cap.
         for own in &self.bodies {
@@ -335,7 +343,7 @@ impl CollisionChecker {
         if !self.self_pairs.is_empty() {
             // With no clearances to measure (`cap_m` 0) only an overlap matters.
             let overlap = if cap_m > 0.0 {
-                self.self_pairs.lower_clearances(&self.soa, &mut self.clearances, &mut self.scratch).err()
+                self.self_pairs.lower_clearances(&self.soa, &mut self.clearances).err()
             } else {
                 self.self_pairs.first_overlap(&self.soa)
             };
@@ -352,7 +360,7 @@ impl CollisionChecker {
                 self.clearances[i] = self.clearances[i].min(c);
             }
         }
-        Ok(self.clearances.iter().copied().fold(cap_m, f32::min))
+        Ok(())
     }
 }
 

@@ -7,14 +7,18 @@
 //! a prismatic joint).
 //!
 //! The check is certified, not sampled. Every probed configuration gives each sphere's
-//! clearance `c_s` (see [`CollisionChecker::probe_spheres`]) and its lever arms `D_sj`, the
-//! distances to the joint axes. Over a sub-interval `[t0, t1]` of length `l` a lever arm
+//! clearance slots `c_sk` (see [`CollisionChecker::probe_spheres`]) and its lever arms `D_sj`,
+//! the distances to the joint axes. Over a sub-interval `[t0, t1]` of length `l` a lever arm
 //! changes only through the joints after `j`, by at most `R_sj = sum_{k>j} |dq_k| rho_sk` per
-//! unit of `t`, so it stays below `L_sj = min(rho_sj, (D_sj(t0) + D_sj(t1) + l R_sj) / 2)` and
-//! the sphere travels at most `T_s = l sum_j |dq_j| L_sj`. Every point of the sweep is within
-//! `T_s / 2` of one of the two ends along the path, so if `T_s <= c_s(t0) + c_s(t1)` for every
-//! sphere, the sweep touches nothing (for two spheres of the robot, each keeps within half
-//! their gap). The check starts from
+//! unit of `t`, so it stays below `L_sj = min(rho_sj, (D_sj(t0) + D_sj(t1) + l R_sj) / 2)`, and
+//! in the frame of any link that the first `k` joints move the sphere travels at most
+//! `T_sk = l sum_{j>=k} |dq_j| L_sj` (`T_s0`: in the base frame). Every point of the sweep is
+//! within `T_sk / 2` of one of the two ends along the path, so if `T_sk <= c_sk(t0) +
+//! c_sk(t1)` for every sphere and level, the sweep touches nothing: slot 0 holds the gaps to
+//! the scene and the human, which stand in the base frame, and slot `k` the gaps to the robot's
+//! own spheres that exactly `k` joints move, which stand in such a link's frame. So a wrist
+//! folding towards the forearm is certified by the wrist's joints alone, not by how fast the
+//! whole arm swings. The check starts from
 //! the two ends and halves every sub-interval where that fails, breadth first (the midpoint,
 //! then the quarters, ...) so that a blocked edge is usually found after a few probes; a
 //! sub-interval that would need halving below [`MIN_STEP_M`] of travel counts as blocked.
@@ -46,7 +50,7 @@ pub struct EdgeChecker {
     drift: Vec<f64>,
     dq: Vec<f64>,
     scratch: Vec<f64>,
-    /// Clearances of the probed configurations of the current edge, one row per probe.
+    /// Clearance slots of the probed configurations of the current edge, one row per probe.
     rows: Vec<f32>,
     /// Lever arms of the probed configurations, one row of spheres x joints per probe.
     lever_rows: Vec<f64>,
@@ -148,7 +152,7 @@ impl EdgeChecker {
                 free = false;
                 break;
             }
-            let rm = self.rows.len() / n;
+            let rm = self.lever_rows.len() / (n * dof);
             self.rows.extend_from_slice(checker.sphere_clearances());
             self.lever_rows.extend_from_slice(checker.sphere_levers());
             self.queue.push_back((t0, tm, r0, rm));
@@ -159,22 +163,22 @@ impl EdgeChecker {
     }
 
     /// Whether the clearances of probes `r0` and `r1` cover every sphere's travel over a
-    /// sub-interval of length `len` between them.
+    /// sub-interval of length `len` between them: for each level `k`, its travel by joints
+    /// `k..` against its clearance slot `k`.
     fn covered(&self, len: f64, r0: usize, r1: usize, n: usize, dof: usize) -> bool {
-        let (c0, c1) = (&self.rows[r0 * n..(r0 + 1) * n], &self.rows[r1 * n..(r1 + 1) * n]);
-        let (l0, l1) =
-            (&self.lever_rows[r0 * n * dof..(r0 + 1) * n * dof], &self.lever_rows[r1 * n * dof..(r1 + 1) * n * dof]);
+        let probe = n * dof;
+        let (c0, c1) = (&self.rows[r0 * probe..(r0 + 1) * probe], &self.rows[r1 * probe..(r1 + 1) * probe]);
+        let (l0, l1) = (&self.lever_rows[r0 * probe..(r0 + 1) * probe], &self.lever_rows[r1 * probe..(r1 + 1) * probe]);
         (0..n).all(|s| {
-            let row = s * dof..(s + 1) * dof;
-            let travel: f64 = self
-                .dq
-                .iter()
-                .zip(&self.rho[s])
-                .zip(l0[row.clone()].iter().zip(&l1[row.clone()]))
-                .zip(&self.drift[row])
-                .map(|(((dq, rho), (d0, d1)), drift)| dq * rho.min(0.5 * (d0 + d1 + len * drift)))
-                .sum();
-            travel * len <= f64::from(c0[s] + c1[s])
+            let (rho, at) = (&self.rho[s], s * dof);
+            let mut travel = 0.0;
+            let mut ok = true;
+            for j in (0..dof).rev() {
+                let lever = rho[j].min(0.5 * (l0[at + j] + l1[at + j] + len * self.drift[at + j]));
+                travel += self.dq[j] * lever;
+                ok &= travel * len <= f64::from(c0[j * n + s] + c1[j * n + s]);
+            }
+            ok
         })
     }
 
@@ -308,6 +312,50 @@ mod tests {
         }
     }
 
+    /// What the certified check books self-collision by: the path length of a sphere in the
+    /// frame of a link that no more joints move is bounded by the joints past that link's
+    /// level alone, on random edges of the MotionBenchMaker UR5.
+    #[test]
+    fn the_relative_travel_bound_holds_on_random_edges() {
+        let (_, model, _) = crate::plan::mbm::bundled();
+        let edges = EdgeChecker::new(&model);
+        let mut k = Kinematics::new(&model);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let spheres: Vec<(usize, nalgebra::Point3<f64>)> = model.spheres().map(|(l, s)| (l, s.centre_m)).collect();
+        // Per sphere, its centre in the frame of every link, at one configuration.
+        let seen = |k: &mut Kinematics, q: &[f64]| -> Vec<Vec<nalgebra::Point3<f64>>> {
+            k.update(&model, q);
+            let world: Vec<_> = spheres.iter().map(|(l, c)| k.pose(*l) * c).collect();
+            (0..model.links.len()).map(|f| world.iter().map(|p| k.pose(f).inverse() * p).collect()).collect()
+        };
+        let mut checked = 0;
+        for _ in 0..60 {
+            let a: Vec<f64> = (0..model.dof()).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let b: Vec<f64> = a.iter().map(|x| x + rng.random_range(-0.3..0.3)).collect();
+            let mut prev = seen(&mut k, &a);
+            let mut length = vec![vec![0.0; spheres.len()]; model.links.len()];
+            for i in 1..=100 {
+                let q: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + i as f64 / 100.0 * (y - x)).collect();
+                let now = seen(&mut k, &q);
+                for (f, row) in length.iter_mut().enumerate() {
+                    for (s, l) in row.iter_mut().enumerate() {
+                        *l += (now[f][s] - prev[f][s]).norm();
+                    }
+                }
+                prev = now;
+            }
+            for (f, row) in length.iter().enumerate() {
+                let level = model.moved_by(f);
+                for (s, l) in row.iter().enumerate().filter(|(s, _)| model.moved_by(spheres[*s].0) >= level) {
+                    let bound: f64 = (level..model.dof()).map(|j| (b[j] - a[j]).abs() * edges.rho[s][j]).sum();
+                    assert!(*l <= bound + 1e-9, "sphere {s} in link {f}'s frame travels {l} > bound {bound}");
+                    checked += usize::from(level > 0 && *l > 0.0);
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+    }
+
     /// A random scene of boxes, plates and balls around a UR10e.
     fn random_scene(rng: &mut rand_chacha::ChaCha8Rng) -> crate::plan::Scene {
         let mut scene = crate::plan::Scene::default();
@@ -344,6 +392,50 @@ mod tests {
         }
         assert!(accepted > 50, "{accepted} edges accepted");
         assert!(coarse_misses > 0, "the scenes should defeat plain coarse sampling sometimes");
+    }
+
+    /// The MotionBenchMaker UR5 with its SRDF and no scene, so that only self-collision can
+    /// block. Each case shifts a random blocked edge with free ends sideways until it is
+    /// free, and bisects the shift towards the border: the last blocked edge cuts into
+    /// self-collision only a little, often only in its middle, between free ends. The
+    /// certified check rejects every such edge, though it covers self-collision only by the
+    /// joints between two spheres, not by every sphere's whole travel; and it accepts many of
+    /// the free edges beside them.
+    #[test]
+    fn edges_that_graze_self_collision_are_told_apart() {
+        let (_, model, allowed) = crate::plan::mbm::bundled();
+        let mut checker = CollisionChecker::new(model.clone(), crate::plan::Scene::default(), Some(&allowed));
+        let mut edges = EdgeChecker::new(&model);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5e1f);
+        let limits: Vec<(f64, f64)> = model.joints.iter().map(|j| (j.limits.lower, j.limits.upper)).collect();
+        let (mut grazing, mut accepted) = (0, 0);
+        for _ in 0..1000 {
+            let a: Vec<f64> = limits.iter().map(|&(lo, hi)| rng.random_range(lo..hi)).collect();
+            let c: Vec<f64> = a.iter().map(|x| x + rng.random_range(-1.0..1.0)).collect();
+            let side: Vec<f64> = a.iter().map(|_| rng.random_range(-1.0..1.0)).collect();
+            let shifted =
+                |by: f64| -> [Vec<f64>; 2] { [&a, &c].map(|q| q.iter().zip(&side).map(|(x, s)| x + by * s).collect()) };
+            let mut truly = |e: &[Vec<f64>; 2]| {
+                checker.is_free(&e[0], false) && edges.samples_free(&mut checker, &e[0], &e[1], false, 0.0005)
+            };
+            let (mut free, mut blocked) = (1.0, 0.0);
+            if truly(&shifted(blocked)) || !truly(&shifted(free)) {
+                continue;
+            }
+            for _ in 0..8 {
+                let by = 0.5 * (free + blocked);
+                if truly(&shifted(by)) { free = by } else { blocked = by }
+            }
+            let [b0, b1] = shifted(blocked);
+            grazing += usize::from(checker.is_free(&b0, false) && checker.is_free(&b1, false));
+            assert!(
+                !edges.is_free(&mut checker, &b0, &b1, false),
+                "a certified edge collides with itself: {b0:?} -> {b1:?}"
+            );
+            let [f0, f1] = shifted(free);
+            accepted += usize::from(edges.is_free(&mut checker, &f0, &f1, false));
+        }
+        assert!(grazing >= 5 && accepted > 50, "{grazing} blocked edges with free ends, {accepted} free ones accepted");
     }
 
     #[test]

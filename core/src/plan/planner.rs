@@ -3,6 +3,7 @@
 
 use std::time::Instant;
 
+use super::simplify::Shortcut;
 use super::timing::{self, Blended};
 use super::{CollisionChecker, EdgeChecker, PlanError, RrtConfig, RrtConnect, RrtOutcome, Timing};
 use crate::scale::JointTrajectory;
@@ -29,7 +30,11 @@ pub struct Planned {
     pub raw_waypoints: usize,
     pub samples: usize,
     pub timed_out: bool,
+    /// RRT-Connect, wall clock, us; when the certification of a path found with sampled checks
+    /// failed, from the start of the query to the end of the certified run that replaced it.
     pub planning_us: f64,
+    /// Shortcutting the path kept, and certifying the edges it kept from the trees, wall
+    /// clock, us.
     pub simplify_us: f64,
 }
 
@@ -90,37 +95,72 @@ impl Planner {
     }
 
     /// Plans from `start` to `goal` on the static scene, or with the human too (`dynamic`).
+    ///
+    /// With sampled checks while growing ([`RrtConfig::sampled_m`]), the path found is
+    /// shortcut first and then only the edges it kept from the trees are certified; when one
+    /// fails, the query is run again with certified checks throughout, on what is left of the
+    /// budget. So a returned path is certified either way.
     pub fn plan(&mut self, start: &[f64], goal: &[f64], dynamic: bool) -> Result<Planned, PlanError> {
         self.check_endpoint("goal", goal, dynamic)?;
         self.check_endpoint("start", start, dynamic)?;
         let began = Instant::now();
-        let outcome = self.rrt.plan(&self.config.rrt, &mut self.checker, &mut self.edges, start, goal, dynamic);
-        let planning_us = began.elapsed().as_secs_f64() * 1e6;
-        Ok(match outcome {
-            RrtOutcome::Failed { samples, timed_out } => {
-                Planned { path: None, raw_waypoints: 0, samples, timed_out, planning_us, simplify_us: 0.0 }
-            }
-            RrtOutcome::Solved { path, samples } => {
-                let began = Instant::now();
-                let raw_waypoints = path.len();
-                let short = super::shortcut(
-                    &path,
-                    &mut self.checker,
-                    &mut self.edges,
-                    dynamic,
-                    self.config.shortcut_attempts,
-                    self.config.rrt.seed,
-                );
-                Planned {
-                    path: Some(short),
-                    raw_waypoints,
+        let config = self.config.rrt.clone();
+        let mut outcome = self.rrt.plan(&config, &mut self.checker, &mut self.edges, start, goal, dynamic);
+        let mut certified = config.sampled_m.is_none();
+        loop {
+            let planning_us = began.elapsed().as_secs_f64() * 1e6;
+            let (path, samples) = match outcome {
+                RrtOutcome::Solved { path, samples } => (path, samples),
+                RrtOutcome::Failed { samples, timed_out } => {
+                    return Ok(Planned {
+                        path: None,
+                        raw_waypoints: 0,
+                        samples,
+                        timed_out,
+                        planning_us,
+                        simplify_us: 0.0,
+                    });
+                }
+            };
+            let shortened = Instant::now();
+            let short = self.shortcut(&path, certified, dynamic);
+            // Certified input leaves nothing to certify: the fallback below runs at most once.
+            if short.certify(&mut self.checker, &mut self.edges, dynamic) {
+                return Ok(Planned {
+                    path: Some(short.path),
+                    raw_waypoints: path.len(),
                     samples,
                     timed_out: false,
                     planning_us,
-                    simplify_us: began.elapsed().as_secs_f64() * 1e6,
-                }
+                    simplify_us: shortened.elapsed().as_secs_f64() * 1e6,
+                });
             }
-        })
+            let fallback = RrtConfig {
+                time_limit_s: config.time_limit_s - began.elapsed().as_secs_f64(),
+                max_samples: config.max_samples.saturating_sub(samples),
+                sampled_m: None,
+                ..config.clone()
+            };
+            outcome = match self.rrt.plan(&fallback, &mut self.checker, &mut self.edges, start, goal, dynamic) {
+                RrtOutcome::Solved { path, samples: more } => RrtOutcome::Solved { path, samples: samples + more },
+                RrtOutcome::Failed { samples: more, timed_out } => {
+                    RrtOutcome::Failed { samples: samples + more, timed_out }
+                }
+            };
+            certified = true;
+        }
+    }
+
+    fn shortcut(&mut self, path: &[Vec<f64>], certified: bool, dynamic: bool) -> Shortcut {
+        super::shortcut(
+            path,
+            certified,
+            &mut self.checker,
+            &mut self.edges,
+            dynamic,
+            self.config.shortcut_attempts,
+            self.config.rrt.seed,
+        )
     }
 
     /// `q_des(t)` along a planned `path` from `t = 0`, timed as `how` says (blends are

@@ -13,7 +13,7 @@ use std::time::Instant;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::joint_space::{distance, distance_squared, lerp_into};
+use super::joint_space::{distance, lerp_into};
 use super::{CollisionChecker, EdgeChecker};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -25,11 +25,10 @@ pub struct RrtConfig {
     /// Give up after this many samples (a limit that does not depend on the machine).
     pub max_samples: usize,
     pub seed: u64,
-    /// `Some(m)`: while the trees grow, edges are checked by plain sampling, configurations at
-    /// most `m` of sphere travel apart (cheap probes: no clearances, no lever arms), and only
-    /// the path found is certified edge by edge; a path that fails certification is dropped
-    /// and the query run again with certified checks throughout, on what is left of the
-    /// budget. So a returned path is certified either way. `None`: certified throughout.
+    /// `Some(m)`: edges are checked by plain sampling, configurations at most `m` of sphere
+    /// travel apart (cheap probes: no clearances, no lever arms), so a path found is not
+    /// certified; [`Planner`](super::Planner) certifies what it keeps of it. `None`: every
+    /// edge is certified ([`EdgeChecker::is_free`]).
     pub sampled_m: Option<f64>,
 }
 
@@ -69,7 +68,8 @@ impl Budget {
 /// What a run gave.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RrtOutcome {
-    /// Waypoints from start to goal; consecutive waypoints are joined by free edges.
+    /// Waypoints from start to goal, joined by edges that passed the checks of
+    /// [`RrtConfig::sampled_m`].
     Solved { path: Vec<Vec<f64>>, samples: usize },
     /// No path within the limits.
     Failed { samples: usize, timed_out: bool },
@@ -78,17 +78,24 @@ pub enum RrtOutcome {
 #[derive(Debug, Clone, Default)]
 struct Tree {
     dof: usize,
+    /// Node after node.
     q: Vec<f64>,
+    /// The same, joint after joint (`columns[j][i]`), so that the nearest-neighbour search runs
+    /// across nodes, which the compiler vectorises.
+    columns: Vec<Vec<f64>>,
     parent: Vec<u32>,
+    /// Squared distances of the last search, per node.
+    distances: Vec<f64>,
 }
 
 impl Tree {
     fn reset(&mut self, dof: usize, root: &[f64]) {
         self.dof = dof;
         self.q.clear();
-        self.q.extend_from_slice(root);
+        self.columns.resize_with(dof, Vec::new);
+        self.columns.iter_mut().for_each(Vec::clear);
         self.parent.clear();
-        self.parent.push(u32::MAX);
+        self.push(root, u32::MAX as usize);
     }
 
     fn len(&self) -> usize {
@@ -101,14 +108,26 @@ impl Tree {
 
     fn push(&mut self, q: &[f64], parent: usize) -> usize {
         self.q.extend_from_slice(q);
+        for (column, x) in self.columns.iter_mut().zip(q) {
+            column.push(*x);
+        }
         self.parent.push(parent as u32);
         self.len() - 1
     }
 
-    fn nearest(&self, q: &[f64]) -> usize {
+    /// The node nearest `q` (joint-space Euclidean), the first of equals.
+    fn nearest(&mut self, q: &[f64]) -> usize {
+        let d = &mut self.distances;
+        d.clear();
+        d.resize(self.parent.len(), 0.0);
+        // Joint by joint, in the order `distance_squared` sums, so the sums are the same.
+        for (column, x) in self.columns.iter().zip(q) {
+            for (d, c) in d.iter_mut().zip(column) {
+                *d += (c - x) * (c - x);
+            }
+        }
         let mut best = (f64::INFINITY, 0);
-        for (i, node) in self.q.chunks_exact(self.dof).enumerate() {
-            let d = distance_squared(node, q);
+        for (i, &d) in d.iter().enumerate() {
             if d < best.0 {
                 best = (d, i);
             }
@@ -149,8 +168,8 @@ impl RrtConnect {
     }
 
     /// Plans from `start` to `goal`, both within the joint limits and free (the caller checks:
-    /// a colliding start or goal is a usage problem, not a planning failure). `dynamic` includes
-    /// the human of the checker.
+    /// a colliding start or goal is a usage problem, not a planning failure), with the edge
+    /// checks `config.sampled_m` says. `dynamic` includes the human of the checker.
     pub fn plan(
         &mut self,
         config: &RrtConfig,
@@ -158,36 +177,6 @@ impl RrtConnect {
         edges: &mut EdgeChecker,
         start: &[f64],
         goal: &[f64],
-        dynamic: bool,
-    ) -> RrtOutcome {
-        let began = Instant::now();
-        let outcome = self.grow(config, checker, edges, [start, goal], dynamic);
-        let RrtOutcome::Solved { path, samples } = &outcome else { return outcome };
-        if config.sampled_m.is_none() || path.windows(2).all(|w| edges.is_free(checker, &w[0], &w[1], dynamic)) {
-            return outcome;
-        }
-        let fallback = RrtConfig {
-            time_limit_s: config.time_limit_s - began.elapsed().as_secs_f64(),
-            max_samples: config.max_samples.saturating_sub(*samples),
-            sampled_m: None,
-            ..config.clone()
-        };
-        match self.grow(&fallback, checker, edges, [start, goal], dynamic) {
-            RrtOutcome::Solved { path, samples: more } => RrtOutcome::Solved { path, samples: samples + more },
-            RrtOutcome::Failed { samples: more, timed_out } => {
-                RrtOutcome::Failed { samples: samples + more, timed_out }
-            }
-        }
-    }
-
-    /// RRT-Connect proper from `start` to `goal`, with the edge checks `config.sampled_m`
-    /// says.
-    fn grow(
-        &mut self,
-        config: &RrtConfig,
-        checker: &mut CollisionChecker,
-        edges: &mut EdgeChecker,
-        [start, goal]: [&[f64]; 2],
         dynamic: bool,
     ) -> RrtOutcome {
         let began = Instant::now();

@@ -20,7 +20,7 @@ const DEFAULT_MBM: &str = "datasets/benchmarks/mbm-ur5";
 /// root). A problem is valid when its start and goal are within the limits and collision-free
 /// (valid); valid_vamp_rules counts them by the rules of VAMP's published 608 instead
 /// (hrc_core::plan::mbm::VampRules, the benchmark's README says why they differ).
-/// The planner's edge checks are certified (an accepted edge is free along its whole length);
+/// The paths returned are certified (every edge free along its whole length);
 /// every solved path is re-checked independently by plain sampling at --recheck-m of sphere
 /// travel, a quarter of the 2 cm a sampling checker would use (invalid_paths). VAMP reports all
 /// 608 valid problems solved, median 39 us, on a much faster CPU; OMPL/MoveIt RRT-Connect is
@@ -52,8 +52,10 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Check edges by plain sampling at this sphere travel (m) while the trees grow, and
-    /// certify only the path found (falling back to certified checks throughout if it fails);
-    /// 0 certifies every edge as it is grown. Measured on this set: 0.1 m halves the median
+    /// certify only the edges the shortcut path keeps from the trees (falling back to
+    /// certified checks throughout if one fails): planning_us then ends with a path not yet
+    /// certified, and simplify_us includes its certification (total_us is the sum). 0
+    /// certifies every edge as it is grown. Measured on this set: 0.1 m halves the median
     /// against certifying every edge; 0.02 m is slower than certifying.
     #[arg(long, default_value_t = 0.1)]
     sampled_m: f64,
@@ -72,6 +74,7 @@ fn family_json(f: &FamilyBench) -> serde_json::Value {
         "invalid_paths": f.invalid_paths,
         "planning_us": p(&f.planning_us),
         "simplify_us": p(&f.simplify_us),
+        "total_us": p(&f.total_us),
         "waypoints_median": f.waypoints_median,
         "unsolved": f.unsolved,
         "duration_s_total": f.duration_s_total,
@@ -137,7 +140,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         let mut out = std::io::stdout().lock();
         writeln!(
             out,
-            "{:<18} {:>8} {:>6} {:>10} {:>7} {:>8} {:>10} {:>10} {:>10} {:>10}",
+            "{:<18} {:>8} {:>6} {:>10} {:>7} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10}",
             "family",
             "problems",
             "valid",
@@ -147,12 +150,13 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "plan_med",
             "plan_p95",
             "plan_max",
-            "simp_med"
+            "simp_med",
+            "total_med"
         )?;
         for f in r.families.iter().chain([&r.all]) {
             writeln!(
                 out,
-                "{:<18} {:>8} {:>6} {:>10} {:>7} {:>8} {:>8.0}us {:>8.0}us {:>8.0}us {:>8.0}us",
+                "{:<18} {:>8} {:>6} {:>10} {:>7} {:>8} {:>8.0}us {:>8.0}us {:>8.0}us {:>8.0}us {:>8.0}us",
                 f.family,
                 f.problems,
                 f.valid,
@@ -162,7 +166,8 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
                 f.planning_us.median,
                 f.planning_us.p95,
                 f.planning_us.max,
-                f.simplify_us.median
+                f.simplify_us.median,
+                f.total_us.median
             )?;
         }
     }
