@@ -19,14 +19,17 @@
 //! own spheres that exactly `k` joints move, which stand in such a link's frame. So a wrist
 //! folding towards the forearm is certified by the wrist's joints alone, not by how fast the
 //! whole arm swings. The check starts from
-//! the two ends and halves every sub-interval where that fails, breadth first (the midpoint,
-//! then the quarters, ...) so that a blocked edge is usually found after a few probes; a
+//! the two ends and halves every sub-interval where that fails, the one whose ends come
+//! closest to anything first, so that a blocked edge is usually found after a few probes; a
 //! sub-interval that would need halving below [`MIN_STEP_M`] of travel counts as blocked.
+//! Which sub-intervals are halved does not depend on that order, only how soon a failure is
+//! found, so the order changes what an edge costs, never whether it is accepted.
 //! Hence **an edge accepted here is collision-free along its whole length**, however thin the
 //! obstacles, and in free space it costs a handful of probes, however long the edge; near an
 //! obstacle the probes gather where they are needed.
 
-use std::collections::VecDeque;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
 
 use super::CollisionChecker;
 use super::joint_space::lerp_into;
@@ -36,6 +39,14 @@ use crate::robot::{JointKind, RobotModel};
 /// passes closer than about half of this to an obstacle counts as blocked. It bounds the work
 /// of an edge that slides along a surface (at most one probe per `MIN_STEP_M` of travel).
 pub const MIN_STEP_M: f64 = 1e-3;
+
+/// An edge along which a sphere may travel more than this, m, is probed in its middle before
+/// its ends. Measured by certified probes (deterministic) against ends first: at 0.2 m (where
+/// full lever arms leave the ends unable to cover an edge) 8.3 % fewer on MotionBenchMaker
+/// UR5 but 9 % more in `hrc bench replan`, whose free edges the ends cover far more often
+/// than the bound says; at 0.6 m the same 8.3 % fewer on the first, and 0.2 % fewer on the
+/// second.
+const MIDDLE_FIRST_M: f64 = 0.6;
 
 /// Clearances are measured up to this, m: more would only let longer free edges certify in one
 /// step, at the cost of measuring more obstacles per probe.
@@ -54,8 +65,53 @@ pub struct EdgeChecker {
     rows: Vec<f32>,
     /// Lever arms of the probed configurations, one row of spheres x joints per probe.
     lever_rows: Vec<f64>,
-    queue: VecDeque<(f64, f64, usize, usize)>,
+    /// Per probe, its smallest clearance.
+    nearest_m: Vec<f32>,
+    queue: BinaryHeap<Pending>,
+    /// Sub-intervals queued for the current edge, so far.
+    queued: u32,
 }
+
+/// A sub-interval `[t0, t1]` of the current edge, between probes `r0` and `r1`, still to cover.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    t0: f64,
+    t1: f64,
+    r0: usize,
+    r1: usize,
+    /// The smaller clearance of the two ends, m: the nearer an obstacle, the likelier the
+    /// sub-interval holds it or needs halving to [`MIN_STEP_M`].
+    nearest_m: f32,
+    /// Order of queueing, which breaks ties.
+    seq: u32,
+}
+
+impl Pending {
+    /// The nearest first, then the first queued.
+    fn urgency(&self, other: &Self) -> Ordering {
+        other.nearest_m.total_cmp(&self.nearest_m).then(other.seq.cmp(&self.seq))
+    }
+}
+
+impl Ord for Pending {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.urgency(other)
+    }
+}
+
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl PartialEq for Pending {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+
+impl Eq for Pending {}
 
 impl EdgeChecker {
     pub fn new(model: &RobotModel) -> Self {
@@ -68,7 +124,9 @@ impl EdgeChecker {
             scratch: vec![0.0; dof],
             rows: Vec::new(),
             lever_rows: Vec::new(),
-            queue: VecDeque::new(),
+            nearest_m: Vec::new(),
+            queue: BinaryHeap::new(),
+            queued: 0,
         }
     }
 
@@ -125,19 +183,33 @@ impl EdgeChecker {
         let n = checker.sphere_count();
         self.rows.clear();
         self.lever_rows.clear();
+        self.nearest_m.clear();
         self.queue.clear();
+        self.queued = 0;
         let mut q = std::mem::take(&mut self.scratch);
+        // A long edge's ends seldom cover it alone, so its middle is probed anyway; probed
+        // first, it finds most blocked edges with one probe instead of three. A covered
+        // interval holds no collision, so this too leaves every decision as it was.
+        let middle = (longest > MIDDLE_FIRST_M).then_some(0);
         let mut free = true;
-        for t in [0.0, 1.0] {
+        for t in [0.5, 0.0, 1.0].into_iter().skip(usize::from(middle.is_none())) {
             eval(t, &mut q);
-            free = free && checker.probe_spheres(&q, dynamic, cap);
-            self.rows.extend_from_slice(checker.sphere_clearances());
-            self.lever_rows.extend_from_slice(checker.sphere_levers());
+            free = self.probe_row(checker, &q, dynamic, cap);
+            if !free {
+                break;
+            }
         }
-        if free {
-            self.queue.push_back((0.0, 1.0, 0, 1));
+        let (r0, r1) = (usize::from(middle.is_some()), usize::from(middle.is_some()) + 1);
+        match middle {
+            _ if !free => {}
+            None => self.push(0.0, 1.0, r0, r1),
+            Some(_) if self.covered(1.0, r0, r1, n, dof) => {}
+            Some(rm) => {
+                self.push(0.0, 0.5, r0, rm);
+                self.push(0.5, 1.0, rm, r1);
+            }
         }
-        while let Some((t0, t1, r0, r1)) = self.queue.pop_front() {
+        while let Some(Pending { t0, t1, r0, r1, .. }) = self.queue.pop() {
             let len = t1 - t0;
             if self.covered(len, r0, r1, n, dof) {
                 continue;
@@ -148,18 +220,33 @@ impl EdgeChecker {
             }
             let tm = 0.5 * (t0 + t1);
             eval(tm, &mut q);
-            if !checker.probe_spheres(&q, dynamic, cap) {
+            if !self.probe_row(checker, &q, dynamic, cap) {
                 free = false;
                 break;
             }
-            let rm = self.lever_rows.len() / (n * dof);
-            self.rows.extend_from_slice(checker.sphere_clearances());
-            self.lever_rows.extend_from_slice(checker.sphere_levers());
-            self.queue.push_back((t0, tm, r0, rm));
-            self.queue.push_back((tm, t1, rm, r1));
+            let rm = self.nearest_m.len() - 1;
+            self.push(t0, tm, r0, rm);
+            self.push(tm, t1, rm, r1);
         }
         self.scratch = q;
         free
+    }
+
+    /// Probes `q` with clearances capped at `cap_m` and keeps them as the next row; whether `q`
+    /// is free.
+    fn probe_row(&mut self, checker: &mut CollisionChecker, q: &[f64], dynamic: bool, cap_m: f64) -> bool {
+        let free = checker.probe_spheres(q, dynamic, cap_m);
+        let clearances = checker.sphere_clearances();
+        self.rows.extend_from_slice(clearances);
+        self.nearest_m.push(clearances.iter().copied().fold(f32::INFINITY, f32::min));
+        self.lever_rows.extend_from_slice(checker.sphere_levers());
+        free
+    }
+
+    fn push(&mut self, t0: f64, t1: f64, r0: usize, r1: usize) {
+        let nearest_m = self.nearest_m[r0].min(self.nearest_m[r1]);
+        self.queue.push(Pending { t0, t1, r0, r1, nearest_m, seq: self.queued });
+        self.queued += 1;
     }
 
     /// Whether the clearances of probes `r0` and `r1` cover every sphere's travel over a
