@@ -260,6 +260,11 @@ impl CollisionChecker {
     /// joints that `s` may not touch, when more joints move `s` (a pair moved by the same
     /// joints keeps its gap and books none; see `self_collision`). Whether `q` is free.
     pub fn probe_spheres(&mut self, q: &[f64], dynamic: bool, cap_m: f64) -> bool {
+        // The slots past the first hold self-collision gaps only, which only the pairs of
+        // different levels lower: filled here, not on every probe of `is_free`, which reads
+        // no clearances and is by far the most frequent.
+        let n = self.spheres.len();
+        self.clearances[n..].fill(cap_m as f32);
         let free = self.probe(q, dynamic, cap_m as f32).is_ok();
         if free {
             let dof = self.model.dof();
@@ -322,8 +327,6 @@ impl CollisionChecker {
     /// The clearances of the current centres (see [`probe_spheres`](Self::probe_spheres)), or
     /// the first collision.
     fn measure(&mut self, dynamic: bool, cap_m: f32) -> Result<(), Hit> {
-        let n = self.spheres.len();
-        self.clearances[n..].fill(cap_m);
         // The obstacles whose bounding boxes overlap each body's, grown by the cap, first: an
         // obstacle outside cannot lower the clearance of its spheres below the cap.
         for own in &self.bodies {

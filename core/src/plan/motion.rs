@@ -238,7 +238,11 @@ impl EdgeChecker {
         let free = checker.probe_spheres(q, dynamic, cap_m);
         let clearances = checker.sphere_clearances();
         self.rows.extend_from_slice(clearances);
-        self.nearest_m.push(clearances.iter().copied().fold(f32::INFINITY, f32::min));
+        // Of slot 0 (the scene and the human), as integers: the same order for the
+        // non-negative clearances of a free probe (a negative one still comes first), and a
+        // minimum the compiler vectorises.
+        let nearest = clearances[..checker.sphere_count()].iter().map(|c| c.to_bits() as i32).min().unwrap_or(0);
+        self.nearest_m.push(f32::from_bits(nearest as u32));
         self.lever_rows.extend_from_slice(checker.sphere_levers());
         free
     }
@@ -362,85 +366,59 @@ mod tests {
     use super::*;
     use crate::robot::{Kinematics, UrModel};
 
+    /// The bounds the certified check rests on, on random edges of three robots: a sphere's
+    /// path length is at most its travel bound `sum_j |dq_j| rho_sj`, and in the frame of a
+    /// link that the first `k` joints move, at most the same sum over the joints `k..` alone
+    /// (what self-collision gaps are booked by).
     #[test]
-    fn the_travel_bound_holds_on_random_edges() {
-        let dir =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5/ur5_spherized.urdf");
-        let urdf = crate::robot::load_urdf(&dir, &Default::default()).unwrap();
+    fn the_travel_bounds_hold_on_random_edges() {
+        let (_, mbm_ur5, _) = crate::plan::mbm::bundled();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        for model in [UrModel::Ur10e.model(), UrModel::Ur3e.model(), urdf] {
+        for model in [UrModel::Ur10e.model(), UrModel::Ur3e.model(), mbm_ur5] {
             let edges = EdgeChecker::new(&model);
             let mut k = Kinematics::new(&model);
-            let centres = |k: &mut Kinematics, q: &[f64]| -> Vec<nalgebra::Point3<f64>> {
+            let spheres: Vec<(usize, nalgebra::Point3<f64>)> = model.spheres().map(|(l, s)| (l, s.centre_m)).collect();
+            // Per link, every sphere centre in that link's frame, at one configuration.
+            let seen = |k: &mut Kinematics, q: &[f64]| -> Vec<Vec<nalgebra::Point3<f64>>> {
                 k.update(&model, q);
-                model.spheres().map(|(l, s)| k.pose(l) * s.centre_m).collect()
+                let world: Vec<_> = spheres.iter().map(|(l, c)| k.pose(*l) * c).collect();
+                (0..model.links.len()).map(|f| world.iter().map(|p| k.pose(f).inverse() * p).collect()).collect()
             };
-            for _ in 0..300 {
+            let mut relative = 0;
+            for _ in 0..60 {
                 let a: Vec<f64> = (0..model.dof()).map(|_| rng.random_range(-3.0..3.0)).collect();
                 let b: Vec<f64> = a.iter().map(|x| x + rng.random_range(-0.3..0.3)).collect();
                 let bounds: Vec<f64> = edges.rho.iter().map(|r| sphere_travel(r, &a, &b)).collect();
-                assert_eq!(edges.travel_m(&a, &b), bounds.iter().cloned().fold(0.0, f64::max));
-                // Path length of every sphere centre, integrated finely.
-                let mut prev = centres(&mut k, &a);
-                let mut length = vec![0.0; prev.len()];
-                for i in 1..=200 {
-                    let t = i as f64 / 200.0;
-                    let q: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + t * (y - x)).collect();
-                    let now = centres(&mut k, &q);
-                    for ((l, p), n) in length.iter_mut().zip(&prev).zip(&now) {
-                        *l += (n - p).norm();
+                assert_eq!(edges.travel_m(&a, &b), bounds.iter().copied().fold(0.0, f64::max));
+                // Path lengths, integrated finely.
+                let mut prev = seen(&mut k, &a);
+                let mut length = vec![vec![0.0; spheres.len()]; model.links.len()];
+                for i in 1..=100 {
+                    let q: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + i as f64 / 100.0 * (y - x)).collect();
+                    let now = seen(&mut k, &q);
+                    for (f, row) in length.iter_mut().enumerate() {
+                        for (s, l) in row.iter_mut().enumerate() {
+                            *l += (now[f][s] - prev[f][s]).norm();
+                        }
                     }
                     prev = now;
                 }
-                for (s, (l, g)) in length.iter().zip(&bounds).enumerate() {
-                    assert!(*l <= g + 1e-9, "{}: sphere {s} travels {l} > bound {g}", model.name);
-                }
-            }
-        }
-    }
-
-    /// What the certified check books self-collision by: the path length of a sphere in the
-    /// frame of a link that no more joints move is bounded by the joints past that link's
-    /// level alone, on random edges of the MotionBenchMaker UR5.
-    #[test]
-    fn the_relative_travel_bound_holds_on_random_edges() {
-        let (_, model, _) = crate::plan::mbm::bundled();
-        let edges = EdgeChecker::new(&model);
-        let mut k = Kinematics::new(&model);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
-        let spheres: Vec<(usize, nalgebra::Point3<f64>)> = model.spheres().map(|(l, s)| (l, s.centre_m)).collect();
-        // Per sphere, its centre in the frame of every link, at one configuration.
-        let seen = |k: &mut Kinematics, q: &[f64]| -> Vec<Vec<nalgebra::Point3<f64>>> {
-            k.update(&model, q);
-            let world: Vec<_> = spheres.iter().map(|(l, c)| k.pose(*l) * c).collect();
-            (0..model.links.len()).map(|f| world.iter().map(|p| k.pose(f).inverse() * p).collect()).collect()
-        };
-        let mut checked = 0;
-        for _ in 0..60 {
-            let a: Vec<f64> = (0..model.dof()).map(|_| rng.random_range(-3.0..3.0)).collect();
-            let b: Vec<f64> = a.iter().map(|x| x + rng.random_range(-0.3..0.3)).collect();
-            let mut prev = seen(&mut k, &a);
-            let mut length = vec![vec![0.0; spheres.len()]; model.links.len()];
-            for i in 1..=100 {
-                let q: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + i as f64 / 100.0 * (y - x)).collect();
-                let now = seen(&mut k, &q);
-                for (f, row) in length.iter_mut().enumerate() {
-                    for (s, l) in row.iter_mut().enumerate() {
-                        *l += (now[f][s] - prev[f][s]).norm();
+                for (f, row) in length.iter().enumerate() {
+                    let level = model.moved_by(f);
+                    for (s, l) in row.iter().enumerate().filter(|(s, _)| model.moved_by(spheres[*s].0) >= level) {
+                        let bound: f64 = (level..model.dof()).map(|j| (b[j] - a[j]).abs() * edges.rho[s][j]).sum();
+                        assert!(
+                            *l <= bound + 1e-9,
+                            "{}: sphere {s} in link {f}'s frame travels {l} > {bound}",
+                            model.name
+                        );
+                        assert!(level > 0 || bound == bounds[s]);
+                        relative += usize::from(level > 0 && *l > 0.0);
                     }
                 }
-                prev = now;
             }
-            for (f, row) in length.iter().enumerate() {
-                let level = model.moved_by(f);
-                for (s, l) in row.iter().enumerate().filter(|(s, _)| model.moved_by(spheres[*s].0) >= level) {
-                    let bound: f64 = (level..model.dof()).map(|j| (b[j] - a[j]).abs() * edges.rho[s][j]).sum();
-                    assert!(*l <= bound + 1e-9, "sphere {s} in link {f}'s frame travels {l} > bound {bound}");
-                    checked += usize::from(level > 0 && *l > 0.0);
-                }
-            }
+            assert!(relative > 1000, "{}: {relative}", model.name);
         }
-        assert!(checked > 1000, "{checked}");
     }
 
     /// A random scene of boxes, plates and balls around a UR10e.
