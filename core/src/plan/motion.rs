@@ -18,12 +18,14 @@
 //! the scene and the human, which stand in the base frame, and slot `k` the gaps to the robot's
 //! own spheres that exactly `k` joints move, which stand in such a link's frame. So a wrist
 //! folding towards the forearm is certified by the wrist's joints alone, not by how fast the
-//! whole arm swings. The check starts from
-//! the two ends and halves every sub-interval where that fails, the one whose ends come
-//! closest to anything first, so that a blocked edge is usually found after a few probes; a
-//! sub-interval that would need halving below [`MIN_STEP_M`] of travel counts as blocked.
-//! Which sub-intervals are halved does not depend on that order, only how soon a failure is
-//! found, so the order changes what an edge costs, never whether it is accepted.
+//! whole arm swings.
+//!
+//! The check starts from the two ends and halves every sub-interval where that fails, the
+//! one whose ends come closest to the scene or the human first, so that a blocked edge is
+//! usually found after a few probes; a sub-interval that would need halving below
+//! [`MIN_STEP_M`] of travel counts as blocked. Which sub-intervals are halved does not depend
+//! on that order, only how soon a failure is found, so the order changes what an edge costs,
+//! never whether it is accepted.
 //! Hence **an edge accepted here is collision-free along its whole length**, however thin the
 //! obstacles, and in free space it costs a handful of probes, however long the edge; near an
 //! obstacle the probes gather where they are needed.
@@ -79,8 +81,9 @@ struct Pending {
     t1: f64,
     r0: usize,
     r1: usize,
-    /// The smaller clearance of the two ends, m: the nearer an obstacle, the likelier the
-    /// sub-interval holds it or needs halving to [`MIN_STEP_M`].
+    /// The smaller slot-0 clearance (to the scene and the human) of the two ends, m: the
+    /// nearer an obstacle, the likelier the sub-interval holds it or needs halving to
+    /// [`MIN_STEP_M`].
     nearest_m: f32,
     /// Order of queueing, which breaks ties.
     seq: u32,
