@@ -89,16 +89,10 @@ struct Pending {
     seq: u32,
 }
 
-impl Pending {
-    /// The nearest first, then the first queued.
-    fn urgency(&self, other: &Self) -> Ordering {
-        other.nearest_m.total_cmp(&self.nearest_m).then(other.seq.cmp(&self.seq))
-    }
-}
-
+/// The greatest is popped first: the nearest, then the first queued.
 impl Ord for Pending {
     fn cmp(&self, other: &Self) -> Ordering {
-        self.urgency(other)
+        other.nearest_m.total_cmp(&self.nearest_m).then(other.seq.cmp(&self.seq))
     }
 }
 
@@ -193,24 +187,22 @@ impl EdgeChecker {
         // A long edge's ends seldom cover it alone, so its middle is probed anyway; probed
         // first, it finds most blocked edges with one probe instead of three. A covered
         // interval holds no collision, so this too leaves every decision as it was.
-        let middle = (longest > MIDDLE_FIRST_M).then_some(0);
+        let middle_first = longest > MIDDLE_FIRST_M;
         let mut free = true;
-        for t in [0.5, 0.0, 1.0].into_iter().skip(usize::from(middle.is_none())) {
+        for t in [0.5, 0.0, 1.0].into_iter().skip(usize::from(!middle_first)) {
             eval(t, &mut q);
             free = self.probe_row(checker, &q, dynamic, cap);
             if !free {
                 break;
             }
         }
-        let (r0, r1) = (usize::from(middle.is_some()), usize::from(middle.is_some()) + 1);
-        match middle {
-            _ if !free => {}
-            None => self.push(0.0, 1.0, r0, r1),
-            Some(_) if self.covered(1.0, r0, r1, n, dof) => {}
-            Some(rm) => {
-                self.push(0.0, 0.5, r0, rm);
-                self.push(0.5, 1.0, rm, r1);
-            }
+        // Rows: the middle (if first), then the two ends.
+        let (r0, r1) = (usize::from(middle_first), usize::from(middle_first) + 1);
+        if free && !middle_first {
+            self.push(0.0, 1.0, r0, r1);
+        } else if free && !self.covered(1.0, r0, r1, n, dof) {
+            self.push(0.0, 0.5, r0, 0);
+            self.push(0.5, 1.0, 0, r1);
         }
         while let Some(Pending { t0, t1, r0, r1, .. }) = self.queue.pop() {
             let len = t1 - t0;
