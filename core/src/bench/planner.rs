@@ -4,7 +4,7 @@ use serde::Serialize;
 
 use super::Percentiles;
 use crate::plan::mbm::{self, Problem};
-use crate::plan::{CollisionChecker, Planner, PlannerConfig, timing};
+use crate::plan::{CollisionChecker, Fallback, Planner, PlannerConfig, timing};
 
 /// Figures of one family, or of all problems together.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -25,14 +25,21 @@ pub struct FamilyBench {
     /// they gave up. With sampled checks while growing, the path it ends with is not yet
     /// certified (see [`Planner::plan`](crate::plan::Planner::plan)).
     pub planning_us: Percentiles,
-    /// Shortcutting time of the solved problems, with the certification of what the shortcut
-    /// path kept from the trees, us.
+    /// Shortcutting time of the solved problems, with the certification of the shortcut path,
+    /// us.
     pub simplify_us: Percentiles,
     /// Planning and shortcutting together, the time to a certified shortened path, of the
     /// valid problems, us (unsolved ones: planning alone).
     pub total_us: Percentiles,
     /// Waypoints after shortcutting, median.
     pub waypoints_median: f64,
+    /// Valid problems whose sampled shortcuts failed certification, so that the path found
+    /// was shortcut again by certified checks ([`Fallback::Reshortcut`], and
+    /// [`Fallback::Replanned`] too).
+    pub reshortcut: usize,
+    /// Valid problems planned again by certified checks because what the shortcut path kept
+    /// of the trees failed certification ([`Fallback::Replanned`]).
+    pub replanned: usize,
     /// Numbers of the valid problems left unsolved.
     pub unsolved: Vec<u32>,
     /// Total duration of the solved problems' trajectories, s, each way of timing them.
@@ -73,6 +80,8 @@ struct Tally {
     simplify_us: Vec<f64>,
     total_us: Vec<f64>,
     waypoints: Vec<f64>,
+    reshortcut: usize,
+    replanned: usize,
     unsolved: Vec<u32>,
     durations: Durations,
     invalid_trajectories: usize,
@@ -92,6 +101,8 @@ impl Tally {
             simplify_us: Percentiles::of(&mut self.simplify_us),
             total_us: Percentiles::of(&mut self.total_us),
             waypoints_median: Percentiles::of(&mut self.waypoints).median,
+            reshortcut: self.reshortcut,
+            replanned: self.replanned,
             unsolved: self.unsolved,
             duration_s_total: self.durations,
             invalid_trajectories: self.invalid_trajectories,
@@ -138,6 +149,8 @@ pub fn planner_mbm(
             t.valid += 1;
             t.planning_us.push(planned.planning_us);
             t.total_us.push(planned.planning_us + planned.simplify_us);
+            t.reshortcut += usize::from(planned.fallback != Fallback::Unneeded);
+            t.replanned += usize::from(planned.fallback == Fallback::Replanned);
         }
         match &planned.path {
             None => {

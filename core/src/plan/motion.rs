@@ -268,6 +268,22 @@ impl EdgeChecker {
         })
     }
 
+    /// Whether `a`-`b` passes [`samples_free`](Self::samples_free) at `sampled_m` if given (a
+    /// cheap check that certifies nothing), else [`is_free`](Self::is_free).
+    pub fn passes(
+        &mut self,
+        checker: &mut CollisionChecker,
+        a: &[f64],
+        b: &[f64],
+        dynamic: bool,
+        sampled_m: Option<f64>,
+    ) -> bool {
+        match sampled_m {
+            Some(m) => self.samples_free(checker, a, b, dynamic, m),
+            None => self.is_free(checker, a, b, dynamic),
+        }
+    }
+
     /// Plain sampling: whether every configuration of `a`-`b` at most `resolution_m` of sphere
     /// travel apart is free, `b` included. No certification; for re-checking a path
     /// independently of [`is_free`](Self::is_free).

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use super::simplify::Shortcut;
+use super::simplify::{Shortcut, ShortcutConfig};
 use super::timing::{self, Blended};
 use super::{CollisionChecker, EdgeChecker, PlanError, RrtConfig, RrtConnect, RrtOutcome, Timing};
 use crate::scale::JointTrajectory;
@@ -30,12 +30,28 @@ pub struct Planned {
     pub raw_waypoints: usize,
     pub samples: usize,
     pub timed_out: bool,
+    /// What it took to certify the path, with sampled checks.
+    pub fallback: Fallback,
     /// RRT-Connect, wall clock, us; when the certification of a path found with sampled checks
     /// failed, from the start of the query to the end of the certified run that replaced it.
     pub planning_us: f64,
-    /// Shortcutting the path kept, and certifying the edges it kept from the trees, wall
-    /// clock, us.
+    /// Shortcutting the path kept and certifying what is not certified of the result (see
+    /// [`Planner::plan`]), wall clock, us.
     pub simplify_us: f64,
+}
+
+/// What a query with sampled checks ([`RrtConfig::sampled_m`]) did when what they kept failed
+/// certification.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fallback {
+    /// Nothing: what was kept passed, or every check was certified.
+    #[default]
+    Unneeded,
+    /// The path found was shortcut again by certified checks.
+    Reshortcut,
+    /// And since what that kept of the trees failed too, planned again by certified checks.
+    Replanned,
 }
 
 /// A checker, an edge checker and the RRT-Connect buffers for one robot and scene.
@@ -96,10 +112,11 @@ impl Planner {
 
     /// Plans from `start` to `goal` on the static scene, or with the human too (`dynamic`).
     ///
-    /// With sampled checks while growing ([`RrtConfig::sampled_m`]), the path found is
-    /// shortcut first and then only the edges it kept from the trees are certified; when one
-    /// fails, the query is run again with certified checks throughout, on what is left of the
-    /// budget. So a returned path is certified either way.
+    /// With sampled checks ([`RrtConfig::sampled_m`]), the path found is shortcut by the same
+    /// checks and then only the edges kept are certified; when one fails, it is shortcut again
+    /// by certified checks, and when what that keeps of the trees fails too, the query is run
+    /// again with certified checks throughout, on what is left of the budget
+    /// ([`Planned::fallback`]). So a returned path is certified either way.
     pub fn plan(&mut self, start: &[f64], goal: &[f64], dynamic: bool) -> Result<Planned, PlanError> {
         self.check_endpoint("goal", goal, dynamic)?;
         self.check_endpoint("start", start, dynamic)?;
@@ -107,6 +124,7 @@ impl Planner {
         let config = self.config.rrt.clone();
         let mut outcome = self.rrt.plan(&config, &mut self.checker, &mut self.edges, start, goal, dynamic);
         let mut certified = config.sampled_m.is_none();
+        let mut fallback = Fallback::Unneeded;
         loop {
             let planning_us = began.elapsed().as_secs_f64() * 1e6;
             let (path, samples) = match outcome {
@@ -117,50 +135,62 @@ impl Planner {
                         raw_waypoints: 0,
                         samples,
                         timed_out,
+                        fallback,
                         planning_us,
                         simplify_us: 0.0,
                     });
                 }
             };
             let shortened = Instant::now();
-            let short = self.shortcut(&path, certified, dynamic);
-            // Certified input leaves nothing to certify: the fallback below runs at most once.
-            if short.certify(&mut self.checker, &mut self.edges, dynamic) {
+            // By the growth's own checks first, then by certified ones, and only when what
+            // that keeps of the trees fails too, planning again. Certified input and shortcuts
+            // leave nothing to certify, so the replanning below runs at most once.
+            let lazily = config.sampled_m.filter(|_| !certified).and_then(|m| self.shortcut_lazily(&path, m, dynamic));
+            if lazily.is_none() && !certified {
+                fallback = Fallback::Reshortcut;
+            }
+            let mut short = lazily.unwrap_or_else(|| self.shortcut(&path, certified, dynamic));
+            if short.certify(&mut self.checker, &mut self.edges, dynamic).is_ok() {
                 return Ok(Planned {
                     path: Some(short.path),
                     raw_waypoints: path.len(),
                     samples,
                     timed_out: false,
+                    fallback,
                     planning_us,
                     simplify_us: shortened.elapsed().as_secs_f64() * 1e6,
                 });
             }
-            let fallback = RrtConfig {
+            fallback = Fallback::Replanned;
+            let everywhere_certified = RrtConfig {
                 time_limit_s: config.time_limit_s - began.elapsed().as_secs_f64(),
                 max_samples: config.max_samples.saturating_sub(samples),
                 sampled_m: None,
                 ..config.clone()
             };
-            outcome = match self.rrt.plan(&fallback, &mut self.checker, &mut self.edges, start, goal, dynamic) {
-                RrtOutcome::Solved { path, samples: more } => RrtOutcome::Solved { path, samples: samples + more },
-                RrtOutcome::Failed { samples: more, timed_out } => {
-                    RrtOutcome::Failed { samples: samples + more, timed_out }
-                }
-            };
+            outcome =
+                match self.rrt.plan(&everywhere_certified, &mut self.checker, &mut self.edges, start, goal, dynamic) {
+                    RrtOutcome::Solved { path, samples: more } => RrtOutcome::Solved { path, samples: samples + more },
+                    RrtOutcome::Failed { samples: more, timed_out } => {
+                        RrtOutcome::Failed { samples: samples + more, timed_out }
+                    }
+                };
             certified = true;
         }
     }
 
+    fn shortcut_config(&self, sampled_m: Option<f64>) -> ShortcutConfig {
+        ShortcutConfig { attempts: self.config.shortcut_attempts, seed: self.config.rrt.seed, sampled_m }
+    }
+
     fn shortcut(&mut self, path: &[Vec<f64>], certified: bool, dynamic: bool) -> Shortcut {
-        super::shortcut(
-            path,
-            certified,
-            &mut self.checker,
-            &mut self.edges,
-            dynamic,
-            self.config.shortcut_attempts,
-            self.config.rrt.seed,
-        )
+        let config = self.shortcut_config(None);
+        super::shortcut(path, certified, &config, &mut self.checker, &mut self.edges, dynamic)
+    }
+
+    fn shortcut_lazily(&mut self, path: &[Vec<f64>], sampled_m: f64, dynamic: bool) -> Option<Shortcut> {
+        let config = self.shortcut_config(Some(sampled_m));
+        super::shortcut_lazily(path, &config, &mut self.checker, &mut self.edges, dynamic)
     }
 
     /// `q_des(t)` along a planned `path` from `t = 0`, timed as `how` says (blends are

@@ -180,7 +180,7 @@ impl RrtConnect {
         dynamic: bool,
     ) -> RrtOutcome {
         let began = Instant::now();
-        if edge_free(config, checker, edges, start, goal, dynamic) {
+        if edges.passes(checker, start, goal, dynamic, config.sampled_m) {
             return RrtOutcome::Solved { path: vec![start.to_vec(), goal.to_vec()], samples: 0 };
         }
         let dof = start.len();
@@ -233,21 +233,6 @@ impl RrtConnect {
     }
 }
 
-/// The edge check `config.sampled_m` asks for.
-fn edge_free(
-    config: &RrtConfig,
-    checker: &mut CollisionChecker,
-    edges: &mut EdgeChecker,
-    a: &[f64],
-    b: &[f64],
-    dynamic: bool,
-) -> bool {
-    match config.sampled_m {
-        Some(m) => edges.samples_free(checker, a, b, dynamic, m),
-        None => edges.is_free(checker, a, b, dynamic),
-    }
-}
-
 /// Grows `tree` from node `from` towards `target` by at most `config.range`.
 #[allow(clippy::too_many_arguments)]
 fn step(
@@ -264,7 +249,7 @@ fn step(
     let d = distance(&base, target);
     let reached = d <= config.range;
     lerp_into(scratch, &base, target, if reached { 1.0 } else { config.range / d });
-    if !edge_free(config, checker, edges, &base, scratch, dynamic) {
+    if !edges.passes(checker, &base, scratch, dynamic, config.sampled_m) {
         return Grow::Trapped;
     }
     let i = tree.push(scratch, from);

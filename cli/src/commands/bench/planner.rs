@@ -51,11 +51,12 @@ pub struct Args {
     range: f64,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Check edges by plain sampling at this sphere travel (m) while the trees grow, and
-    /// certify only the edges the shortcut path keeps from the trees (falling back to
-    /// certified checks throughout if one fails): planning_us then ends with a path not yet
+    /// Check edges by plain sampling at this sphere travel (m) while the trees grow and while
+    /// shortcutting, and certify only the edges of the shortcut path (when one fails, shortcut
+    /// again by certified checks: reshortcut; when what that keeps of the trees fails too,
+    /// plan again by certified checks: replanned). planning_us then ends with a path not yet
     /// certified, and simplify_us includes its certification (total_us is the sum). 0
-    /// certifies every edge as it is grown. Measured on this set: 0.1 m halves the median
+    /// certifies every edge as it is tried. Measured on this set: 0.1 m halves the median
     /// against certifying every edge; 0.02 m is slower than certifying.
     #[arg(long, default_value_t = 0.1)]
     sampled_m: f64,
@@ -76,6 +77,8 @@ fn family_json(f: &FamilyBench) -> serde_json::Value {
         "simplify_us": p(&f.simplify_us),
         "total_us": p(&f.total_us),
         "waypoints_median": f.waypoints_median,
+        "reshortcut": f.reshortcut,
+        "replanned": f.replanned,
         "unsolved": f.unsolved,
         "duration_s_total": f.duration_s_total,
         "invalid_trajectories": f.invalid_trajectories,
