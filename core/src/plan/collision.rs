@@ -58,10 +58,8 @@ pub struct CollisionChecker {
     scene: Scene,
     human: HumanObstacles,
     spheres: Vec<BodySphere>,
-    /// Sphere centres of the last probe, base frame: `f64` for the lever arms, `f32` for parry
-    /// and, as a structure of arrays, for the scene tests.
-    centres_m: Vec<nalgebra::Point3<f64>>,
-    world: Vec<Vector>,
+    /// Sphere centres of the last probe, base frame, as a structure of arrays (`f32`, as parry
+    /// takes them); the lever arms recompute them in `f64`, from the same frames.
     soa: Spheres,
     /// Per sphere, a buffer for [`Scene::clearances`].
     scratch: Vec<f32>,
@@ -176,8 +174,6 @@ impl CollisionChecker {
         let level_of: Vec<usize> = spheres.iter().map(|s| model.moved_by(s.link)).collect();
         Self {
             frames,
-            centres_m: vec![nalgebra::Point3::origin(); spheres.len()],
-            world: vec![Vector::ZERO; spheres.len()],
             soa: Spheres::new(spheres.iter().map(|s| s.radius_m).collect()),
             scratch: vec![0.0; spheres.len()],
             last_hit: None,
@@ -268,8 +264,9 @@ impl CollisionChecker {
         let free = self.probe(q, dynamic, cap_m as f32).is_ok();
         if free {
             let dof = self.model.dof();
-            for (i, (s, centre)) in self.spheres.iter().zip(&self.centres_m).enumerate() {
-                self.frames.levers(centre, self.model.moved_by(s.link), &mut self.levers[i * dof..(i + 1) * dof]);
+            for (i, s) in self.spheres.iter().enumerate() {
+                let centre = self.frames.point(&s.anchor);
+                self.frames.levers(&centre, self.model.moved_by(s.link), &mut self.levers[i * dof..(i + 1) * dof]);
             }
         }
         free
@@ -284,12 +281,8 @@ impl CollisionChecker {
 
     fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<(), Hit> {
         self.frames.update(q);
-        for (i, ((s, c), w)) in
-            self.spheres.iter().zip(self.centres_m.iter_mut()).zip(self.world.iter_mut()).enumerate()
-        {
-            *c = self.frames.point(&s.anchor);
-            *w = to_parry_point(c);
-            self.soa.set(i, *w);
+        for (i, s) in self.spheres.iter().enumerate() {
+            self.soa.set(i, to_parry_point(&self.frames.point(&s.anchor)));
         }
         if let Some(hit) = self.last_hit
             && self.hits_again(hit, dynamic)
@@ -319,7 +312,8 @@ impl CollisionChecker {
                 .is_err(),
             Hit::SelfCollision { a, b } => gap(&self.soa, a, b) < 0.0,
             Hit::Human { sphere, .. } => {
-                dynamic && self.human.sphere_clearance(self.world[sphere], self.spheres[sphere].radius_m, 0.0).is_err()
+                dynamic
+                    && self.human.sphere_clearance(self.soa.centre(sphere), self.spheres[sphere].radius_m, 0.0).is_err()
             }
         }
     }
@@ -355,10 +349,10 @@ impl CollisionChecker {
             }
         }
         if dynamic && !self.human.is_empty() {
-            for (i, (s, w)) in self.spheres.iter().zip(&self.world).enumerate() {
+            for (i, s) in self.spheres.iter().enumerate() {
                 let c = self
                     .human
-                    .sphere_clearance(*w, s.radius_m, self.clearances[i])
+                    .sphere_clearance(self.soa.centre(i), s.radius_m, self.clearances[i])
                     .map_err(|cell| Hit::Human { sphere: i, cell })?;
                 self.clearances[i] = self.clearances[i].min(c);
             }

@@ -76,6 +76,11 @@ impl Spheres {
     }
 
     /// Sphere `i`'s centre, base frame, m.
+    pub fn centre(&self, i: usize) -> parry3d::math::Vector {
+        parry3d::math::Vector::new(self.x[i], self.y[i], self.z[i])
+    }
+
+    /// Sets sphere `i`'s centre, base frame, m.
     pub fn set(&mut self, i: usize, centre_m: parry3d::math::Vector) {
         (self.x[i], self.y[i], self.z[i]) = (centre_m.x, centre_m.y, centre_m.z);
     }
