@@ -171,7 +171,7 @@ fn bags_from_other_writers_yield_exactly_the_messages_written() {
     let out = Command::new(&py)
         .arg(workspace_root().join("tests/python/interop.py"))
         .arg("write")
-        .arg(&dir)
+        .arg(&*dir)
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

@@ -53,8 +53,7 @@ fn fk_usage_errors_say_what_was_expected() {
 
 #[test]
 fn fk_of_a_broken_urdf_names_the_file() {
-    let dir = std::env::temp_dir().join(format!("hrc-e2e-urdf-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = hrc_tests::temp_dir("urdf");
     let file = dir.join("loop.urdf");
     std::fs::write(&file, r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit velocity="1" lower="0" upper="1"/></joint><joint name="k" type="revolute"><parent link="b"/><child link="a"/><limit velocity="1" lower="0" upper="1"/></joint></robot>"#).unwrap();
     let o = run(&["robot", "fk", "--robot", file.to_str().unwrap(), "--q", "0"]);

@@ -66,8 +66,7 @@ fn mockup_t3_failure_with_both_schedulers() {
 
 #[test]
 fn gantt_csv_is_complete_and_deterministic() {
-    let dir = std::env::temp_dir().join(format!("hrc-e2e-gantt-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = hrc_tests::temp_dir("gantt");
     let out = |name: &str| {
         let path = dir.join(name);
         let o = run(&[
@@ -118,8 +117,7 @@ fn backends_not_built_in_are_usage_errors() {
 
 #[test]
 fn bad_job_files_name_the_file_and_task() {
-    let dir = std::env::temp_dir().join(format!("hrc-e2e-badjob-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = hrc_tests::temp_dir("badjob");
     let file = dir.join("cycle.toml");
     std::fs::write(&file, "name = \"c\"\n[[task]]\nid = \"a\"\nhuman = { time_s = 1.0, cost = 0.1 }\nafter = [\"b\"]\n[[task]]\nid = \"b\"\nhuman = { time_s = 1.0, cost = 0.1 }\nafter = [\"a\"]\n").unwrap();
     let o = run(&["schedule", file.to_str().unwrap()]);
@@ -164,8 +162,7 @@ const THREE: &str = "name = \"three\"\n[[task]]\nid = \"a\"\nhuman = { time_s = 
 
 #[test]
 fn baseline_models_and_their_sizes() {
-    let dir = std::env::temp_dir().join(format!("hrc-e2e-literal-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = hrc_tests::temp_dir("literal");
     let file = dir.join("three.toml");
     std::fs::write(&file, THREE).unwrap();
     let job = file.to_str().unwrap();
