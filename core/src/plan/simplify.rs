@@ -16,7 +16,9 @@ use super::joint_space::{distance, lerp};
 use super::{CollisionChecker, EdgeChecker};
 
 /// Rounds of [`shortcut_lazily`]: each refuses the sampled shortcut that certification refused.
-/// Measured on MotionBenchMaker UR5 (see its doc).
+/// On MotionBenchMaker UR5 (689 problems, a sample budget) the problems left to shortcut by
+/// certified checks were 219 after one round, 141 after 3 and 135 after 8, and 8 rounds took
+/// no less time than 3.
 const LAZY_ROUNDS: usize = 3;
 
 /// What is known of an edge of a [`Shortcut`].
