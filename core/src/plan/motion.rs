@@ -67,7 +67,7 @@ pub struct EdgeChecker {
     rows: Vec<f32>,
     /// Lever arms of the probed configurations, one row of spheres x joints per probe.
     lever_rows: Vec<f64>,
-    /// Per probe, its smallest clearance.
+    /// Per probe, its smallest slot-0 clearance (to the scene and the human).
     nearest_m: Vec<f32>,
     queue: BinaryHeap<Pending>,
     /// Sub-intervals queued for the current edge, so far.

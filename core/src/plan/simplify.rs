@@ -106,21 +106,16 @@ pub fn shortcut_lazily(
     let mut tried = Vec::new();
     for _ in 0..LAZY_ROUNDS {
         let mut short = Shortening { config, tried: &mut tried, checker, edges, dynamic }.run(path, false);
-        for (w, status) in short.path.windows(2).zip(&mut short.status) {
-            if verdict(&tried, &w[0], &w[1]) == Some(Verdict::Certified) {
-                *status = EdgeStatus::Certified;
-            }
-        }
         let failed = short.certify(checker, edges, dynamic);
         for (w, status) in short.path.windows(2).zip(&short.status) {
             if *status == EdgeStatus::Certified {
-                remember(&mut tried, &w[0], &w[1], Verdict::Certified);
+                remember(&mut tried, &w[0], &w[1], Some(EdgeStatus::Certified));
             }
         }
         match failed {
             Ok(()) => return Some(short),
             Err(k) if short.status[k] == EdgeStatus::Sampled => {
-                remember(&mut tried, &short.path[k], &short.path[k + 1], Verdict::Blocked);
+                remember(&mut tried, &short.path[k], &short.path[k + 1], None);
             }
             Err(_) => return None,
         }
@@ -128,32 +123,24 @@ pub fn shortcut_lazily(
     None
 }
 
-/// What lazy shortening found out about an edge.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Verdict {
-    /// Not free, or not certified.
-    Blocked,
-    Sampled,
-    Certified,
-}
-
-/// An edge tried, by its two ends.
+/// An edge tried, by its two ends, and what was found of it: `None` when it is blocked (not
+/// free, or not certified).
 #[derive(Debug, Clone)]
 struct Tried {
     a: Vec<f64>,
     b: Vec<f64>,
-    verdict: Verdict,
+    status: Option<EdgeStatus>,
 }
 
 /// What `tried` says of the edge `a`-`b`, if it was tried.
-fn verdict(tried: &[Tried], a: &[f64], b: &[f64]) -> Option<Verdict> {
-    tried.iter().find(|t| t.a == a && t.b == b).map(|t| t.verdict)
+fn recall(tried: &[Tried], a: &[f64], b: &[f64]) -> Option<Option<EdgeStatus>> {
+    tried.iter().find(|t| t.a == a && t.b == b).map(|t| t.status)
 }
 
-fn remember(tried: &mut Vec<Tried>, a: &[f64], b: &[f64], verdict: Verdict) {
+fn remember(tried: &mut Vec<Tried>, a: &[f64], b: &[f64], status: Option<EdgeStatus>) {
     match tried.iter_mut().find(|t| t.a == a && t.b == b) {
-        Some(t) => t.verdict = verdict,
-        None => tried.push(Tried { a: a.to_vec(), b: b.to_vec(), verdict }),
+        Some(t) => t.status = status,
+        None => tried.push(Tried { a: a.to_vec(), b: b.to_vec(), status }),
     }
 }
 
@@ -190,9 +177,10 @@ impl Shortening<'_> {
             let old: f64 = distance(&a, &path[i + 1])
                 + path[i + 1..=j].windows(2).map(|w| distance(&w[0], &w[1])).sum::<f64>()
                 + distance(&path[j], &b);
-            if distance(&a, &b) >= old - 1e-9 || !self.passes(&a, &b) {
+            if distance(&a, &b) >= old - 1e-9 {
                 continue;
             }
+            let Some(accepted) = self.passes(&a, &b) else { continue };
             // path[i]-a lies on edge i and b-path[j + 1] on edge j: they inherit its status.
             let mut next = Vec::with_capacity(path.len());
             next.extend_from_slice(&path[..=i]);
@@ -201,7 +189,7 @@ impl Shortening<'_> {
             next.extend_from_slice(&path[j + 1..]);
             let mut flags = Vec::with_capacity(next.len() - 1);
             flags.extend_from_slice(&status[..=i]);
-            flags.push(self.accepted());
+            flags.push(accepted);
             flags.extend_from_slice(&status[j..]);
             path = next;
             status = flags;
@@ -219,33 +207,30 @@ impl Shortening<'_> {
         let mut out = Shortcut { path: vec![path[0].clone()], status: Vec::new() };
         let mut i = 0;
         while i < path.len() - 1 {
-            let mut j = path.len() - 1;
-            while j > i + 1 && !self.passes(&path[i], &path[j]) {
-                j -= 1;
-            }
+            let (j, edge) = (i + 2..path.len())
+                .rev()
+                .find_map(|j| self.passes(&path[i], &path[j]).map(|edge| (j, edge)))
+                .unwrap_or((i + 1, status[i]));
             out.path.push(path[j].clone());
-            out.status.push(if j == i + 1 { status[i] } else { self.accepted() });
+            out.status.push(edge);
             i = j;
         }
         out
     }
 
-    /// Whether the shortcut `a`-`b` is accepted: by what `tried` says of it, or else by the
-    /// check `config.sampled_m` says.
-    fn passes(&mut self, a: &[f64], b: &[f64]) -> bool {
-        if let Some(verdict) = verdict(self.tried, a, b) {
-            return verdict != Verdict::Blocked;
+    /// What is known of the shortcut `a`-`b` if it is accepted, `None` if it is not: what
+    /// `tried` says of it, or else the check `config.sampled_m` says.
+    fn passes(&mut self, a: &[f64], b: &[f64]) -> Option<EdgeStatus> {
+        if let Some(status) = recall(self.tried, a, b) {
+            return status;
         }
-        let free = self.edges.passes(self.checker, a, b, self.dynamic, self.config.sampled_m);
-        if self.config.sampled_m.is_some() {
-            remember(self.tried, a, b, if free { Verdict::Sampled } else { Verdict::Blocked });
+        let sampled_m = self.config.sampled_m;
+        let accepted = if sampled_m.is_some() { EdgeStatus::Sampled } else { EdgeStatus::Certified };
+        let status = self.edges.passes(self.checker, a, b, self.dynamic, sampled_m).then_some(accepted);
+        if sampled_m.is_some() {
+            remember(self.tried, a, b, status);
         }
-        free
-    }
-
-    /// What is known of a shortcut [`passes`](Self::passes) accepted.
-    fn accepted(&self) -> EdgeStatus {
-        if self.config.sampled_m.is_some() { EdgeStatus::Sampled } else { EdgeStatus::Certified }
+        status
     }
 }
 
