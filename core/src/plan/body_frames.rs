@@ -9,6 +9,8 @@
 //! one rotation matrix per joint and one matrix-vector product per point. The results are
 //! those of `Kinematics` up to rounding (the tests compare them).
 
+use std::ops::Range;
+
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 use crate::robot::{JointKind, RobotModel};
@@ -20,6 +22,30 @@ pub(crate) struct Anchored {
     /// point in the base frame).
     body: Option<usize>,
     local_m: Vector3<f64>,
+}
+
+/// Points fixed to the links as a structure of arrays, in runs carried by the same body, for
+/// placing many at once ([`BodyFrames::place`]).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct AnchoredSet {
+    /// Consecutive points carried by the same joint frame (`None`: the base).
+    runs: Vec<(Option<usize>, Range<usize>)>,
+    /// The points in the frames that carry them, m, per axis.
+    local_m: [Vec<f64>; 3],
+}
+
+impl AnchoredSet {
+    pub fn new(points: &[Anchored]) -> Self {
+        let mut runs: Vec<(Option<usize>, Range<usize>)> = Vec::new();
+        for (i, p) in points.iter().enumerate() {
+            match runs.last_mut() {
+                Some((body, r)) if *body == p.body => r.end = i + 1,
+                _ => runs.push((p.body, i..i + 1)),
+            }
+        }
+        let axis = |k: usize| points.iter().map(|p| p.local_m[k]).collect();
+        Self { runs, local_m: [axis(0), axis(1), axis(2)] }
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -119,21 +145,63 @@ impl BodyFrames {
         })
     }
 
-    /// Per joint, the speed of the point `p_m` (base frame) per unit speed of the joint, into
-    /// `out` (one per joint): its distance to the joint's axis, 1 for a prismatic joint, 0
-    /// for the joints from `moved` on, which do not move it.
-    pub fn levers(&self, p_m: &Point3<f64>, moved: usize, out: &mut [f64]) {
-        let n = self.revolute.len();
-        let ([ax, ay, az], [ox, oy, oz]) = (&self.axis, &self.origin_m);
-        let (ax, ay, az, ox, oy, oz, revolute, out) =
-            (&ax[..n], &ay[..n], &az[..n], &ox[..n], &oy[..n], &oz[..n], &self.revolute[..n], &mut out[..n]);
-        // Branch-free, one joint per lane; term by term as nalgebra's `cross` and `norm`.
-        for j in 0..n {
-            let (rx, ry, rz) = (p_m.x - ox[j], p_m.y - oy[j], p_m.z - oz[j]);
-            let (cx, cy, cz) = (ay[j] * rz - az[j] * ry, az[j] * rx - ax[j] * rz, ax[j] * ry - ay[j] * rx);
-            let lever = if revolute[j] { (cx * cx + cy * cy + cz * cz).sqrt() } else { 1.0 };
-            out[j] = if j < moved { lever } else { 0.0 };
+    /// Where the points of `set` are, base frame, into `out`: bit for bit what
+    /// [`point`](Self::point) gives one by one (the terms summed in the order of nalgebra's
+    /// matrix-vector product), but a run of points of one body at a time, in loops the
+    /// compiler vectorises.
+    pub fn place(&self, set: &AnchoredSet, out: &mut Points) {
+        let [lx, ly, lz] = &set.local_m;
+        for (body, run) in &set.runs {
+            let (lx, ly, lz) = (&lx[run.clone()], &ly[run.clone()], &lz[run.clone()]);
+            let axes = [&mut out.x_m[run.clone()], &mut out.y_m[run.clone()], &mut out.z_m[run.clone()]];
+            for (k, out) in axes.into_iter().enumerate() {
+                let out = &mut out[..lx.len()];
+                match body {
+                    Some(j) => {
+                        let (r, t) = (&self.rotation[*j], self.translation_m[*j][k]);
+                        let (r0, r1, r2) = (r[(k, 0)], r[(k, 1)], r[(k, 2)]);
+                        for i in 0..out.len() {
+                            out[i] = r0 * lx[i] + r1 * ly[i] + r2 * lz[i] + t;
+                        }
+                    }
+                    None => out.copy_from_slice([lx, ly, lz][k]),
+                }
+            }
         }
+    }
+
+    /// Per joint `j` and point `i` of `points` (base frame), the speed of the point per unit
+    /// speed of the joint, into `out[j * n + i]` (`n` points): its distance to the joint's
+    /// axis, 1 for a prismatic joint, 0 for the joints from `moved[i]` on, which do not move
+    /// it. Joint by joint, one point per lane.
+    pub fn levers(&self, points: &Points, moved: &[usize], out: &mut [f64]) {
+        let n = moved.len();
+        let (px, py, pz) = (&points.x_m[..n], &points.y_m[..n], &points.z_m[..n]);
+        let ([ax, ay, az], [ox, oy, oz]) = (&self.axis, &self.origin_m);
+        for (j, out) in out.chunks_exact_mut(n).take(self.revolute.len()).enumerate() {
+            let (ax, ay, az, ox, oy, oz, revolute) = (ax[j], ay[j], az[j], ox[j], oy[j], oz[j], self.revolute[j]);
+            // Term by term as nalgebra's `cross` and `norm`.
+            for i in 0..n {
+                let (rx, ry, rz) = (px[i] - ox, py[i] - oy, pz[i] - oz);
+                let (cx, cy, cz) = (ay * rz - az * ry, az * rx - ax * rz, ax * ry - ay * rx);
+                let lever = if revolute { (cx * cx + cy * cy + cz * cz).sqrt() } else { 1.0 };
+                out[i] = if j < moved[i] { lever } else { 0.0 };
+            }
+        }
+    }
+}
+
+/// Points in the base frame, m, as a structure of arrays.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Points {
+    pub x_m: Vec<f64>,
+    pub y_m: Vec<f64>,
+    pub z_m: Vec<f64>,
+}
+
+impl Points {
+    pub fn zeros(n: usize) -> Self {
+        Self { x_m: vec![0.0; n], y_m: vec![0.0; n], z_m: vec![0.0; n] }
     }
 }
 
@@ -163,8 +231,8 @@ mod tests {
     use crate::robot::{Kinematics, UrModel};
 
     /// Sphere centres and lever arms agree with `Kinematics` and its point Jacobian on random
-    /// configurations, for a DH model (the UR10e) and a URDF one with fixed links (the MBM
-    /// UR5 with its gripper).
+    /// configurations, for a DH model (the UR10e) and a URDF one with fixed links (the MBM UR5
+    /// with its gripper); points placed in runs are those placed one by one, bit for bit.
     #[test]
     fn points_and_levers_agree_with_the_kinematics() {
         let (_, ur5, _) = crate::plan::mbm::bundled();
@@ -176,19 +244,26 @@ mod tests {
                 .map(|(link, s)| (link, s.centre_m))
                 .chain((0..model.links.len()).map(|l| (l, Point3::new(0.1, -0.2, 0.3))))
                 .collect();
-            let (mut jacobian, mut levers) = (vec![Vector3::zeros(); model.dof()], vec![0.0; model.dof()]);
+            let set = AnchoredSet::new(&points.iter().map(|(link, p)| frames.anchor(*link, p)).collect::<Vec<_>>());
+            let moved: Vec<usize> = points.iter().map(|&(link, _)| model.moved_by(link)).collect();
+            let (mut placed, mut levers) = (Points::zeros(points.len()), vec![0.0; model.dof() * points.len()]);
+            let mut jacobian = vec![Vector3::zeros(); model.dof()];
             for _ in 0..500 {
                 let q: Vec<f64> =
                     model.joints.iter().map(|j| rng.random_range(j.limits.lower..=j.limits.upper)).collect();
                 frames.update(&q);
                 kinematics.update(&model, &q);
-                for &(link, p) in &points {
+                frames.place(&set, &mut placed);
+                frames.levers(&placed, &moved, &mut levers);
+                for (i, &(link, p)) in points.iter().enumerate() {
                     let here = frames.point(&frames.anchor(link, &p));
+                    let run = [placed.x_m[i], placed.y_m[i], placed.z_m[i]];
+                    assert_eq!(run.map(f64::to_bits), [here.x, here.y, here.z].map(f64::to_bits), "{i}");
                     let there = kinematics.pose(link) * p;
                     assert!((here - there).norm() < 1e-12, "{}: {here} vs {there}", model.links[link].name);
                     kinematics.point_jacobian(&model, link, &there, &mut jacobian);
-                    frames.levers(&here, model.moved_by(link), &mut levers);
-                    for (j, (lever, column)) in levers.iter().zip(&jacobian).enumerate() {
+                    for (j, column) in jacobian.iter().enumerate() {
+                        let lever = levers[j * points.len() + i];
                         assert!((lever - column.norm()).abs() < 1e-12, "joint {j}: {lever} vs {}", column.norm());
                     }
                 }

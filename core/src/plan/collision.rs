@@ -8,10 +8,10 @@ use parry3d::math::Vector;
 
 use crate::robot::RobotModel;
 
-use super::body_frames::{Anchored, BodyFrames};
+use super::body_frames::{Anchored, AnchoredSet, BodyFrames, Points};
 use super::distance::Spheres;
-use super::scene::to_parry_point;
-use super::self_collision::{SelfPairs, gap};
+use super::scene::to_parry_points;
+use super::self_collision::{BodyBoxes, SelfPairs, gap};
 use super::{AllowedPairs, HumanObstacles, Scene};
 
 /// What a configuration collides with.
@@ -59,8 +59,14 @@ pub struct CollisionChecker {
     human: HumanObstacles,
     spheres: Vec<BodySphere>,
     /// Sphere centres of the last probe, base frame, as a structure of arrays (`f32`, as parry
-    /// takes them); the lever arms recompute them in `f64`, from the same frames.
+    /// takes them), rounded from `centres_m`.
     soa: Spheres,
+    /// The sphere centres in the frames that carry them, for placing them all at once.
+    anchored: AnchoredSet,
+    /// Per sphere, the number of joints that move it.
+    moved: Vec<usize>,
+    /// The sphere centres of the last probe, base frame, `f64`.
+    centres_m: Points,
     /// Per sphere, a buffer for [`Scene::clearances`].
     scratch: Vec<f32>,
     /// What the last probe in collision hit: the likeliest to be hit by the next (probes
@@ -71,6 +77,8 @@ pub struct CollisionChecker {
     /// Ranges of `spheres` that move together (the links between two joints), each tested
     /// against the scene as one box first.
     bodies: Vec<std::ops::Range<usize>>,
+    /// Per body, the bounding box of its spheres at the last probe, grown by its cap.
+    body_boxes: Vec<([f32; 3], [f32; 3])>,
     /// Obstacles near the body being probed.
     candidates: Vec<u32>,
     /// The clearance slots of the last probe (see [`probe_spheres`](Self::probe_spheres)).
@@ -172,12 +180,18 @@ impl CollisionChecker {
             always.iter().map(|&(a, b)| (model.links[a].name.clone(), model.links[b].name.clone())).collect();
         let link_of: Vec<usize> = spheres.iter().map(|s| s.link).collect();
         let level_of: Vec<usize> = spheres.iter().map(|s| model.moved_by(s.link)).collect();
+        let bodies = bodies(&model, &spheres);
         Self {
             frames,
             soa: Spheres::new(spheres.iter().map(|s| s.radius_m).collect()),
+            anchored: AnchoredSet::new(&spheres.iter().map(|s| s.anchor).collect::<Vec<_>>()),
+            centres_m: Points::zeros(spheres.len()),
             scratch: vec![0.0; spheres.len()],
             last_hit: None,
-            bodies: bodies(&model, &spheres),
+            self_pairs: SelfPairs::new(self_pairs, &link_of, &level_of, &bodies),
+            moved: level_of,
+            body_boxes: vec![([0.0; 3], [0.0; 3]); bodies.len()],
+            bodies,
             candidates: Vec::new(),
             clearances: vec![0.0; spheres.len() * model.dof().max(1)],
             levers: vec![0.0; spheres.len() * model.dof()],
@@ -185,7 +199,6 @@ impl CollisionChecker {
             scene,
             human: HumanObstacles::empty(),
             spheres,
-            self_pairs: SelfPairs::new(self_pairs, &link_of, &level_of),
             always_in_contact,
         }
     }
@@ -263,27 +276,23 @@ impl CollisionChecker {
         self.clearances[n..].fill(cap_m as f32);
         let free = self.probe(q, dynamic, cap_m as f32).is_ok();
         if free {
-            let dof = self.model.dof();
-            for (i, s) in self.spheres.iter().enumerate() {
-                let centre = self.frames.point(&s.anchor);
-                self.frames.levers(&centre, self.model.moved_by(s.link), &mut self.levers[i * dof..(i + 1) * dof]);
-            }
+            self.frames.levers(&self.centres_m, &self.moved, &mut self.levers);
         }
         free
     }
 
-    /// Per sphere (rows) and joint, the speed of the sphere's centre per unit speed of the
-    /// joint at the last configuration [`probe_spheres`](Self::probe_spheres) found free: its
-    /// distance to the joint's axis (1 for a prismatic joint).
+    /// Per joint (rows, `[j * sphere_count + s]`) and sphere, the speed of the sphere's centre
+    /// per unit speed of the joint at the last configuration
+    /// [`probe_spheres`](Self::probe_spheres) found free: its distance to the joint's axis (1
+    /// for a prismatic joint).
     pub fn sphere_levers(&self) -> &[f64] {
         &self.levers
     }
 
     fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<(), Hit> {
         self.frames.update(q);
-        for (i, s) in self.spheres.iter().enumerate() {
-            self.soa.set(i, to_parry_point(&self.frames.point(&s.anchor)));
-        }
+        self.frames.place(&self.anchored, &mut self.centres_m);
+        to_parry_points(&self.centres_m, &mut self.soa);
         if let Some(hit) = self.last_hit
             && self.hits_again(hit, dynamic)
         {
@@ -323,8 +332,9 @@ impl CollisionChecker {
     fn measure(&mut self, dynamic: bool, cap_m: f32) -> Result<(), Hit> {
         // The obstacles whose bounding boxes overlap each body's, grown by the cap, first: an
         // obstacle outside cannot lower the clearance of its spheres below the cap.
-        for own in &self.bodies {
-            let (lo, hi) = self.soa.view(own.clone()).bounds(cap_m);
+        for (own, bounds) in self.bodies.iter().zip(&mut self.body_boxes) {
+            *bounds = self.soa.view(own.clone()).bounds(cap_m);
+            let (lo, hi) = *bounds;
             self.candidates.clear();
             self.scene.overlapping(lo, hi, &mut self.candidates);
             self.scene
@@ -339,10 +349,11 @@ impl CollisionChecker {
         }
         if !self.self_pairs.is_empty() {
             // With no clearances to measure (`cap_m` 0) only an overlap matters.
+            let boxes = BodyBoxes { boxes: &self.body_boxes, grown_m: cap_m };
             let overlap = if cap_m > 0.0 {
-                self.self_pairs.lower_clearances(&self.soa, &mut self.clearances).err()
+                self.self_pairs.lower_clearances(&self.soa, &boxes, cap_m, &mut self.clearances).err()
             } else {
-                self.self_pairs.first_overlap(&self.soa)
+                self.self_pairs.first_overlap(&self.soa, &boxes)
             };
             if let Some((a, b)) = overlap {
                 return Err(Hit::SelfCollision { a, b });

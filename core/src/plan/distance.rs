@@ -81,6 +81,7 @@ impl Spheres {
     }
 
     /// Sets sphere `i`'s centre, base frame, m.
+    #[cfg(test)]
     pub fn set(&mut self, i: usize, centre_m: parry3d::math::Vector) {
         (self.x[i], self.y[i], self.z[i]) = (centre_m.x, centre_m.y, centre_m.z);
     }

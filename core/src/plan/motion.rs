@@ -57,15 +57,19 @@ const CAP_M: f64 = 0.1;
 /// Checks edges of one model.
 #[derive(Debug, Clone)]
 pub struct EdgeChecker {
-    /// Per sphere and joint, metres of sphere travel per unit of joint motion.
-    rho: Vec<Vec<f64>>,
-    /// Per sphere and joint for the current edge: `R_sj` of the module docs.
+    /// Per joint and sphere (`[j * spheres + s]`), metres of sphere travel per unit of joint
+    /// motion: `rho_sj` of the module docs.
+    rho: Vec<f64>,
+    spheres: usize,
+    /// Per joint and sphere for the current edge, as `rho`: `R_sj` of the module docs.
     drift: Vec<f64>,
+    /// Per sphere, a buffer for sums over the joints.
+    travel: Vec<f64>,
     dq: Vec<f64>,
     scratch: Vec<f64>,
     /// Clearance slots of the probed configurations of the current edge, one row per probe.
     rows: Vec<f32>,
-    /// Lever arms of the probed configurations, one row of spheres x joints per probe.
+    /// Lever arms of the probed configurations, one row of joints x spheres per probe.
     lever_rows: Vec<f64>,
     /// Per probe, its smallest slot-0 clearance (to the scene and the human).
     nearest_m: Vec<f32>,
@@ -112,12 +116,14 @@ impl Eq for Pending {}
 
 impl EdgeChecker {
     pub fn new(model: &RobotModel) -> Self {
-        let rho = travel_bounds(model);
-        let dof = model.dof();
+        let by_sphere = travel_bounds(model);
+        let (dof, spheres) = (model.dof(), by_sphere.len());
         Self {
-            drift: vec![0.0; rho.len() * dof],
+            rho: (0..dof).flat_map(|j| by_sphere.iter().map(move |r| r[j])).collect(),
+            spheres,
+            drift: vec![0.0; spheres * dof],
+            travel: vec![0.0; spheres],
             dq: vec![0.0; dof],
-            rho,
             scratch: vec![0.0; dof],
             rows: Vec::new(),
             lever_rows: Vec::new(),
@@ -129,7 +135,17 @@ impl EdgeChecker {
 
     /// Upper bound on the travel of any sphere centre along the edge `a`-`b`, metres.
     pub fn travel_m(&self, a: &[f64], b: &[f64]) -> f64 {
-        self.rho.iter().map(|r| sphere_travel(r, a, b)).fold(0.0, f64::max)
+        (0..self.spheres).map(|s| self.sphere_travel_m(s, a, b)).fold(0.0, f64::max)
+    }
+
+    /// `rho_sj`, for sphere `s` and joint `j`.
+    fn rho(&self, s: usize, j: usize) -> f64 {
+        self.rho[j * self.spheres + s]
+    }
+
+    /// Upper bound on the travel of sphere `s`'s centre along the edge `a`-`b`, metres.
+    fn sphere_travel_m(&self, s: usize, a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).enumerate().map(|(j, (x, y))| (y - x).abs() * self.rho(s, j)).sum()
     }
 
     /// Whether the whole edge `a`-`b` is collision-free (see the module docs); `dynamic`
@@ -167,17 +183,17 @@ impl EdgeChecker {
         mut eval: impl FnMut(f64, &mut [f64]),
     ) -> bool {
         let dof = self.dq.len();
-        for (s, rho) in self.rho.iter().enumerate() {
+        let n = self.spheres;
+        for s in 0..n {
             let mut after = 0.0;
             for j in (0..dof).rev() {
-                self.drift[s * dof + j] = after;
-                after += self.dq[j] * rho[j];
+                self.drift[j * n + s] = after;
+                after += self.dq[j] * self.rho(s, j);
             }
         }
-        let longest =
-            self.rho.iter().map(|r| r.iter().zip(&self.dq).map(|(r, d)| r * d).sum::<f64>()).fold(0.0, f64::max);
+        let longest = (0..n).map(|s| (0..dof).map(|j| self.rho(s, j) * self.dq[j]).sum::<f64>()).fold(0.0, f64::max);
         let cap = (longest / 2.0).min(CAP_M);
-        let n = checker.sphere_count();
+        debug_assert_eq!(n, checker.sphere_count());
         self.rows.clear();
         self.lever_rows.clear();
         self.nearest_m.clear();
@@ -250,22 +266,32 @@ impl EdgeChecker {
 
     /// Whether the clearances of probes `r0` and `r1` cover every sphere's travel over a
     /// sub-interval of length `len` between them: for each level `k`, its travel by joints
-    /// `k..` against its clearance slot `k`.
-    fn covered(&self, len: f64, r0: usize, r1: usize, n: usize, dof: usize) -> bool {
+    /// `k..` against its clearance slot `k`. Joint by joint from the last, one sphere per lane.
+    fn covered(&mut self, len: f64, r0: usize, r1: usize, n: usize, dof: usize) -> bool {
         let probe = n * dof;
         let (c0, c1) = (&self.rows[r0 * probe..(r0 + 1) * probe], &self.rows[r1 * probe..(r1 + 1) * probe]);
         let (l0, l1) = (&self.lever_rows[r0 * probe..(r0 + 1) * probe], &self.lever_rows[r1 * probe..(r1 + 1) * probe]);
-        (0..n).all(|s| {
-            let (rho, at) = (&self.rho[s], s * dof);
-            let mut travel = 0.0;
-            let mut ok = true;
-            for j in (0..dof).rev() {
-                let lever = rho[j].min(0.5 * (l0[at + j] + l1[at + j] + len * self.drift[at + j]));
-                travel += self.dq[j] * lever;
-                ok &= travel * len <= f64::from(c0[j * n + s] + c1[j * n + s]);
+        let travel = &mut self.travel[..n];
+        travel.fill(0.0);
+        for j in (0..dof).rev() {
+            let at = j * n..(j + 1) * n;
+            let (rho, drift) = (&self.rho[at.clone()], &self.drift[at.clone()]);
+            let (c0, c1, l0, l1) = (&c0[at.clone()], &c1[at.clone()], &l0[at.clone()], &l1[at]);
+            let dq = self.dq[j];
+            // A count, not a flag, and `min` as a select (`>` for "not `<=`": the same for
+            // these finite values): the loop compiles to SIMD.
+            let mut uncovered = 0u32;
+            for s in 0..n {
+                let arm = 0.5 * (l0[s] + l1[s] + len * drift[s]);
+                let lever = if arm < rho[s] { arm } else { rho[s] };
+                travel[s] += dq * lever;
+                uncovered += u32::from(travel[s] * len > f64::from(c0[s] + c1[s]));
             }
-            ok
-        })
+            if uncovered > 0 {
+                return false;
+            }
+        }
+        true
     }
 
     /// Whether `a`-`b` passes [`samples_free`](Self::samples_free) at `sampled_m` if given (a
@@ -304,10 +330,6 @@ impl EdgeChecker {
         self.scratch = q;
         free
     }
-}
-
-fn sphere_travel(rho: &[f64], a: &[f64], b: &[f64]) -> f64 {
-    rho.iter().zip(a.iter().zip(b)).map(|(r, (x, y))| (y - x).abs() * r).sum()
 }
 
 /// Visits `n`, then `1..n` coarse to fine, until `visit` returns false; returns whether all
@@ -399,7 +421,7 @@ mod tests {
             for _ in 0..60 {
                 let a: Vec<f64> = (0..model.dof()).map(|_| rng.random_range(-3.0..3.0)).collect();
                 let b: Vec<f64> = a.iter().map(|x| x + rng.random_range(-0.3..0.3)).collect();
-                let bounds: Vec<f64> = edges.rho.iter().map(|r| sphere_travel(r, &a, &b)).collect();
+                let bounds: Vec<f64> = (0..spheres.len()).map(|s| edges.sphere_travel_m(s, &a, &b)).collect();
                 assert_eq!(edges.travel_m(&a, &b), bounds.iter().copied().fold(0.0, f64::max));
                 // Path lengths, integrated finely.
                 let mut prev = seen(&mut k, &a);
@@ -417,7 +439,7 @@ mod tests {
                 for (f, row) in length.iter().enumerate() {
                     let level = model.moved_by(f);
                     for (s, l) in row.iter().enumerate().filter(|(s, _)| model.moved_by(spheres[*s].0) >= level) {
-                        let bound: f64 = (level..model.dof()).map(|j| (b[j] - a[j]).abs() * edges.rho[s][j]).sum();
+                        let bound: f64 = (level..model.dof()).map(|j| (b[j] - a[j]).abs() * edges.rho(s, j)).sum();
                         assert!(
                             *l <= bound + 1e-9,
                             "{}: sphere {s} in link {f}'s frame travels {l} > {bound}",

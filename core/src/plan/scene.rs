@@ -17,7 +17,8 @@ use parry3d::shape::{Ball, Cuboid, Cylinder, Shape};
 use serde::Deserialize;
 
 use super::PlanError;
-use super::distance::{Boxes, FAST_ERROR_M, Placed, SphereSoa};
+use super::body_frames::Points;
+use super::distance::{Boxes, FAST_ERROR_M, Placed, SphereSoa, Spheres};
 
 /// The one place where `nalgebra` poses become `parry3d` (glam, `f32`) poses.
 pub fn to_parry_pose(iso: &Isometry3<f64>) -> Pose {
@@ -32,6 +33,15 @@ pub fn to_parry_pose(iso: &Isometry3<f64>) -> Pose {
 /// The one place where `nalgebra` points become `parry3d` vectors.
 pub fn to_parry_point(p: &Point3<f64>) -> Vector {
     Vector::new(p.x as f32, p.y as f32, p.z as f32)
+}
+
+/// [`to_parry_point`] for many points at once, into a structure of arrays.
+pub(crate) fn to_parry_points(points: &Points, out: &mut Spheres) {
+    for (to, from) in [(&mut out.x, &points.x_m), (&mut out.y, &points.y_m), (&mut out.z, &points.z_m)] {
+        for (to, &from) in to.iter_mut().zip(from) {
+            *to = from as f32;
+        }
+    }
 }
 
 /// A solid primitive of a scene.

@@ -6,17 +6,27 @@
 //! covers it by the outer sphere's travel relative to the inner one's body, from the joints
 //! past that level only (see [`motion`](super::motion)).
 //!
-//! A sphere is tested against every sphere of a later link it may not touch, in one
-//! branch-free loop over a contiguous span of the structure of arrays (a mask leaves out the
-//! pairs the SRDF allows), so the loop compiles to SIMD. With about 400 pairs on the
-//! MotionBenchMaker UR5 this is cheaper than pruning them by link bounding spheres first,
-//! whose branches the processor cannot predict.
+//! The spheres fall into bodies, runs of consecutive spheres of one level (in a chain, the
+//! links between two joints, which move rigidly together). The pairs are tested body pair by
+//! body pair: a block is skipped whole when the bounding boxes of its two bodies stand apart
+//! by more than what could matter; otherwise each inner sphere is tested against the outer
+//! body's spheres in one branch-free loop over a contiguous span of the structure of arrays
+//! (a mask leaves out the pairs the SRDF allows), which compiles to SIMD. On the
+//! MotionBenchMaker UR5 the 397 pairs fall into 14 blocks, one box test each; pruning link by
+//! link instead (17 links, 63 link pairs) costs more than it saves, in branches the processor
+//! cannot predict.
 //!
-//! Which pair is named when several overlap does not depend on the loop: it is the first in
-//! the canonical order (by link pair, then by sphere), found again by the exact test
-//! [`gap`] `< 0` among the pairs of the first link with an overlap.
+//! Which pair is named when several overlap does not depend on the loops: it is the first in
+//! the canonical order (by link pair, then by sphere), found by the exact test [`gap`] `< 0`.
+
+use std::ops::Range;
 
 use super::distance::Spheres;
+
+/// How much farther apart than needed two bodies' boxes must stand to skip their pairs, m: it
+/// covers the `f32` rounding of the boxes and of the pairs' gaps (a few ulps of coordinates
+/// within 4 m of the base, under 3e-6 m in all).
+const APART_MARGIN_M: f32 = 1e-5;
 
 /// The gap between the surfaces of spheres `a` and `b` (negative: they overlap). The loops
 /// below compute it the same way, term by term.
@@ -25,115 +35,135 @@ pub(crate) fn gap(spheres: &Spheres, a: usize, b: usize) -> f32 {
     (dx * dx + dy * dy + dz * dz).sqrt() - (spheres.radius_m[a] + spheres.radius_m[b])
 }
 
-/// One sphere's partners: spheres `start..end`, those with `mask[mask_at + k]` set.
-#[derive(Debug, Clone, Copy)]
-struct Row {
-    a: u32,
-    start: u32,
-    end: u32,
-    mask_at: u32,
-    /// The pairs of `a`'s link, a range of [`SelfPairs::pairs`].
-    link_pairs: (u32, u32),
+/// The pairs between two bodies: those of `rows` (a range of [`SelfPairs::rows`]), each an
+/// inner sphere against the outer body's spheres.
+#[derive(Debug, Clone)]
+struct Block {
+    inner: usize,
+    outer: usize,
+    rows: Range<usize>,
+    /// The slot the gaps go to (the inner body's level), if the two levels differ: a pair of
+    /// one level keeps its gap, so it is only tested for overlap.
+    books: Option<usize>,
 }
 
-/// One inner sphere's outer partners: spheres `start..end`, those with `books[books_at + k]`
-/// set, whose gaps go to the slot `level` (the inner sphere's level).
+/// One inner sphere's partners in its block's outer body: those with `mask[mask_at + k]` set.
 #[derive(Debug, Clone, Copy)]
-struct GapRow {
+struct Row {
     inner: u32,
-    start: u32,
-    end: u32,
-    books_at: u32,
-    level: u32,
+    mask_at: u32,
 }
 
 /// The sphere pairs tested for self-collision.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct SelfPairs {
-    /// Canonical order: by link pair, then by sphere.
-    pairs: Vec<(u32, u32)>,
+    /// Canonical order: by link pair, then by sphere; each with its block.
+    pairs: Vec<((u32, u32), u32)>,
+    bodies: Vec<Range<usize>>,
+    blocks: Vec<Block>,
     rows: Vec<Row>,
     mask: Vec<bool>,
-    gap_rows: Vec<GapRow>,
-    /// Per pair of a gap row: whether it is one (of a different level) whose gap is booked;
-    /// the others are only tested for overlap.
-    books: Vec<bool>,
-    /// Per gap-row pair: whether it is tested at all.
-    tested: Vec<bool>,
-}
-
-/// Rows of contiguous partner spans, one per first sphere of `pairs` (sorted): `(a, start,
-/// end, partners)`.
-fn spans(pairs: &[(u32, u32)]) -> impl Iterator<Item = (u32, u32, u32, &[(u32, u32)])> {
-    pairs.chunk_by(|x, y| x.0 == y.0).map(|run| (run[0].0, run[0].1, run[run.len() - 1].1 + 1, run))
+    /// Of the last probe: per block, whether its bodies stand apart.
+    apart: Vec<bool>,
 }
 
 impl SelfPairs {
     /// The pairs `(a, b)`, `a < b`, of spheres whose links are `link_of[a] <= link_of[b]`
     /// (spheres in model order, links contiguous); `level_of[s]` is the number of joints that
-    /// move sphere `s`.
-    pub fn new(mut pairs: Vec<(u32, u32)>, link_of: &[usize], level_of: &[usize]) -> Self {
-        let link_pair = |&(a, b): &(u32, u32)| (link_of[a as usize], link_of[b as usize]);
-        pairs.sort_by_key(|p| (link_pair(p), *p));
-        let mut by_a = pairs.clone();
-        by_a.sort_unstable();
-        let (mut rows, mut mask) = (Vec::new(), Vec::new());
-        for (a, start, end, run) in spans(&by_a) {
-            let link = link_of[a as usize];
-            let first = pairs.partition_point(|p| link_of[p.0 as usize] < link) as u32;
-            let last = pairs.partition_point(|p| link_of[p.0 as usize] <= link) as u32;
-            rows.push(Row { a, start, end, mask_at: mask.len() as u32, link_pairs: (first, last) });
-            let at = mask.len();
-            mask.resize(at + (end - start) as usize, false);
-            for &(_, b) in run {
-                mask[at + (b - start) as usize] = true;
+    /// move sphere `s`; `bodies` cover the spheres with runs of one level each.
+    pub fn new(pairs: Vec<(u32, u32)>, link_of: &[usize], level_of: &[usize], bodies: &[Range<usize>]) -> Self {
+        debug_assert!(bodies.iter().all(|r| level_of[r.clone()].iter().all(|&l| l == level_of[r.start])));
+        let body_of = |s: u32| bodies.iter().position(|r| r.contains(&(s as usize))).expect("every sphere in a body");
+        // Inner: the lower level (ties by index), which in a chain listed base first is the
+        // first of the pair anyway.
+        let oriented = |&(a, b): &(u32, u32)| {
+            let key = |s: u32| (level_of[s as usize], s);
+            if key(b) < key(a) { (b, a) } else { (a, b) }
+        };
+        let mut by_block: Vec<((usize, usize), (u32, u32))> = pairs
+            .iter()
+            .map(|p| {
+                let (inner, outer) = oriented(p);
+                ((body_of(inner), body_of(outer)), (inner, outer))
+            })
+            .collect();
+        by_block.sort_unstable();
+        let (mut blocks, mut rows, mut mask): (Vec<Block>, Vec<Row>, Vec<bool>) = Default::default();
+        for run in by_block.chunk_by(|x, y| x.0 == y.0) {
+            let ((inner, outer), _) = run[0];
+            let (level_in, level_out) = (level_of[bodies[inner].start], level_of[bodies[outer].start]);
+            let start = rows.len();
+            for partners in run.chunk_by(|x, y| x.1.0 == y.1.0) {
+                let at = mask.len();
+                rows.push(Row { inner: partners[0].1.0, mask_at: at as u32 });
+                mask.resize(at + bodies[outer].len(), false);
+                for &(_, (_, b)) in partners {
+                    mask[at + b as usize - bodies[outer].start] = true;
+                }
             }
+            let books = (level_in != level_out).then_some(level_in);
+            blocks.push(Block { inner, outer, rows: start..rows.len(), books });
         }
-        // Keyed by the inner sphere (ties by index), which in a chain listed base first is
-        // the first of the pair anyway.
-        let level = |s: u32| level_of[s as usize];
-        let mut by_inner: Vec<(u32, u32)> =
-            by_a.iter().map(|&(a, b)| if (level(b), b) < (level(a), a) { (b, a) } else { (a, b) }).collect();
-        by_inner.sort_unstable();
-        let (mut gap_rows, mut books, mut tested) = (Vec::new(), Vec::new(), Vec::new());
-        for (inner, start, end, run) in spans(&by_inner) {
-            let at = books.len();
-            gap_rows.push(GapRow { inner, start, end, books_at: at as u32, level: level(inner) as u32 });
-            books.resize(at + (end - start) as usize, false);
-            tested.resize(at + (end - start) as usize, false);
-            for &(_, outer) in run {
-                let k = at + (outer - start) as usize;
-                tested[k] = true;
-                books[k] = level(outer) != level(inner);
-            }
-        }
-        Self { pairs, rows, mask, gap_rows, books, tested }
+        let block_of = |p: &(u32, u32)| {
+            let (inner, outer) = oriented(p);
+            blocks.iter().position(|b| (b.inner, b.outer) == (body_of(inner), body_of(outer))).expect("a block") as u32
+        };
+        let mut pairs: Vec<((u32, u32), u32)> = pairs.iter().map(|p| (*p, block_of(p))).collect();
+        pairs.sort_by_key(|&((a, b), _)| ((link_of[a as usize], link_of[b as usize]), (a, b)));
+        Self { pairs, apart: vec![false; blocks.len()], bodies: bodies.to_vec(), blocks, rows, mask }
     }
 
     pub fn is_empty(&self) -> bool {
         self.pairs.is_empty()
     }
 
+    /// Marks the blocks whose bodies' boxes stand more than `gap_m` apart (plus the margin),
+    /// so that every pair of theirs has a gap of at least `gap_m`.
+    fn mark_apart(&mut self, boxes: &BodyBoxes<'_>, gap_m: f32) {
+        let gap_m = gap_m + APART_MARGIN_M - 2.0 * boxes.grown_m;
+        for (apart, block) in self.apart.iter_mut().zip(&self.blocks) {
+            let ((lo_a, hi_a), (lo_b, hi_b)) = (boxes.boxes[block.inner], boxes.boxes[block.outer]);
+            *apart = (0..3).any(|k| lo_b[k] - hi_a[k] >= gap_m || lo_a[k] - hi_b[k] >= gap_m);
+        }
+    }
+
+    /// The spans of one row: the inner sphere's centre and radius, and the outer body's
+    /// spheres with the row's mask.
+    #[inline(always)]
+    fn row<'a>(&'a self, spheres: &'a Spheres, block: &Block, row: &Row) -> RowView<'a> {
+        let (a, span) = (row.inner as usize, self.bodies[block.outer].clone());
+        let n = span.len();
+        RowView {
+            centre: [spheres.x[a], spheres.y[a], spheres.z[a]],
+            radius_m: spheres.radius_m[a],
+            xs: &spheres.x[span.clone()],
+            ys: &spheres.y[span.clone()],
+            zs: &spheres.z[span.clone()],
+            rs: &spheres.radius_m[span.clone()],
+            mask: &self.mask[row.mask_at as usize..][..n],
+            span,
+        }
+    }
+
     /// The first overlapping pair (see the module docs), if any.
-    pub fn first_overlap(&self, spheres: &Spheres) -> Option<(usize, usize)> {
-        for row in &self.rows {
-            let (a, span) = (row.a as usize, row.start as usize..row.end as usize);
-            let (ax, ay, az, ra) = (spheres.x[a], spheres.y[a], spheres.z[a], spheres.radius_m[a]);
-            let (xs, ys, zs, rs) =
-                (&spheres.x[span.clone()], &spheres.y[span.clone()], &spheres.z[span.clone()], &spheres.radius_m[span]);
-            let mask = &self.mask[row.mask_at as usize..][..xs.len()];
+    pub fn first_overlap(&mut self, spheres: &Spheres, boxes: &BodyBoxes<'_>) -> Option<(usize, usize)> {
+        self.mark_apart(boxes, 0.0);
+        for (block, _) in self.blocks.iter().zip(&self.apart).filter(|(_, apart)| !**apart) {
             // A count, not a flag: the compiler vectorises an integer sum.
             let mut near = 0u32;
-            for k in 0..xs.len() {
-                let (dx, dy, dz) = (ax - xs[k], ay - ys[k], az - zs[k]);
-                let r = ra + rs[k];
-                near += u32::from(mask[k] & (dx * dx + dy * dy + dz * dz < r * r));
+            for row in &self.rows[block.rows.clone()] {
+                let v = self.row(spheres, block, row);
+                let [ax, ay, az] = v.centre;
+                for k in 0..v.xs.len() {
+                    let (dx, dy, dz) = (ax - v.xs[k], ay - v.ys[k], az - v.zs[k]);
+                    let r = v.radius_m + v.rs[k];
+                    near += u32::from(v.mask[k] & (dx * dx + dy * dy + dz * dz < r * r));
+                }
             }
-            // `d^2 < r^2` whenever the exact test holds; the converse fails only at rounding.
-            if near > 0
-                && let Some(hit) = self.first_of_link(spheres, row)
-            {
-                return Some(hit);
+            // `d^2 < r^2` whenever the exact test holds; the converse fails only at rounding,
+            // and then the canonical search finds no overlap, as the exact test says.
+            if near > 0 {
+                return self.first_canonical(spheres);
             }
         }
         None
@@ -142,46 +172,80 @@ impl SelfPairs {
     /// Lowers, for every pair of different levels, the outer sphere's clearance in the slot
     /// of the inner one's level to their gap (see the module docs); or the first overlapping
     /// pair, named as [`first_overlap`](Self::first_overlap) names it. `slots_m` holds one
-    /// clearance per sphere for each level but the last, slot after slot.
-    pub fn lower_clearances(&self, spheres: &Spheres, slots_m: &mut [f32]) -> Result<(), (usize, usize)> {
+    /// clearance per sphere for each level but the last, slot after slot, none above `cap_m`.
+    pub fn lower_clearances(
+        &mut self,
+        spheres: &Spheres,
+        boxes: &BodyBoxes<'_>,
+        cap_m: f32,
+        slots_m: &mut [f32],
+    ) -> Result<(), (usize, usize)> {
+        // A block whose pairs stand `cap_m` apart lowers no slot.
+        self.mark_apart(boxes, cap_m);
         let n = spheres.x.len();
-        let levels = slots_m.len() / n;
         let mut overlaps = 0u32;
-        for row in &self.gap_rows {
-            let (a, span) = (row.inner as usize, row.start as usize..row.end as usize);
-            let (ax, ay, az, ra) = (spheres.x[a], spheres.y[a], spheres.z[a], spheres.radius_m[a]);
-            let (xs, ys, zs, rs) = (
-                &spheres.x[span.clone()],
-                &spheres.y[span.clone()],
-                &spheres.z[span.clone()],
-                &spheres.radius_m[span.clone()],
-            );
-            let at = row.books_at as usize..row.books_at as usize + xs.len();
-            let (books, tested) = (&self.books[at.clone()], &self.tested[at]);
-            // The spheres every joint moves have no slot of their own: their rows book nothing.
-            let cs = &mut slots_m[(row.level as usize).min(levels - 1) * n..][span];
-            for k in 0..xs.len() {
-                let (dx, dy, dz) = (ax - xs[k], ay - ys[k], az - zs[k]);
-                let gap = (dx * dx + dy * dy + dz * dz).sqrt() - (ra + rs[k]);
-                overlaps += u32::from(tested[k] & (gap < 0.0));
-                let c = cs[k];
-                cs[k] = if books[k] & (gap < c) { gap } else { c };
+        for (block, _) in self.blocks.iter().zip(&self.apart).filter(|(_, apart)| !**apart) {
+            for row in &self.rows[block.rows.clone()] {
+                let v = self.row(spheres, block, row);
+                let [ax, ay, az] = v.centre;
+                let gap_at = |k: usize| {
+                    let (dx, dy, dz) = (ax - v.xs[k], ay - v.ys[k], az - v.zs[k]);
+                    (dx * dx + dy * dy + dz * dz).sqrt() - (v.radius_m + v.rs[k])
+                };
+                match block.books {
+                    Some(level) => {
+                        let cs = &mut slots_m[level * n..][v.span.clone()];
+                        for k in 0..v.xs.len() {
+                            let gap = gap_at(k);
+                            overlaps += u32::from(v.mask[k] & (gap < 0.0));
+                            let c = cs[k];
+                            cs[k] = if v.mask[k] & (gap < c) { gap } else { c };
+                        }
+                    }
+                    None => {
+                        for k in 0..v.xs.len() {
+                            overlaps += u32::from(v.mask[k] & (gap_at(k) < 0.0));
+                        }
+                    }
+                }
             }
         }
         match overlaps {
             0 => Ok(()),
-            // Rounding may make the exact test disagree: then the pair is not an overlap.
-            _ => self.first_overlap(spheres).map_or(Ok(()), Err),
+            _ => self.first_canonical(spheres).map_or(Ok(()), Err),
         }
     }
 
-    /// The first pair in canonical order of `row`'s link that overlaps by the exact test.
-    fn first_of_link(&self, spheres: &Spheres, row: &Row) -> Option<(usize, usize)> {
-        self.pairs[row.link_pairs.0 as usize..row.link_pairs.1 as usize].iter().find_map(|&(a, b)| {
+    /// The first pair in canonical order that overlaps by the exact test, among the blocks
+    /// not marked apart (whose pairs cannot overlap).
+    fn first_canonical(&self, spheres: &Spheres) -> Option<(usize, usize)> {
+        self.pairs.iter().find_map(|&((a, b), block)| {
             let (a, b) = (a as usize, b as usize);
-            (gap(spheres, a, b) < 0.0).then_some((a, b))
+            (!self.apart[block as usize] && gap(spheres, a, b) < 0.0).then_some((a, b))
         })
     }
+}
+
+/// Per body (of the ranges given to [`SelfPairs::new`]), the bounding box of its spheres, each
+/// grown by `grown_m`, as [`bounds`](super::distance::SphereSoa::bounds) gives them (base
+/// frame, m).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BodyBoxes<'a> {
+    pub boxes: &'a [([f32; 3], [f32; 3])],
+    pub grown_m: f32,
+}
+
+/// One row's spheres, as [`SelfPairs::row`] gives them.
+struct RowView<'a> {
+    centre: [f32; 3],
+    radius_m: f32,
+    xs: &'a [f32],
+    ys: &'a [f32],
+    zs: &'a [f32],
+    rs: &'a [f32],
+    mask: &'a [bool],
+    /// The outer body's spheres.
+    span: Range<usize>,
 }
 
 #[cfg(test)]
@@ -245,10 +309,21 @@ mod tests {
             let start: Vec<f32> = (0..n * levels).map(|_| rng.random_range(0.0..=cap)).collect();
             let mut expected = start.clone();
             let hit = reference(&spheres, &pairs, &link_of, &level_of, &mut expected);
-            let self_pairs = SelfPairs::new(pairs.clone(), &link_of, &level_of);
-            assert_eq!(self_pairs.first_overlap(&spheres), hit, "{n} spheres, {pairs:?}");
+            let mut bodies: Vec<Range<usize>> = Vec::new();
+            for (s, &level) in level_of.iter().enumerate() {
+                match bodies.last_mut() {
+                    Some(r) if level_of[r.start] == level => r.end = s + 1,
+                    _ => bodies.push(s..s + 1),
+                }
+            }
+            // Boxes grown as the checker grows them for the scene: by nothing or the cap.
+            let grown_m = if rng.random_bool(0.5) { 0.0 } else { cap };
+            let boxes: Vec<_> = bodies.iter().map(|r| spheres.view(r.clone()).bounds(grown_m)).collect();
+            let boxes = BodyBoxes { boxes: &boxes, grown_m };
+            let mut self_pairs = SelfPairs::new(pairs.clone(), &link_of, &level_of, &bodies);
+            assert_eq!(self_pairs.first_overlap(&spheres, &boxes), hit, "{n} spheres, {pairs:?}");
             let mut got = start;
-            assert_eq!(self_pairs.lower_clearances(&spheres, &mut got).err(), hit);
+            assert_eq!(self_pairs.lower_clearances(&spheres, &boxes, cap, &mut got).err(), hit);
             if hit.is_none() {
                 assert_eq!(got, expected);
                 free += 1;
