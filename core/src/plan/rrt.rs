@@ -77,11 +77,8 @@ pub enum RrtOutcome {
 
 #[derive(Debug, Clone, Default)]
 struct Tree {
-    dof: usize,
-    /// Node after node.
-    q: Vec<f64>,
-    /// The same, joint after joint (`columns[j][i]`), so that the nearest-neighbour search runs
-    /// across nodes, which the compiler vectorises.
+    /// The nodes, joint after joint (`columns[j][i]`), so that the nearest-neighbour search
+    /// runs across nodes, which the compiler vectorises.
     columns: Vec<Vec<f64>>,
     parent: Vec<u32>,
     /// Squared distances of the last search, per node.
@@ -90,8 +87,6 @@ struct Tree {
 
 impl Tree {
     fn reset(&mut self, dof: usize, root: &[f64]) {
-        self.dof = dof;
-        self.q.clear();
         self.columns.resize_with(dof, Vec::new);
         self.columns.iter_mut().for_each(Vec::clear);
         self.parent.clear();
@@ -102,12 +97,11 @@ impl Tree {
         self.parent.len()
     }
 
-    fn node(&self, i: usize) -> &[f64] {
-        &self.q[i * self.dof..(i + 1) * self.dof]
+    fn node(&self, i: usize) -> Vec<f64> {
+        self.columns.iter().map(|column| column[i]).collect()
     }
 
     fn push(&mut self, q: &[f64], parent: usize) -> usize {
-        self.q.extend_from_slice(q);
         for (column, x) in self.columns.iter_mut().zip(q) {
             column.push(*x);
         }
@@ -139,7 +133,7 @@ impl Tree {
     fn branch(&self, mut i: usize) -> Vec<Vec<f64>> {
         let mut out = Vec::new();
         loop {
-            out.push(self.node(i).to_vec());
+            out.push(self.node(i));
             if self.parent[i] == u32::MAX {
                 break;
             }
@@ -209,7 +203,7 @@ impl RrtConnect {
                 }
                 Grow::Reached(i) | Grow::Advanced(i) => i,
             };
-            let target = grow.node(new).to_vec();
+            let target = grow.node(new);
             let mut at = other.nearest(&target);
             loop {
                 match step(other, at, &target, config, checker, edges, dynamic, &mut scratch) {
@@ -245,7 +239,7 @@ fn step(
     dynamic: bool,
     scratch: &mut [f64],
 ) -> Grow {
-    let base = tree.node(from).to_vec();
+    let base = tree.node(from);
     let d = distance(&base, target);
     let reached = d <= config.range;
     lerp_into(scratch, &base, target, if reached { 1.0 } else { config.range / d });
