@@ -176,6 +176,9 @@ impl BodyFrames {
     /// it. Joint by joint, one point per lane.
     pub fn levers(&self, points: &Points, moved: &[usize], out: &mut [f64]) {
         let n = moved.len();
+        if n == 0 {
+            return;
+        }
         let (px, py, pz) = (&points.x_m[..n], &points.y_m[..n], &points.z_m[..n]);
         let ([ax, ay, az], [ox, oy, oz]) = (&self.axis, &self.origin_m);
         for (j, out) in out.chunks_exact_mut(n).take(self.revolute.len()).enumerate() {

@@ -278,16 +278,16 @@ impl EdgeChecker {
             let (rho, drift) = (&self.rho[at.clone()], &self.drift[at.clone()]);
             let (c0, c1, l0, l1) = (&c0[at.clone()], &c1[at.clone()], &l0[at.clone()], &l1[at]);
             let dq = self.dq[j];
-            // A count, not a flag, and `min` as a select (`>` for "not `<=`": the same for
-            // these finite values): the loop compiles to SIMD.
-            let mut uncovered = 0u32;
+            // A count of the spheres covered, not a flag, and `min` as a select (the same for
+            // these finite values): the loop compiles to SIMD. A NaN covers nothing.
+            let mut covered = 0usize;
             for s in 0..n {
                 let arm = 0.5 * (l0[s] + l1[s] + len * drift[s]);
                 let lever = if arm < rho[s] { arm } else { rho[s] };
                 travel[s] += dq * lever;
-                uncovered += u32::from(travel[s] * len > f64::from(c0[s] + c1[s]));
+                covered += usize::from(travel[s] * len <= f64::from(c0[s] + c1[s]));
             }
-            if uncovered > 0 {
+            if covered < n {
                 return false;
             }
         }

@@ -121,6 +121,7 @@ impl SelfPairs {
     /// Marks the blocks whose bodies' boxes stand more than `gap_m` apart (plus the margin),
     /// so that every pair of theirs has a gap of at least `gap_m`.
     fn mark_apart(&mut self, boxes: &BodyBoxes<'_>, gap_m: f32) {
+        debug_assert!(boxes.grown_m >= 0.0);
         let gap_m = gap_m + APART_MARGIN_M - 2.0 * boxes.grown_m;
         for (apart, block) in self.apart.iter_mut().zip(&self.blocks) {
             let ((lo_a, hi_a), (lo_b, hi_b)) = (boxes.boxes[block.inner], boxes.boxes[block.outer]);
