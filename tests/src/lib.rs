@@ -133,6 +133,15 @@ impl AsRef<Path> for TempDir {
     }
 }
 
+impl TempDir {
+    /// Keeps the directory past the guard (for one shared by several tests), and gives its path.
+    pub fn keep(self) -> PathBuf {
+        let dir = self.0.clone();
+        std::mem::forget(self);
+        dir
+    }
+}
+
 impl Drop for TempDir {
     fn drop(&mut self) {
         if std::thread::panicking() {

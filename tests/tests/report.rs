@@ -15,10 +15,8 @@ use serde_json::Value;
 fn demo_run() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let tmp = temp_dir("report-demo");
-        let dir = tmp.join("demo");
         // Shared by every test here until the process ends, which drops no static: kept.
-        std::mem::forget(tmp);
+        let dir = temp_dir("report-demo").keep().join("demo");
         let out = run(&["replay", "datasets/sessions/demo", "-o", dir.to_str().unwrap(), "--report"]);
         assert!(out.status.success(), "replay --report failed:\n{}", stderr(&out));
         dir

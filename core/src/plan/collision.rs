@@ -45,8 +45,6 @@ enum Hit {
 struct BodySphere {
     link: usize,
     radius_m: f32,
-    /// The centre, fixed to the body that carries the link.
-    anchor: Anchored,
 }
 
 /// Checks configurations of one robot in one scene. Not shared between threads: it keeps the
@@ -109,12 +107,14 @@ fn link_pair(a: usize, b: usize) -> (usize, usize) {
     (a.min(b), a.max(b))
 }
 
-/// Link pairs (among `pairs` of spheres) that overlap in every one of `ALWAYS_SAMPLES` random
-/// configurations drawn uniformly in the joint limits from a fixed seed.
+/// Link pairs (among `pairs` of spheres, whose centres are `anchors`) that overlap in every one
+/// of `ALWAYS_SAMPLES` random configurations drawn uniformly in the joint limits from a fixed
+/// seed.
 fn links_always_in_contact(
     model: &RobotModel,
     frames: &mut BodyFrames,
     spheres: &[BodySphere],
+    anchors: &[Anchored],
     pairs: &[(u32, u32)],
 ) -> Vec<(usize, usize)> {
     use rand::{RngExt, SeedableRng};
@@ -126,7 +126,7 @@ fn links_always_in_contact(
             *v = rng.random_range(j.limits.lower..=j.limits.upper);
         }
         frames.update(&q);
-        let world: Vec<_> = spheres.iter().map(|s| frames.point(&s.anchor)).collect();
+        let world: Vec<_> = anchors.iter().map(|a| frames.point(a)).collect();
         let touching: std::collections::BTreeSet<(usize, usize)> = pairs
             .iter()
             .filter(|&&(a, b)| {
@@ -158,10 +158,9 @@ impl CollisionChecker {
     /// touch.
     pub fn new(model: RobotModel, scene: Scene, allowed: Option<&AllowedPairs>) -> Self {
         let mut frames = BodyFrames::new(&model);
-        let spheres: Vec<BodySphere> = model
-            .spheres()
-            .map(|(link, s)| BodySphere { link, radius_m: s.radius_m as f32, anchor: frames.anchor(link, &s.centre_m) })
-            .collect();
+        let spheres: Vec<BodySphere> =
+            model.spheres().map(|(link, s)| BodySphere { link, radius_m: s.radius_m as f32 }).collect();
+        let anchors: Vec<Anchored> = model.spheres().map(|(link, s)| frames.anchor(link, &s.centre_m)).collect();
         let mut self_pairs = Vec::new();
         let mut always = Vec::new();
         if let Some(allowed) = allowed {
@@ -172,7 +171,7 @@ impl CollisionChecker {
                     }
                 }
             }
-            always = links_always_in_contact(&model, &mut frames, &spheres, &self_pairs);
+            always = links_always_in_contact(&model, &mut frames, &spheres, &anchors, &self_pairs);
             self_pairs
                 .retain(|&(a, b)| !always.contains(&link_pair(spheres[a as usize].link, spheres[b as usize].link)));
         }
@@ -184,7 +183,7 @@ impl CollisionChecker {
         Self {
             frames,
             soa: Spheres::new(spheres.iter().map(|s| s.radius_m).collect()),
-            anchored: AnchoredSet::new(&spheres.iter().map(|s| s.anchor).collect::<Vec<_>>()),
+            anchored: AnchoredSet::new(&anchors),
             centres_m: Points::zeros(spheres.len()),
             scratch: vec![0.0; spheres.len()],
             last_hit: None,

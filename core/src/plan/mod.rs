@@ -27,8 +27,8 @@
 //! `parry3d` works in `f32` with `glam` types while the robot models are `nalgebra` `f64`:
 //! the conversion happens in one place, [`scene::to_parry_pose`], [`scene::to_parry_point`]
 //! and its structure-of-arrays form `to_parry_points`, when a scene is loaded (poses) and once
-//! per sphere per configuration (centres). `f32` keeps
-//! about 0.1 um at 1 m, far below any clearance that matters here.
+//! per sphere per configuration (centres). `f32` keeps about 0.1 um at 1 m, far below any
+//! clearance that matters here.
 
 pub mod alg2;
 pub mod blend;

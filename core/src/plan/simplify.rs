@@ -228,7 +228,8 @@ impl Shortening<'_> {
         let accepted = if sampled_m.is_some() { EdgeStatus::Sampled } else { EdgeStatus::Certified };
         let status = self.edges.passes(self.checker, a, b, self.dynamic, sampled_m).then_some(accepted);
         if sampled_m.is_some() {
-            remember(self.tried, a, b, status);
+            // Not recalled, so not there yet.
+            self.tried.push(Tried { a: a.to_vec(), b: b.to_vec(), status });
         }
         status
     }
