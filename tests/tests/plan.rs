@@ -20,8 +20,8 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
     v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
 }
 
-/// Seed 3 on box_ur5 problem 1 has a known result (measured once: 37 samples, 17 raw waypoints
-/// shortcut to 3, 18.193 s timed); whatever the seed, the path must start and end at the query,
+/// Seed 3 on box_ur5 problem 1 has a known result (measured once: 201 samples, 9 raw waypoints
+/// shortcut to 3, 13.881 s timed); whatever the seed, the path must start and end at the query,
 /// stay within the joint limits, be free when re-checked every millimetre, and be timed as the
 /// library times it.
 #[test]
@@ -33,19 +33,19 @@ fn plan_of_a_seeded_query_has_its_known_path_and_keeps_the_invariants() {
         (v["solved"].clone(), v["seed"].clone(), v["robot"].clone()),
         (true.into(), 3.into(), "ur5_robotiq85".into())
     );
-    assert_eq!((v["samples"].as_u64(), v["raw_waypoints"].as_u64()), (Some(37), Some(17)), "{v}");
+    assert_eq!((v["samples"].as_u64(), v["raw_waypoints"].as_u64()), (Some(201), Some(9)), "{v}");
     let path: Vec<Vec<f64>> = v["waypoints"].as_array().unwrap().iter().map(floats).collect();
     assert_eq!(path.len(), 3, "{v}");
     let via = [
-        -1.071954633570101,
-        -1.521634777203538,
-        1.2703519211792673,
-        -0.16815890301946992,
-        -1.4674136992969498,
-        0.30530343183251096,
+        -0.71353395449353,
+        -1.2908130451495485,
+        1.9162563587424746,
+        -2.0950104177411966,
+        -0.3538907788690299,
+        0.6481421523081422,
     ];
     assert!(path[1].iter().zip(via).all(|(a, b)| (a - b).abs() < 1e-9), "{:?}", path[1]);
-    assert!((v["duration_s"].as_f64().unwrap() - 18.192937508957595).abs() < 1e-9, "{v}");
+    assert!((v["duration_s"].as_f64().unwrap() - 13.88076317510226).abs() < 1e-9, "{v}");
     for key in ["planning_us", "simplify_us"] {
         assert!(v[key].as_f64().is_some_and(|x| x > 0.0), "{key}: {v}");
     }
@@ -246,7 +246,7 @@ fn bench_replan_json_reports_the_closed_loop_figures() {
         .iter()
         .map(|k| r[k].as_u64().unwrap_or_else(|| panic!("replans.{k}: {v}")))
         .collect();
-    assert_eq!(counts, [6, 4, 2, 2, 2, 0], "{r}");
+    assert_eq!(counts, [5, 3, 2, 2, 2, 0], "{r}");
     assert_eq!(v["tmp_fail_why"], serde_json::json!({ "goal": 0, "start": 2, "no_path": 0, "refused": 0 }));
     assert_eq!((v["motions"].as_u64(), v["motions_failed"].as_u64()), (Some(2), Some(0)));
     assert_eq!(v["robot_failures"], serde_json::json!([]));

@@ -440,9 +440,9 @@ mod tests {
         // 20 s, the tick at 20 s not included.
         assert_eq!((a.maps, a.ticks), (300, 10_000));
         // Seeded, with a sample budget: the same counts on any machine.
-        let expected = ReplanFigures { count: 18, solved: 15, tmp_fails: 3, retries: 2, retries_solved: 2, fails: 0 };
+        let expected = ReplanFigures { count: 26, solved: 24, tmp_fails: 2, retries: 2, retries_solved: 2, fails: 0 };
         assert_eq!(a.replans, expected);
-        assert_eq!(why, BlockedCounts { start: 3, ..BlockedCounts::default() });
+        assert_eq!(why, BlockedCounts { start: 2, ..BlockedCounts::default() });
         assert_eq!((a.motions, a.motions_failed, a.tasks_finished), (2, 0, 0));
         assert!(a.replan_solved_us.median > 0.0);
         let b = replan(&setup).unwrap();

@@ -1,7 +1,8 @@
 //! RRT-Connect (Kuffner & LaValle 2000) in joint space: two trees, one from the start and one
-//! from the goal, grown alternately towards uniform samples of the joint box; each new node of
-//! one tree pulls the other tree towards it in steps of `range` until it reaches it (a path) or
-//! is blocked.
+//! from the goal, grown towards uniform samples of the joint box; each new node of one tree
+//! pulls the other tree towards it in steps of `range` until it reaches it (a path) or is
+//! blocked. The trees take turns, or with [`RrtConfig::balance`] the smaller grows, and samples
+//! may be dropped by their distance to the tree ([`DynamicDomain`]), as in VAMP's RRT-Connect.
 //!
 //! Deterministic: samples come from a ChaCha8 generator seeded by [`RrtConfig::seed`], and the
 //! nearest-neighbour search breaks ties by insertion order. Only the wall-clock limit can make
@@ -22,7 +23,8 @@ pub struct RrtConfig {
     pub range: f64,
     /// Give up after this long, s.
     pub time_limit_s: f64,
-    /// Give up after this many samples (a limit that does not depend on the machine).
+    /// Give up after this many samples, dropped ones included (a limit that does not depend on
+    /// the machine).
     pub max_samples: usize,
     pub seed: u64,
     /// `Some(m)`: edges are checked by plain sampling, configurations at most `m` of sphere
@@ -30,11 +32,66 @@ pub struct RrtConfig {
     /// certified; [`Planner`](super::Planner) certifies what it keeps of it. `None`: every
     /// edge is certified ([`EdgeChecker::is_free`]).
     pub sampled_m: Option<f64>,
+    /// Grow the smaller tree (VAMP's `balance`): the trees alternate only while neither is
+    /// twice the size of the other. On MotionBenchMaker UR5 this alone took the median planning
+    /// time from 728 to 303 us (cage: 9.2 to 4.1 ms): when the start or the goal is boxed in
+    /// (a shelf, a cage), its tree is the one that must find the way out, and strict
+    /// alternation spends half the samples on the other tree, which keeps growing in the open.
+    pub balance: bool,
+    /// Dynamic-domain sampling; `None`: every sample is used.
+    pub dynamic_domain: Option<DynamicDomain>,
+}
+
+/// Dynamic-domain sampling (Yershova et al., ICRA 2005, as VAMP's RRT-Connect has it): a node
+/// whose extension was blocked gets a radius, and a sample farther from its nearest node than
+/// that radius is dropped before any check, so that nodes against obstacles stop drawing the
+/// samples of the open space (the Voronoi bias of RRT) into blocked extensions. The radius
+/// grows by `alpha` on each free extension from the node and shrinks by it on each blocked one,
+/// down to `min_radius`. Dropped samples count in [`RrtConfig::max_samples`].
+///
+/// Radii are joint-space Euclidean norms, rad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DynamicDomain {
+    /// A node's radius after its first blocked extension; unbounded before.
+    pub radius: f64,
+    /// Relative change of the radius per extension.
+    pub alpha: f64,
+    pub min_radius: f64,
+}
+
+impl Default for DynamicDomain {
+    /// Measured on MotionBenchMaker UR5 (689 problems, a sample budget, with [`RrtConfig::balance`]):
+    /// the median planning time 303 -> 279 us, cage 4.1 -> 2.8 ms, all solved. Radius 3 was
+    /// faster on cage and slower elsewhere; `alpha` 0.01 left 4 problems unsolved in 200000
+    /// samples, since shrunk radii dropped nearly every sample.
+    fn default() -> Self {
+        Self { radius: 4.0, alpha: 1e-3, min_radius: 1.0 }
+    }
+}
+
+impl DynamicDomain {
+    /// The radius of a node (`radius`, infinite while unbounded) after an extension from it.
+    fn update(&self, radius: f64, blocked: bool) -> f64 {
+        match (blocked, radius.is_finite()) {
+            (true, false) => self.radius,
+            (true, true) => (radius * (1.0 - self.alpha)).max(self.min_radius),
+            (false, true) => radius * (1.0 + self.alpha),
+            (false, false) => radius,
+        }
+    }
 }
 
 impl Default for RrtConfig {
     fn default() -> Self {
-        Self { range: 1.0, time_limit_s: 1.0, max_samples: usize::MAX, seed: 0, sampled_m: None }
+        Self {
+            range: 1.0,
+            time_limit_s: 1.0,
+            max_samples: usize::MAX,
+            seed: 0,
+            sampled_m: None,
+            balance: true,
+            dynamic_domain: Some(DynamicDomain::default()),
+        }
     }
 }
 
@@ -81,6 +138,8 @@ struct Tree {
     /// runs across nodes, which the compiler vectorises.
     columns: Vec<Vec<f64>>,
     parent: Vec<u32>,
+    /// Per node, the dynamic-domain radius (infinite until an extension from it is blocked).
+    radius: Vec<f64>,
     /// Squared distances of the last search, per node.
     distances: Vec<f64>,
 }
@@ -90,6 +149,7 @@ impl Tree {
         self.columns.resize_with(dof, Vec::new);
         self.columns.iter_mut().for_each(Vec::clear);
         self.parent.clear();
+        self.radius.clear();
         self.push(root, u32::MAX as usize);
     }
 
@@ -106,11 +166,17 @@ impl Tree {
             column.push(*x);
         }
         self.parent.push(parent as u32);
+        self.radius.push(f64::INFINITY);
         self.len() - 1
     }
 
     /// The node nearest `q` (joint-space Euclidean), the first of equals.
     fn nearest(&mut self, q: &[f64]) -> usize {
+        self.nearest_squared(q).0
+    }
+
+    /// The nearest node and its squared distance.
+    fn nearest_squared(&mut self, q: &[f64]) -> (usize, f64) {
         let d = &mut self.distances;
         d.clear();
         d.resize(self.parent.len(), 0.0);
@@ -126,7 +192,7 @@ impl Tree {
                 best = (d, i);
             }
         }
-        best.1
+        (best.1, best.0)
     }
 
     /// Root first.
@@ -184,7 +250,8 @@ impl RrtConnect {
         self.trees[1].reset(dof, goal);
         let mut sample = vec![0.0; dof];
         let mut scratch = vec![0.0; dof];
-        let mut from_start = true;
+        // The tree grown by the sample being drawn; the first is the start's.
+        let mut from_start = false;
         for samples in 1..=config.max_samples {
             // An infinite limit (a sample budget) never reads the clock: the run cannot depend on it.
             if config.time_limit_s.is_finite() && began.elapsed().as_secs_f64() > config.time_limit_s {
@@ -194,13 +261,23 @@ impl RrtConnect {
                 *s = rng.random_range(*lo..=*hi);
             }
             let [a, b] = &mut self.trees;
+            // Alternate, or with `balance` keep growing the tree grown last while the other is at
+            // least twice its size.
+            let (last, next) = if from_start { (a.len(), b.len()) } else { (b.len(), a.len()) };
+            if !config.balance || next < 2 * last {
+                from_start = !from_start;
+            }
             let (grow, other) = if from_start { (a, b) } else { (b, a) };
-            let near = grow.nearest(&sample);
-            let new = match step(grow, near, &sample, config, checker, edges, dynamic, &mut scratch) {
-                Grow::Trapped => {
-                    from_start = !from_start;
-                    continue;
-                }
+            let (near, squared) = grow.nearest_squared(&sample);
+            if config.dynamic_domain.is_some() && grow.radius[near] * grow.radius[near] < squared {
+                continue;
+            }
+            let grown = step(grow, near, &sample, config, checker, edges, dynamic, &mut scratch);
+            if let Some(domain) = &config.dynamic_domain {
+                grow.radius[near] = domain.update(grow.radius[near], matches!(grown, Grow::Trapped));
+            }
+            let new = match grown {
+                Grow::Trapped => continue,
                 Grow::Reached(i) | Grow::Advanced(i) => i,
             };
             let target = grow.node(new);
@@ -221,7 +298,6 @@ impl RrtConnect {
                     Grow::Trapped => break,
                 }
             }
-            from_start = !from_start;
         }
         RrtOutcome::Failed { samples: config.max_samples, timed_out: false }
     }
@@ -248,4 +324,46 @@ fn step(
     }
     let i = tree.push(scratch, from);
     if reached { Grow::Reached(i) } else { Grow::Advanced(i) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::{Scene, mbm};
+
+    #[test]
+    fn a_dynamic_domain_radius_is_set_when_blocked_and_moves_by_alpha() {
+        let domain = DynamicDomain { radius: 4.0, alpha: 0.5, min_radius: 1.5 };
+        assert_eq!(domain.update(f64::INFINITY, false), f64::INFINITY);
+        assert_eq!(domain.update(f64::INFINITY, true), 4.0);
+        assert_eq!(domain.update(4.0, false), 6.0);
+        assert_eq!(domain.update(4.0, true), 2.0);
+        assert_eq!(domain.update(2.0, true), 1.5, "never below min_radius");
+    }
+
+    /// Each way of choosing the tree and the samples solves the first cage problems of
+    /// MotionBenchMaker UR5 on a sample budget, with edges that the certified check accepts.
+    #[test]
+    fn balanced_and_dynamic_domain_growth_solve_the_cage() {
+        let (dir, model, allowed) = mbm::bundled();
+        let problems = mbm::load_problems(&dir, &model, Some("cage")).unwrap();
+        let mut checker = CollisionChecker::new(model.clone(), Scene::default(), Some(&allowed));
+        let mut edges = EdgeChecker::new(&model);
+        let mut rrt = RrtConnect::new();
+        for balance in [false, true] {
+            for dynamic_domain in [None, Some(DynamicDomain::default())] {
+                let config = RrtConfig { balance, dynamic_domain, max_samples: 50_000, ..RrtConfig::default() };
+                for p in problems.iter().take(3) {
+                    checker.set_scene(p.scene.clone());
+                    let RrtOutcome::Solved { path, .. } =
+                        rrt.plan(&config, &mut checker, &mut edges, &p.start, &p.goal, false)
+                    else {
+                        panic!("cage {} unsolved with balance {balance}, {dynamic_domain:?}", p.number)
+                    };
+                    assert_eq!((&path[0], &path[path.len() - 1]), (&p.start, &p.goal));
+                    assert!(path.windows(2).all(|w| edges.is_free(&mut checker, &w[0], &w[1], false)));
+                }
+            }
+        }
+    }
 }
