@@ -216,6 +216,25 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     assert!(stderr(&o).contains("no family \"kitchen\"") && stderr(&o).contains("table_pick"), "{}", stderr(&o));
 }
 
+/// `--balance` and `--dynamic-domain` reach the planner and the JSON: off, the first problem
+/// of cage takes other samples than with the defaults; a malformed domain is a usage error.
+#[test]
+fn bench_planner_switches_the_tree_balance_and_the_dynamic_domain() {
+    let first = ["bench", "planner", "--family", "cage", "--first", "1", "--json"];
+    let on = json(&run(&first));
+    assert_eq!(on["balance"], true);
+    assert_eq!(on["dynamic_domain"], serde_json::json!({ "radius_rad": 4.0, "alpha": 0.001, "min_radius_rad": 1.0 }));
+    let off = json(&run(&[&first[..], &["--balance", "false", "--dynamic-domain", "off"]].concat()));
+    assert_eq!((off["balance"].clone(), off["dynamic_domain"].clone()), (false.into(), serde_json::Value::Null));
+    assert_eq!((on["solved"].as_u64(), off["solved"].as_u64()), (Some(1), Some(1)), "{on} {off}");
+    assert_ne!(on["duration_s_total"], off["duration_s_total"], "other trees, another path");
+    for bad in ["4,0.001", "4,1.5,1", "1,0.001,4", "x,0,1"] {
+        let o = run(&[&first[..], &["--dynamic-domain", bad]].concat());
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--dynamic-domain"), "{bad}: {}", stderr(&o));
+    }
+}
+
 #[test]
 fn bench_planner_names_a_missing_benchmark_directory_and_the_flag() {
     // The default is taken from the current directory: nothing there outside the repository.

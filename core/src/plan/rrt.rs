@@ -32,40 +32,43 @@ pub struct RrtConfig {
     /// certified; [`Planner`](super::Planner) certifies what it keeps of it. `None`: every
     /// edge is certified ([`EdgeChecker::is_free`]).
     pub sampled_m: Option<f64>,
-    /// Grow the smaller tree (VAMP's `balance`): the trees alternate only while neither is
-    /// twice the size of the other. On MotionBenchMaker UR5 this alone took the median planning
-    /// time from 728 to 303 us (cage: 9.2 to 4.1 ms): when the start or the goal is boxed in
-    /// (a shelf, a cage), its tree is the one that must find the way out, and strict
-    /// alternation spends half the samples on the other tree, which keeps growing in the open.
+    /// Grow the smaller tree (VAMP's `balance`): the tree grown last keeps growing while the
+    /// other is at least twice its size; otherwise the trees take turns. When the start or the
+    /// goal is boxed in (a shelf, a cage), its tree is the one that must find the way out, and
+    /// strict turns spend half the samples on the other tree, which keeps growing in the open.
+    /// Of the gain of `hrc bench planner` with both this and [`DynamicDomain`] (its
+    /// `--balance` and `--dynamic-domain` switch them), this is most.
     pub balance: bool,
     /// Dynamic-domain sampling; `None`: every sample is used.
     pub dynamic_domain: Option<DynamicDomain>,
 }
 
-/// Dynamic-domain sampling (Yershova et al., ICRA 2005, as VAMP's RRT-Connect has it): a node
+/// Dynamic-domain sampling (Yershova, Jaillet, Simeon and LaValle, ICRA 2005), with the
+/// adaptive radius of Jaillet et al. (IROS 2005) as VAMP's RRT-Connect updates it: a node
 /// whose extension was blocked gets a radius, and a sample farther from its nearest node than
 /// that radius is dropped before any check, so that nodes against obstacles stop drawing the
 /// samples of the open space (the Voronoi bias of RRT) into blocked extensions. The radius
 /// grows by `alpha` on each free extension from the node and shrinks by it on each blocked one,
-/// down to `min_radius`. Dropped samples count in [`RrtConfig::max_samples`].
+/// down to `min_radius_rad`. Dropped samples count in [`RrtConfig::max_samples`].
 ///
-/// Radii are joint-space Euclidean norms, rad.
+/// Radii are joint-space Euclidean norms.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DynamicDomain {
     /// A node's radius after its first blocked extension; unbounded before.
-    pub radius: f64,
+    pub radius_rad: f64,
     /// Relative change of the radius per extension.
     pub alpha: f64,
-    pub min_radius: f64,
+    pub min_radius_rad: f64,
 }
 
 impl Default for DynamicDomain {
-    /// Measured on MotionBenchMaker UR5 (689 problems, a sample budget, with [`RrtConfig::balance`]):
-    /// the median planning time 303 -> 279 us, cage 4.1 -> 2.8 ms, all solved. Radius 3 was
-    /// faster on cage and slower elsewhere; `alpha` 0.01 left 4 problems unsolved in 200000
-    /// samples, since shrunk radii dropped nearly every sample.
+    /// VAMP's radii (4 and 1), with `alpha` 1e-3 (VAMP: 1e-4), chosen on MotionBenchMaker UR5
+    /// with the planner's range of 1 rad. There `alpha` 1e-4 took as long on cage and 44 %
+    /// longer over the other families (sums of planning times), 1e-2 left problems unsolved in
+    /// 200000 samples, since shrunk radii dropped nearly every sample, and radius 3 was faster
+    /// on cage but drew twice the samples over the set.
     fn default() -> Self {
-        Self { radius: 4.0, alpha: 1e-3, min_radius: 1.0 }
+        Self { radius_rad: 4.0, alpha: 1e-3, min_radius_rad: 1.0 }
     }
 }
 
@@ -73,8 +76,8 @@ impl DynamicDomain {
     /// The radius of a node (`radius`, infinite while unbounded) after an extension from it.
     fn update(&self, radius: f64, blocked: bool) -> f64 {
         match (blocked, radius.is_finite()) {
-            (true, false) => self.radius,
-            (true, true) => (radius * (1.0 - self.alpha)).max(self.min_radius),
+            (true, false) => self.radius_rad,
+            (true, true) => (radius * (1.0 - self.alpha)).max(self.min_radius_rad),
             (false, true) => radius * (1.0 + self.alpha),
             (false, false) => radius,
         }
@@ -250,7 +253,8 @@ impl RrtConnect {
         self.trees[1].reset(dof, goal);
         let mut sample = vec![0.0; dof];
         let mut scratch = vec![0.0; dof];
-        // The tree grown by the sample being drawn; the first is the start's.
+        // Whether the start's tree was grown by the last sample: none yet, so that the first
+        // turn goes to the start's.
         let mut from_start = false;
         for samples in 1..=config.max_samples {
             // An infinite limit (a sample budget) never reads the clock: the run cannot depend on it.
@@ -333,12 +337,42 @@ mod tests {
 
     #[test]
     fn a_dynamic_domain_radius_is_set_when_blocked_and_moves_by_alpha() {
-        let domain = DynamicDomain { radius: 4.0, alpha: 0.5, min_radius: 1.5 };
+        let domain = DynamicDomain { radius_rad: 4.0, alpha: 0.5, min_radius_rad: 1.5 };
         assert_eq!(domain.update(f64::INFINITY, false), f64::INFINITY);
         assert_eq!(domain.update(f64::INFINITY, true), 4.0);
         assert_eq!(domain.update(4.0, false), 6.0);
         assert_eq!(domain.update(4.0, true), 2.0);
         assert_eq!(domain.update(2.0, true), 1.5, "never below min_radius");
+    }
+
+    /// A seeded query on box_ur5's first scene (that of `tests/tests/plan.rs`): with both
+    /// options off, the run RRT-Connect made before they came (37 samples, 17 waypoints,
+    /// measured then); with the defaults, 201 samples and 9 waypoints.
+    #[test]
+    // The query's values as `hrc plan` is given them, not approximations of pi.
+    #[allow(clippy::approx_constant)]
+    fn with_both_options_off_a_seeded_run_is_the_strict_alternation_of_before() {
+        let (dir, model, allowed) = mbm::bundled();
+        let scene = Scene::load(&dir.join("problems/box_ur5/scene0001.yaml")).unwrap();
+        let mut checker = CollisionChecker::new(model.clone(), scene, Some(&allowed));
+        let mut edges = EdgeChecker::new(&model);
+        let start = [1.57, -1.5707, 0.0, -1.5707, -1.57, 3.14];
+        let goal = [
+            -0.5967475061264721,
+            -0.7665678720674942,
+            1.373208815745217,
+            -2.184912337240673,
+            -1.563569777871108,
+            0.1145459363691259,
+        ];
+        let defaults = RrtConfig { seed: 3, max_samples: 100_000, time_limit_s: f64::INFINITY, ..RrtConfig::default() };
+        let off = RrtConfig { balance: false, dynamic_domain: None, ..defaults.clone() };
+        for (config, expected) in [(off, (37, 17)), (defaults, (201, 9))] {
+            match RrtConnect::new().plan(&config, &mut checker, &mut edges, &start, &goal, false) {
+                RrtOutcome::Solved { path, samples } => assert_eq!((samples, path.len()), expected, "{config:?}"),
+                failed => panic!("{failed:?}"),
+            }
+        }
     }
 
     /// Each way of choosing the tree and the samples solves the first cage problems of

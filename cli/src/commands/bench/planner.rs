@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use hrc_core::bench::{self, FamilyBench};
-use hrc_core::plan::{AllowedPairs, CollisionChecker, PlannerConfig, RrtConfig, Scene, mbm};
+use hrc_core::plan::{AllowedPairs, CollisionChecker, DynamicDomain, PlannerConfig, RrtConfig, Scene, mbm};
 use hrc_core::robot::load_urdf;
 use serde_json::json;
 
@@ -60,8 +60,34 @@ pub struct Args {
     /// against certifying every edge; 0.02 m is slower than certifying.
     #[arg(long, default_value_t = 0.1)]
     sampled_m: f64,
+    /// Grow the smaller of the two trees (true), or let them take turns (false).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
+    balance: bool,
+    /// Dynamic-domain sampling: RADIUS,ALPHA,MIN_RADIUS (rad, relative, rad), or off.
+    #[arg(long, default_value = "4,0.001,1", value_name = "R,ALPHA,MIN|off", value_parser = dynamic_domain)]
+    dynamic_domain: DomainArg,
     #[arg(long)]
     json: bool,
+}
+
+/// `--dynamic-domain`: `None` for off.
+#[derive(Debug, Clone, Copy)]
+struct DomainArg(Option<DynamicDomain>);
+
+fn dynamic_domain(s: &str) -> Result<DomainArg, String> {
+    if s == "off" {
+        return Ok(DomainArg(None));
+    }
+    let parts: Vec<&str> = s.split(',').collect();
+    let [radius, alpha, min] = parts[..] else {
+        return Err(format!("expected RADIUS,ALPHA,MIN_RADIUS or off, got {s:?}"));
+    };
+    let (radius_rad, alpha, min_radius_rad) =
+        (crate::commands::positive(radius)?, crate::commands::non_negative(alpha)?, crate::commands::positive(min)?);
+    if alpha >= 1.0 || min_radius_rad > radius_rad {
+        return Err(format!("expected ALPHA below 1 and MIN_RADIUS at most RADIUS, got {s:?}"));
+    }
+    Ok(DomainArg(Some(DynamicDomain { radius_rad, alpha, min_radius_rad })))
 }
 
 fn family_json(f: &FamilyBench) -> serde_json::Value {
@@ -117,6 +143,8 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             time_limit_s: args.time_limit_s,
             seed: args.seed,
             sampled_m: (args.sampled_m > 0.0).then_some(args.sampled_m),
+            balance: args.balance,
+            dynamic_domain: args.dynamic_domain.0,
             ..RrtConfig::default()
         },
         ..PlannerConfig::default()
@@ -137,6 +165,12 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             o.insert("recheck_m".into(), json!(args.recheck_m));
             o.insert("seed".into(), json!(args.seed));
             o.insert("sampled_m".into(), json!(args.sampled_m));
+            o.insert("balance".into(), json!(args.balance));
+            let domain = args
+                .dynamic_domain
+                .0
+                .map(|d| json!({ "radius_rad": d.radius_rad, "alpha": d.alpha, "min_radius_rad": d.min_radius_rad }));
+            o.insert("dynamic_domain".into(), json!(domain));
         }
         print_json(&v)?;
     } else {
