@@ -217,7 +217,8 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
 }
 
 /// `--balance` and `--dynamic-domain` reach the planner and the JSON: off, the first problem
-/// of cage takes other samples than with the defaults; a malformed domain is a usage error.
+/// of cage is solved by another path than with the defaults; a malformed domain is a usage
+/// error.
 #[test]
 fn bench_planner_switches_the_tree_balance_and_the_dynamic_domain() {
     let first = ["bench", "planner", "--family", "cage", "--first", "1", "--json"];

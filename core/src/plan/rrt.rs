@@ -52,7 +52,7 @@ pub struct RrtConfig {
 /// down to `min_radius_rad`. Dropped samples count in [`RrtConfig::max_samples`].
 ///
 /// Radii are joint-space Euclidean norms.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct DynamicDomain {
     /// A node's radius after its first blocked extension; unbounded before.
     pub radius_rad: f64,
@@ -142,7 +142,7 @@ struct Tree {
     columns: Vec<Vec<f64>>,
     parent: Vec<u32>,
     /// Per node, the dynamic-domain radius (infinite until an extension from it is blocked).
-    radius: Vec<f64>,
+    radius_rad: Vec<f64>,
     /// Squared distances of the last search, per node.
     distances: Vec<f64>,
 }
@@ -152,7 +152,7 @@ impl Tree {
         self.columns.resize_with(dof, Vec::new);
         self.columns.iter_mut().for_each(Vec::clear);
         self.parent.clear();
-        self.radius.clear();
+        self.radius_rad.clear();
         self.push(root, u32::MAX as usize);
     }
 
@@ -169,7 +169,7 @@ impl Tree {
             column.push(*x);
         }
         self.parent.push(parent as u32);
-        self.radius.push(f64::INFINITY);
+        self.radius_rad.push(f64::INFINITY);
         self.len() - 1
     }
 
@@ -273,12 +273,12 @@ impl RrtConnect {
             }
             let (grow, other) = if from_start { (a, b) } else { (b, a) };
             let (near, squared) = grow.nearest_squared(&sample);
-            if config.dynamic_domain.is_some() && grow.radius[near] * grow.radius[near] < squared {
+            if config.dynamic_domain.is_some() && grow.radius_rad[near] * grow.radius_rad[near] < squared {
                 continue;
             }
             let grown = step(grow, near, &sample, config, checker, edges, dynamic, &mut scratch);
             if let Some(domain) = &config.dynamic_domain {
-                grow.radius[near] = domain.update(grow.radius[near], matches!(grown, Grow::Trapped));
+                grow.radius_rad[near] = domain.update(grow.radius_rad[near], matches!(grown, Grow::Trapped));
             }
             let new = match grown {
                 Grow::Trapped => continue,

@@ -61,10 +61,10 @@ pub struct Args {
     #[arg(long, default_value_t = 0.1)]
     sampled_m: f64,
     /// Grow the smaller of the two trees (true), or let them take turns (false).
-    #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
+    #[arg(long, default_value_t = RrtConfig::default().balance, action = clap::ArgAction::Set, value_name = "BOOL")]
     balance: bool,
     /// Dynamic-domain sampling: RADIUS,ALPHA,MIN_RADIUS (rad, relative, rad), or off.
-    #[arg(long, default_value = "4,0.001,1", value_name = "R,ALPHA,MIN|off", value_parser = dynamic_domain)]
+    #[arg(long, default_value_t = DomainArg(RrtConfig::default().dynamic_domain), value_name = "R,ALPHA,MIN|off", value_parser = dynamic_domain)]
     dynamic_domain: DomainArg,
     #[arg(long)]
     json: bool,
@@ -73,6 +73,16 @@ pub struct Args {
 /// `--dynamic-domain`: `None` for off.
 #[derive(Debug, Clone, Copy)]
 struct DomainArg(Option<DynamicDomain>);
+
+/// As [`dynamic_domain`] reads it.
+impl std::fmt::Display for DomainArg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            None => f.write_str("off"),
+            Some(d) => write!(f, "{},{},{}", d.radius_rad, d.alpha, d.min_radius_rad),
+        }
+    }
+}
 
 fn dynamic_domain(s: &str) -> Result<DomainArg, String> {
     if s == "off" {
@@ -166,11 +176,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             o.insert("seed".into(), json!(args.seed));
             o.insert("sampled_m".into(), json!(args.sampled_m));
             o.insert("balance".into(), json!(args.balance));
-            let domain = args
-                .dynamic_domain
-                .0
-                .map(|d| json!({ "radius_rad": d.radius_rad, "alpha": d.alpha, "min_radius_rad": d.min_radius_rad }));
-            o.insert("dynamic_domain".into(), json!(domain));
+            o.insert("dynamic_domain".into(), json!(args.dynamic_domain.0));
         }
         print_json(&v)?;
     } else {
