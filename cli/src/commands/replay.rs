@@ -258,6 +258,7 @@ fn print_table(outputs: &[ReplayOutput]) -> anyhow::Result<()> {
         ("stop time", Box::new(move |s: &Summary| fmt(Some(s.safety.stop_s), " s"))),
         ("slowed time", Box::new(move |s: &Summary| fmt(Some(s.safety.slowed_s), " s"))),
         ("stale maps", Box::new(|s: &Summary| s.safety.stale_maps.to_string())),
+        ("path gap", Box::new(move |s: &Summary| fmt(Some(s.safety.path_gap_rad * 1e3), " mrad"))),
     ];
     let mut out = std::io::stdout().lock();
     write!(out, "{:<20}", "")?;

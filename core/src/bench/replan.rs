@@ -75,6 +75,8 @@ pub struct ReplanSafety {
     pub min_distance_m: Option<f64>,
     pub min_margin_mps: Option<f64>,
     pub stale_maps: u64,
+    /// [`SafetyFigures::path_gap_rad`](crate::replay::summary::SafetyFigures::path_gap_rad).
+    pub path_gap_rad: f64,
 }
 
 /// What `hrc bench replan` reports.
@@ -412,6 +414,7 @@ pub fn replan(setup: &ReplanSetup) -> Result<ReplanBench, ReplayError> {
             accel_relaxed_ticks: sf.accel_relaxed_ticks,
             min_distance_m: sf.min_distance_m,
             min_margin_mps: sf.min_margin_mps,
+            path_gap_rad: sf.path_gap_rad,
             stale_maps: sf.stale_maps,
         },
         wall_s: t.wall_s,

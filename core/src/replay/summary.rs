@@ -107,6 +107,15 @@ pub struct SafetyFigures {
     pub accel_relaxed_ticks: u64,
     /// Times the newest map grew older than the watchdog allows.
     pub stale_maps: u64,
+    /// The farthest the arm was from the point of its path the scaler stood at (`q_c = q(s)`,
+    /// Eq. 20) after a tick of a motion, largest over the joints, rad. The arm trails `q_c` by
+    /// about a millirad at full speed (it holds each tick's speed command over the tick); a
+    /// larger gap opens where it cannot follow the path, when the path brakes harder than the
+    /// arm's acceleration limits allow (Alg. 2's brake to `q_free` with the human close). Since
+    /// the command is a speed (Eq. 18), such a gap stays as an offset from the planned,
+    /// collision-checked path, and from the replans that start at `q_c`, until the motion ends.
+    #[serde(default)]
+    pub path_gap_rad: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

@@ -31,7 +31,7 @@ use crate::exit::Outcome;
 /// replan_us and replan_solved_us {median, p95, p99, max}, median_us, p95_us, max_us (of
 /// replan_us), tmp_fail_why {goal, start, no_path, refused}, safety {violations {count,
 /// duration_s, worst_mps, outside_give_ups}, stop_s, slowed_s, accel_relaxed_ticks,
-/// min_distance_m, min_margin_mps, stale_maps}, wall_s, realtime_factor, layers, layer_shares.
+/// min_distance_m, min_margin_mps, stale_maps, path_gap_rad}, wall_s, realtime_factor, layers, layer_shares.
 ///
 /// Build with --release for meaningful times:
 ///
@@ -108,8 +108,13 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     )?;
     writeln!(
         out,
-        "safety: {} violations ({} outside give-ups), held {:.1} s, slowed {:.1} s, acceleration limits given up {} ticks",
-        s.violations.count, s.violations.outside_give_ups, s.stop_s, s.slowed_s, s.accel_relaxed_ticks
+        "safety: {} violations ({} outside give-ups), held {:.1} s, slowed {:.1} s, acceleration limits given up {} ticks, arm at most {:.2} mrad off its path",
+        s.violations.count,
+        s.violations.outside_give_ups,
+        s.stop_s,
+        s.slowed_s,
+        s.accel_relaxed_ticks,
+        s.path_gap_rad * 1e3
     )?;
     writeln!(out, "realtime factor {:.0}x ({:.2} s wall)", r.realtime_factor, r.wall_s)?;
     layers_table(&mut out, &r.layers, &r.layer_shares, r.wall_s)?;

@@ -448,6 +448,10 @@ pub fn run(
             (Some(r), Some(sc)) => sc.follow_measured(arm.q_dot(), r.alpha),
             _ => 1.0,
         };
+        if let (Some(_), Some(sc)) = (report.as_ref(), scaler.as_ref()) {
+            let gap = arm.q().iter().zip(sc.q_c()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            out.path_gap_rad = out.path_gap_rad.max(gap);
+        }
         watch.lap(&mut layers.arm_s);
 
         // 8. Figures and records.
@@ -570,6 +574,8 @@ pub(super) struct Records {
     pub stop_s: f64,
     pub slowed_s: f64,
     pub stale_maps: u64,
+    /// See [`SafetyFigures::path_gap_rad`].
+    pub path_gap_rad: f64,
     pub replans: ReplanFigures,
     timeline: Vec<TimelineRow>,
     events: Vec<Event>,

@@ -91,6 +91,7 @@ pub(super) fn summarize(
             slowed_s: out.slowed_s,
             accel_relaxed_ticks: f.accel_relaxed_ticks,
             stale_maps: out.stale_maps,
+            path_gap_rad: out.path_gap_rad,
         },
         robot: busy(Actor::Robot),
         human: busy(Actor::Human),
