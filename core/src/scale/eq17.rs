@@ -34,8 +34,14 @@ pub struct Problem {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Solution {
     pub alpha: f64,
-    /// The acceleration rows could not hold together with the hard ones: `alpha` is the
-    /// hard-feasible value that exceeds the acceleration limits least.
+    /// The acceleration rows could not hold together with the hard ones and `alpha <=
+    /// delta_s`: safety asks for a slower speed than the arm can brake to in one tick, or the
+    /// path brakes harder than the arm can. Then `alpha` is the smallest in
+    /// `[0, 1]` that the acceleration rows allow, where they allow one: the command the arm
+    /// can follow that brakes it hardest along its path (see [`solve`]). Where they allow
+    /// none (the arm is off the path's tangent by more than a tick's acceleration, or the path
+    /// itself brakes harder than the arm can), `alpha` is the hard-feasible value that exceeds
+    /// the acceleration limits least.
     pub accel_relaxed: bool,
 }
 
@@ -58,6 +64,16 @@ fn intersect(rows: &[Row], mut lo: f64, mut hi: f64) -> (f64, f64) {
 ///
 /// With the hard rows alone, `alpha = 0` is always feasible (`v_max >= 0`, speed limits
 /// around 0); should they still be empty (NaN input), the answer is 0: fail safe.
+///
+/// When safety asks for less than the arm can brake to (a stop, or a bound that falls faster
+/// than the arm can slow down), no command keeps both, and the arm will overrun the bound
+/// whatever is commanded. The command is then the hardest brake the arm can follow: the
+/// smallest `alpha` the acceleration rows allow. Commanding the bound instead (what the hard
+/// rows alone would give) asks for a change of speed beyond the limits, which the arm makes
+/// only in part, scaled down as a whole: it slows down along the speed it had, a straight
+/// line in joint space, and leaves a curved path, the one the collision check certified.
+/// Braking within the limits, along `q'(s)`, keeps the arm on the path, as a
+/// path-maintaining stop does; on a straight path the two brake the arm alike.
 pub fn solve(p: &Problem) -> Solution {
     let delta_s = if p.delta_s.is_nan() { 0.0 } else { p.delta_s.clamp(0.0, 1.0) };
     let (lo, hi) = intersect(&p.hard, 0.0, delta_s);
@@ -67,6 +83,10 @@ pub fn solve(p: &Problem) -> Solution {
     let (alo, ahi) = intersect(&p.accel, lo, hi);
     if alo <= ahi {
         return Solution { alpha: ahi, accel_relaxed: false };
+    }
+    let (brake, fastest) = intersect(&p.accel, 0.0, 1.0);
+    if brake <= fastest {
+        return Solution { alpha: brake, accel_relaxed: true };
     }
     Solution { alpha: least_excess(&p.accel, lo, hi), accel_relaxed: true }
 }
@@ -104,9 +124,11 @@ fn least_excess(rows: &[Row], lo: f64, hi: f64) -> f64 {
 
 /// The reference: the same problem solved by `clarabel` as linear programs.
 ///
-/// Stage 1: `max alpha` over all rows. When that is infeasible, stage 2 minimises the
-/// acceleration excess `t` (with the same tie-break as [`solve`]) over the hard rows.
-/// Rows that bound nothing (`c = 0`, or an infinite `b`) are left out, as a modeller would.
+/// Stage 1: `max alpha` over all rows. When that is infeasible, stage 2 is `min alpha` over
+/// the acceleration rows alone in `[0, 1]` (the hardest brake the arm can follow), and when
+/// that is infeasible too, stage 3 minimises the acceleration excess `t` (with the same
+/// tie-break as [`solve`]) over the hard rows. Rows that bound nothing (`c = 0`, or an
+/// infinite `b`) are left out, as a modeller would.
 pub fn solve_reference(p: &Problem) -> Solution {
     let delta_s = if p.delta_s.is_nan() { 0.0 } else { p.delta_s.clamp(0.0, 1.0) };
     let keep = |r: &&Row| r.c != 0.0 && r.b.is_finite();
@@ -118,8 +140,15 @@ pub fn solve_reference(p: &Problem) -> Solution {
         if let Some(x) = lp(&[-1.0], &rows, delta_s) {
             return Solution { alpha: x[0], accel_relaxed: false };
         }
+        let (hard_rows, accel_rows): (Vec<[f64; 2]>, Vec<[f64; 2]>) =
+            (hard.iter().map(|r| [r.c, r.b]).collect(), accel.iter().map(|r| [r.c, r.b]).collect());
+        if lp(&[-1.0], &hard_rows, delta_s).is_some()
+            && let Some(x) = lp(&[1.0], &accel_rows, 1.0)
+        {
+            return Solution { alpha: x[0], accel_relaxed: true };
+        }
     }
-    // Stage 2: variables (alpha, t), minimise t - TILT alpha subject to c alpha - t <= b on
+    // Stage 3: variables (alpha, t), minimise t - TILT alpha subject to c alpha - t <= b on
     // the acceleration rows and the hard rows as they are.
     let mut rows2: Vec<[f64; 3]> = hard.iter().map(|r| [r.c, 0.0, r.b]).collect();
     rows2.extend(p.accel.iter().filter(|r| r.b.is_finite()).map(|r| [r.c, -1.0, r.b]));
@@ -192,8 +221,8 @@ mod tests {
         };
         assert_eq!(solve(&p), Solution { alpha: 0.5, accel_relaxed: false });
         let p = Problem { delta_s: 0.0, ..p };
-        // Stop: alpha 0, and the accel row alpha >= 0.1 must give way.
-        assert_eq!(solve(&p), Solution { alpha: 0.0, accel_relaxed: true });
+        // Stop: the arm cannot brake below alpha 0.1 in a tick, so that is the command.
+        assert_eq!(solve(&p), Solution { alpha: 0.1, accel_relaxed: true });
         let free = Problem { hard: vec![row(0.0, f64::INFINITY)], accel: vec![], delta_s: 1.0 };
         assert_eq!(solve(&free).alpha, 1.0);
         let nan = Problem { hard: vec![row(f64::NAN, 1.0)], accel: vec![], delta_s: 1.0 };
@@ -201,9 +230,13 @@ mod tests {
     }
 
     #[test]
-    fn conflict_keeps_safety_and_exceeds_acceleration_least() {
-        // Safety allows alpha <= 0.3; braking limits want alpha >= 0.6: take 0.3.
+    fn a_conflict_brakes_as_hard_as_the_arm_can_else_exceeds_acceleration_least() {
+        // Safety allows alpha <= 0.3; braking limits want alpha >= 0.6: brake to 0.6.
         let p = Problem { hard: vec![row(1.0, 0.3)], accel: vec![row(-1.0, -0.6), row(1.0, 1.0)], delta_s: 1.0 };
+        assert_eq!(solve(&p), Solution { alpha: 0.6, accel_relaxed: true });
+        // Braking limits beyond the nominal speed (alpha >= 1.2): no command the arm can
+        // follow, so the hard-feasible alpha nearest to them.
+        let p = Problem { hard: vec![row(1.0, 0.3)], accel: vec![row(-1.0, -1.2), row(1.0, 1.5)], delta_s: 1.0 };
         assert_eq!(solve(&p), Solution { alpha: 0.3, accel_relaxed: true });
         // Two joints disagree (alpha >= 0.8 and alpha <= 0.4): the middle, excess 0.2 each.
         let p = Problem { hard: vec![], accel: vec![row(-1.0, -0.8), row(1.0, 0.4)], delta_s: 1.0 };
@@ -241,10 +274,12 @@ mod tests {
     #[test]
     fn fast_path_agrees_with_clarabel_on_100k_seeded_cases() {
         let mut rng = ChaCha8Rng::seed_from_u64(17);
-        let (mut relaxed, mut worst) = (0, 0.0f64);
+        let (mut relaxed, mut braked, mut worst) = (0, 0, 0.0f64);
         for case in 0..100_000 {
             let p = random_problem(&mut rng);
             let fast = solve(&p);
+            let (brake, fastest) = intersect(&p.accel, 0.0, 1.0);
+            braked += usize::from(fast.accel_relaxed && brake <= fastest);
             let reference = solve_reference(&p);
             let diff = (fast.alpha - reference.alpha).abs();
             worst = worst.max(diff);
@@ -252,8 +287,10 @@ mod tests {
             assert_eq!(fast.accel_relaxed, reference.accel_relaxed, "case {case}");
             relaxed += usize::from(fast.accel_relaxed);
         }
-        // Both kinds of tick must have been exercised.
+        // Every kind of tick must have been exercised: feasible, a brake the arm can follow,
+        // and none.
         assert!(relaxed > 1_000 && relaxed < 99_000, "{relaxed} relaxed ticks");
-        eprintln!("worst |fast - clarabel| = {worst:e}, {relaxed} relaxed of 100000");
+        assert!(braked > 500 && relaxed - braked > 500, "{braked} brakes of {relaxed} relaxed ticks");
+        eprintln!("worst |fast - clarabel| = {worst:e}, {relaxed} relaxed of 100000, {braked} of them brakes");
     }
 }

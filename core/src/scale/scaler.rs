@@ -80,9 +80,10 @@ pub struct ScalerStats {
 /// # Example
 ///
 /// A 1 s move of the UR10e closed through the simulated 500 Hz arm: with no human every tick
-/// runs at the nominal speed (`alpha = 1`) and the path ends after 500 ticks at its goal; a
-/// safety-rated stop holds the arm (`alpha = 0`, zero command); with a bound of 1 cm/s, the
-/// command's speed towards the human keeps within it whichever way the human is.
+/// runs at the nominal speed (`alpha = 1`) and the path ends after 500 ticks at its goal. A
+/// safety-rated stop mid-path brakes the arm along its path as hard as its acceleration limits
+/// allow, then holds it (`alpha = 0`, zero command); with a bound of 1 cm/s, once the arm has
+/// braked, the command's speed towards the human keeps within it whichever way the human is.
 ///
 /// ```
 /// use hrc_core::robot::{SimConfig, SimulatedArm, UrModel};
@@ -101,18 +102,27 @@ pub struct ScalerStats {
 /// let mut ticks = 0;
 /// loop {
 ///     if ticks == 250 {
-///         // Mid-path: a stop, then a slow bound, each on a copy of the scaler.
-///         let mut held = scaler.clone();
-///         assert_eq!(held.tick(&stop, arm.q(), arm.q_dot()).alpha, 0.0);
-///         assert!(held.q_dot_cmd().iter().all(|&v| v == 0.0));
-///         let mut slowest = 1.0f64;
-///         for n_rh in [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y(), Vector3::z(), -Vector3::z()] {
-///             let mut slowed = scaler.clone();
-///             let r = slowed.tick(&SafetyInput { v_max_mps: 0.01, n_rh, stop: false }, arm.q(), arm.q_dot());
-///             assert!(r.v_rh_cmd_mps <= 0.01 + 1e-9, "{r:?}");
-///             slowest = slowest.min(r.alpha);
+///         // Mid-path: a stop, then a slow bound, each on a copy of the scaler and the arm,
+///         // for 0.4 s (the arm brakes from 1.1 rad/s in about 0.23 s).
+///         let bounds = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y(), Vector3::z(), -Vector3::z()]
+///             .map(|n_rh| SafetyInput { v_max_mps: 0.01, n_rh, stop: false });
+///         for safety in [stop].iter().chain(&bounds) {
+///             let (mut scaler, mut arm) = (scaler.clone(), arm.clone());
+///             let mut r = scaler.tick(safety, arm.q(), arm.q_dot());
+///             if safety.stop {
+///                 assert!(r.accel_relaxed && r.alpha > 0.9, "the arm cannot stop at once: {r:?}");
+///             }
+///             for _ in 0..200 {
+///                 arm.step(scaler.q_dot_cmd());
+///                 scaler.follow_measured(arm.q_dot(), r.alpha);
+///                 r = scaler.tick(safety, arm.q(), arm.q_dot());
+///             }
+///             assert!(!r.accel_relaxed && r.v_rh_cmd_mps <= 0.01 + 1e-9, "{r:?}");
+///             if safety.stop {
+///                 assert_eq!(r.alpha, 0.0);
+///                 assert!(scaler.q_dot_cmd().iter().all(|&v| v == 0.0));
+///             }
 ///         }
-///         assert!(slowest < 0.1, "{slowest}");
 ///     }
 ///     let r = scaler.tick(&free, arm.q(), arm.q_dot());
 ///     assert_eq!(r.alpha, 1.0);
@@ -216,12 +226,15 @@ impl Scaler {
     }
 
     /// Eq. 19 for a tick the arm could not follow: when the last tick had to give up the
-    /// acceleration limits (safety demanded a slower speed than the arm can brake to), the arm
-    /// moved by what it could, not by the command, and `s` advances by the arm's own progress
-    /// along the path: the joint speed it held over the tick, `q_dot_after`, projected on
-    /// `q'(s)`, and never farther along the path than the arm moved (below). Returns the alpha
-    /// the arm realised. After a tick the arm followed, `s` stays where Eq. 19 put it and the
-    /// commanded alpha is returned.
+    /// acceleration limits and no command within them followed the path (the arm's speed was
+    /// off the path's tangent by more than a tick's acceleration, or the path braked harder
+    /// than the arm can), the arm moved by what it could, not by the command, and `s` advances
+    /// by the arm's own progress along the path: the joint speed it held over the tick,
+    /// `q_dot_after`, projected on `q'(s)`, and never farther along the path than the arm moved
+    /// (below). Returns the alpha the arm realised. After a tick the arm followed, `s` stays
+    /// where Eq. 19 put it and the commanded alpha is returned; a tick where safety asked for
+    /// more than the arm can brake to, and the command braked it within its limits (see
+    /// [`solve`](super::solve)), is one the arm followed, and the projection gives Eq. 19's step.
     ///
     /// The projection `ds = t q_dot_after . q' / |q'|^2` is `q'` at the tick's start taken as
     /// constant over `ds`. Near a point where the path is at rest (the end of a brake, where a
@@ -395,21 +408,36 @@ mod tests {
         }
     }
 
+    /// A stop mid-path, the arm moving as planned: the command is the hardest brake the arm
+    /// can follow (one joint's speed falls by a tick of its acceleration limit, no joint's by
+    /// more), along the path; at rest, a stop commands zero. And alpha never falls as `v_max`
+    /// rises.
     #[test]
-    fn stop_gives_zero_and_alpha_is_monotone_in_v_max() {
+    fn a_stop_brakes_as_hard_as_the_arm_can_and_alpha_is_monotone_in_v_max() {
         let m = UrModel::Ur10e.model();
         let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
         let q1 = [1.0, -1.0, 0.5, -1.3, -1.2, 0.5];
         let base = Scaler::new(&m, path(&q0, &q1, 2.0), ScalerConfig::default(), Eq17Solver::Fast);
-        // Mid-path, the arm moving as planned.
         let mut q_mid = [0.0; 6];
         let mut v_mid = [0.0; 6];
         base.path().eval(1.0, &mut q_mid, &mut v_mid);
         let mut stopped = base.clone();
         stopped.s = 1.0;
-        let r = stopped.tick(&SafetyInput { stop: true, ..free() }, &q_mid, &v_mid);
-        assert_eq!(r.alpha, 0.0);
-        assert!(stopped.q_dot_cmd().iter().all(|&v| v == 0.0));
+        let stop = SafetyInput { stop: true, ..free() };
+        let r = stopped.tick(&stop, &q_mid, &v_mid);
+        assert!(r.accel_relaxed && r.alpha > 0.9 && r.alpha < 1.0, "{r:?}");
+        let t = ScalerConfig::default().period_s;
+        let change = |j: usize| (v_mid[j] - stopped.q_dot_cmd()[j]).abs() / (m.joints[j].limits.acceleration * t);
+        assert!((0..6).all(|j| change(j) <= 1.0 + 1e-9), "{:?}", stopped.q_dot_cmd());
+        assert!((0..6).any(|j| change(j) > 1.0 - 1e-9), "{:?}", stopped.q_dot_cmd());
+        for j in 0..6 {
+            assert!((stopped.q_dot_cmd()[j] - r.alpha * v_mid[j]).abs() < 1e-12, "along the path");
+        }
+        let mut at_rest = base.clone();
+        at_rest.s = 1.0;
+        let r = at_rest.tick(&stop, &q_mid, &[0.0; 6]);
+        assert_eq!((r.alpha, r.accel_relaxed), (0.0, false));
+        assert!(at_rest.q_dot_cmd().iter().all(|&v| v == 0.0));
         let n = Vector3::new(1.0, 0.3, -0.2).normalize();
         let mut last = -1.0;
         for k in 0..200 {
@@ -508,6 +536,62 @@ mod tests {
         assert!(sc.s() >= 3.0, "{}", sc.s());
         let off = arm.q().iter().zip(&goal).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         assert!(off < 5e-3, "the arm ends {off} rad from the goal (worst gap {worst})");
+    }
+
+    /// A stop where a curved path (knots whose speeds point different ways, as blended
+    /// timing gives) is fastest, closed through the simulated arm, and the run resumed to the
+    /// end. Even without a stop the arm trails `q_c = q(s)` by up to a millirad (it holds each
+    /// tick's command over the tick, while the path's speed changes). Braking as hard as the
+    /// arm can along the path adds nothing measurable to that; commanding zero instead, as the
+    /// stop asks (the arm then slows down along the speed it had, in a straight line), leaves
+    /// it several millirad off the path for the rest of the motion, since the command is a
+    /// speed and nothing brings the arm back.
+    #[test]
+    fn a_stop_on_a_curved_path_keeps_the_arm_on_it() {
+        let m = UrModel::Ur10e.model();
+        let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
+        let zero = vec![0.0; 6];
+        let knots = [
+            knot(0.0, q0.to_vec(), zero.clone()),
+            knot(1.0, along(&q0, &[0.5, 0.0, 0.0, 0.5, 0.0, 0.0], 1.0), vec![1.0, 0.3, 0.0, 0.6, 0.0, 0.0]),
+            knot(1.6, along(&q0, &[0.8, 0.4, -0.3, 0.6, 0.2, 0.0], 1.0), vec![0.0, 0.9, -0.6, 0.0, 0.5, 0.0]),
+            knot(2.6, along(&q0, &[0.8, 1.0, -0.6, 0.6, 0.5, 0.0], 1.0), zero.clone()),
+        ];
+        // With a stop at ticks 650-999 or not, and zero commanded during the stop or the
+        // scaler's command: the largest gap of the arm from `q_c` over the run, and how far
+        // (rad, in joint space) the arm moved during the stop.
+        let run = |stops: bool, zero_command: bool| {
+            let traj = JointTrajectory::new(&knots).unwrap();
+            let mut sc = Scaler::new(&m, PathVelocity::new(traj), ScalerConfig::default(), Eq17Solver::Fast);
+            let mut arm = SimulatedArm::new(&m, &q0, SimConfig::default());
+            let (mut worst, mut relaxed, mut stopping) = (0.0f64, 0, 0.0);
+            for tick in 0..5000 {
+                let stop = stops && (650..1000).contains(&tick);
+                let r = sc.tick(&SafetyInput { stop, ..free() }, arm.q(), arm.q_dot());
+                let before = arm.q().to_vec();
+                arm.step(if zero_command && stop { &zero } else { sc.q_dot_cmd() });
+                if stop {
+                    stopping += arm.q().iter().zip(&before).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+                }
+                sc.follow_measured(arm.q_dot(), r.alpha);
+                relaxed += usize::from(r.accel_relaxed);
+                worst = arm.q().iter().zip(sc.q_c()).map(|(a, b)| (a - b).abs()).fold(worst, f64::max);
+                if r.done {
+                    break;
+                }
+            }
+            assert!(!stops || relaxed > 20, "the stop must be beyond the arm: {relaxed} relaxed ticks");
+            assert!(sc.s() >= 2.6, "{}", sc.s());
+            (worst, stopping)
+        };
+        let ((unstopped, _), (along_path, stopping), (straight, stopping_straight)) =
+            (run(false, false), run(true, false), run(true, true));
+        assert!(unstopped < 1.1e-3, "{unstopped}");
+        assert!(along_path < unstopped + 1e-4, "{along_path} rad off the path, {unstopped} without the stop");
+        assert!(straight > unstopped + 4e-3, "{straight} rad off the path, {along_path} braking along it");
+        // Part of the acceleration turns the arm with the path: it stops a little later (here
+        // 91.2 against 84.1 mrad).
+        assert!(stopping > stopping_straight && stopping < 1.15 * stopping_straight, "{stopping} {stopping_straight}");
     }
 
     /// Seeded random runs of the simulated arm with a human moving about: wherever the
