@@ -51,10 +51,10 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Give up after this long, s.
-    #[arg(long, default_value_t = 1.0, value_parser = super::positive)]
+    #[arg(long, default_value_t = RrtConfig::default().time_limit_s, value_parser = super::positive)]
     time_limit_s: f64,
     /// Longest edge RRT-Connect grows by, rad (joint-space norm).
-    #[arg(long, default_value_t = 1.0, value_parser = super::positive)]
+    #[arg(long, default_value_t = RrtConfig::default().range_rad, value_parser = super::positive)]
     range: f64,
     /// How the path is timed.
     #[arg(long, value_enum, default_value_t = TimingArg::Blended)]
@@ -129,7 +129,12 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let start = parse_q(checker.model(), "--start", &args.start)?;
     let goal = parse_q(checker.model(), "--goal", &args.goal)?;
     let config = PlannerConfig {
-        rrt: RrtConfig { range: args.range, time_limit_s: args.time_limit_s, seed: args.seed, ..RrtConfig::default() },
+        rrt: RrtConfig {
+            range_rad: args.range,
+            time_limit_s: args.time_limit_s,
+            seed: args.seed,
+            ..RrtConfig::default()
+        },
         ..PlannerConfig::default()
     };
     let mut planner = Planner::new(checker, config);

@@ -216,13 +216,13 @@ impl EdgeChecker {
         let (r0, r1) = (usize::from(middle_first), usize::from(middle_first) + 1);
         if free && !middle_first {
             self.push(0.0, 1.0, r0, r1);
-        } else if free && !self.covered(1.0, r0, r1, n, dof) {
+        } else if free && !self.covered(1.0, r0, r1) {
             self.push(0.0, 0.5, r0, 0);
             self.push(0.5, 1.0, 0, r1);
         }
         while let Some(Pending { t0, t1, r0, r1, .. }) = self.queue.pop() {
             let len = t1 - t0;
-            if self.covered(len, r0, r1, n, dof) {
+            if self.covered(len, r0, r1) {
                 continue;
             }
             if longest * len < MIN_STEP_M {
@@ -267,7 +267,8 @@ impl EdgeChecker {
     /// Whether the clearances of probes `r0` and `r1` cover every sphere's travel over a
     /// sub-interval of length `len` between them: for each level `k`, its travel by joints
     /// `k..` against its clearance slot `k`. Joint by joint from the last, one sphere per lane.
-    fn covered(&mut self, len: f64, r0: usize, r1: usize, n: usize, dof: usize) -> bool {
+    fn covered(&mut self, len: f64, r0: usize, r1: usize) -> bool {
+        let (n, dof) = (self.spheres, self.dq.len());
         let probe = n * dof;
         let (c0, c1) = (&self.rows[r0 * probe..(r0 + 1) * probe], &self.rows[r1 * probe..(r1 + 1) * probe]);
         let (l0, l1) = (&self.lever_rows[r0 * probe..(r0 + 1) * probe], &self.lever_rows[r1 * probe..(r1 + 1) * probe]);

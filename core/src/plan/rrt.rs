@@ -20,7 +20,7 @@ use super::{CollisionChecker, EdgeChecker};
 #[derive(Debug, Clone, PartialEq)]
 pub struct RrtConfig {
     /// Longest edge a tree grows by, joint-space Euclidean norm, rad.
-    pub range: f64,
+    pub range_rad: f64,
     /// Give up after this long, s.
     pub time_limit_s: f64,
     /// Give up after this many samples, dropped ones included (a limit that does not depend on
@@ -87,7 +87,7 @@ impl DynamicDomain {
 impl Default for RrtConfig {
     fn default() -> Self {
         Self {
-            range: 1.0,
+            range_rad: 1.0,
             time_limit_s: 1.0,
             max_samples: usize::MAX,
             seed: 0,
@@ -307,7 +307,7 @@ impl RrtConnect {
     }
 }
 
-/// Grows `tree` from node `from` towards `target` by at most `config.range`.
+/// Grows `tree` from node `from` towards `target` by at most `config.range_rad`.
 #[allow(clippy::too_many_arguments)]
 fn step(
     tree: &mut Tree,
@@ -321,8 +321,8 @@ fn step(
 ) -> Grow {
     let base = tree.node(from);
     let d = distance(&base, target);
-    let reached = d <= config.range;
-    lerp_into(scratch, &base, target, if reached { 1.0 } else { config.range / d });
+    let reached = d <= config.range_rad;
+    lerp_into(scratch, &base, target, if reached { 1.0 } else { config.range_rad / d });
     if !edges.passes(checker, &base, scratch, dynamic, config.sampled_m) {
         return Grow::Trapped;
     }

@@ -161,8 +161,8 @@ impl Default for PlanSection {
             retry_s: 1.0,
             seed: 0,
             budget: 2000,
-            range: 1.0,
-            shortcut_attempts: 20,
+            range: RrtConfig::default().range_rad,
+            shortcut_attempts: PlannerConfig::default().shortcut_attempts,
             timing: Timing::RestToRest,
         }
     }
@@ -401,7 +401,7 @@ impl Cell {
     /// The planner of this cell: its scene and SRDF, with the sample budget (no time limit).
     pub fn planner(&self) -> Planner {
         let checker = CollisionChecker::new(self.model.clone(), self.scene.clone(), self.allowed.as_ref());
-        let mut rrt = RrtConfig { range: self.plan.range, seed: self.plan.seed, ..RrtConfig::default() };
+        let mut rrt = RrtConfig { range_rad: self.plan.range, seed: self.plan.seed, ..RrtConfig::default() };
         Budget::Samples(self.plan.budget).apply(&mut rrt);
         Planner::new(checker, PlannerConfig { rrt, shortcut_attempts: self.plan.shortcut_attempts })
     }

@@ -47,7 +47,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0.005, value_parser = crate::commands::positive)]
     recheck_m: f64,
     /// Longest edge RRT-Connect grows by, rad.
-    #[arg(long, default_value_t = 1.0, value_parser = crate::commands::positive)]
+    #[arg(long, default_value_t = RrtConfig::default().range_rad, value_parser = crate::commands::positive)]
     range: f64,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -149,7 +149,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let checker = CollisionChecker::new(model, Scene::default(), Some(&allowed));
     let config = PlannerConfig {
         rrt: RrtConfig {
-            range: args.range,
+            range_rad: args.range,
             time_limit_s: args.time_limit_s,
             seed: args.seed,
             sampled_m: (args.sampled_m > 0.0).then_some(args.sampled_m),
