@@ -49,11 +49,15 @@ pub struct Solution {
 #[inline]
 fn intersect(rows: &[Row], mut lo: f64, mut hi: f64) -> (f64, f64) {
     for r in rows {
+        // Tested first: `min` and `max` would pass over a NaN bound.
+        if r.b.is_nan() {
+            return (f64::INFINITY, f64::NEG_INFINITY);
+        }
         if r.c > 0.0 {
             hi = hi.min(r.b / r.c);
         } else if r.c < 0.0 {
             lo = lo.max(r.b / r.c);
-        } else if r.c.is_nan() || r.b.is_nan() || r.b < 0.0 {
+        } else if r.c.is_nan() || r.b < 0.0 {
             return (f64::INFINITY, f64::NEG_INFINITY);
         }
     }
@@ -134,7 +138,7 @@ pub fn solve_reference(p: &Problem) -> Solution {
     let keep = |r: &&Row| r.c != 0.0 && r.b.is_finite();
     let hard: Vec<Row> = p.hard.iter().filter(keep).copied().collect();
     let accel: Vec<Row> = p.accel.iter().filter(keep).copied().collect();
-    let accel_blocked = p.accel.iter().any(|r| r.c == 0.0 && r.b < 0.0);
+    let accel_blocked = p.accel.iter().any(|r| (r.c == 0.0 && r.b < 0.0) || r.b.is_nan());
     if !accel_blocked {
         let rows: Vec<[f64; 2]> = hard.iter().chain(&accel).map(|r| [r.c, r.b]).collect();
         if let Some(x) = lp(&[-1.0], &rows, delta_s) {
@@ -227,6 +231,13 @@ mod tests {
         assert_eq!(solve(&free).alpha, 1.0);
         let nan = Problem { hard: vec![row(f64::NAN, 1.0)], accel: vec![], delta_s: 1.0 };
         assert_eq!(solve(&nan).alpha, 0.0, "fail safe");
+        // A NaN speed of the arm (a malformed state) leaves no command the arm is known to
+        // follow: the bound holds, and the rows that are known are exceeded least.
+        let nan_state =
+            Problem { hard: vec![row(1.0, 0.3)], accel: vec![row(1.0, f64::NAN), row(-1.0, -0.6)], delta_s: 1.0 };
+        assert_eq!(solve(&nan_state), Solution { alpha: 0.3, accel_relaxed: true });
+        let reference = solve_reference(&nan_state);
+        assert!(reference.accel_relaxed && (reference.alpha - 0.3).abs() < 1e-7, "{reference:?}");
     }
 
     #[test]
