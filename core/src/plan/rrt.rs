@@ -1,6 +1,6 @@
 //! RRT-Connect (Kuffner & LaValle 2000) in joint space: two trees, one from the start and one
 //! from the goal, grown towards uniform samples of the joint box; each new node of one tree
-//! pulls the other tree towards it in steps of `range` until it reaches it (a path) or is
+//! pulls the other tree towards it in steps of `range_rad` until it reaches it (a path) or is
 //! blocked. The trees take turns, or with [`RrtConfig::balance`] the smaller grows, and samples
 //! may be dropped by their distance to the tree ([`DynamicDomain`]), as in VAMP's RRT-Connect.
 //!

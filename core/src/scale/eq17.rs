@@ -84,11 +84,12 @@ pub fn solve(p: &Problem) -> Solution {
     if lo.is_nan() || hi.is_nan() || lo > hi {
         return Solution { alpha: 0.0, accel_relaxed: false };
     }
-    let (alo, ahi) = intersect(&p.accel, lo, hi);
-    if alo <= ahi {
-        return Solution { alpha: ahi, accel_relaxed: false };
-    }
+    // What the acceleration rows allow in `[0, 1]`; within the hard rows' `[lo, hi]`, which
+    // lies in it, that is the intersection with all the rows.
     let (brake, fastest) = intersect(&p.accel, 0.0, 1.0);
+    if brake.max(lo) <= fastest.min(hi) {
+        return Solution { alpha: fastest.min(hi), accel_relaxed: false };
+    }
     if brake <= fastest {
         return Solution { alpha: brake, accel_relaxed: true };
     }

@@ -371,6 +371,7 @@ impl Scaler {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plan::joint_space::max_abs_diff;
     use crate::robot::{SimConfig, SimulatedArm, UrModel};
     use crate::scale::JointTrajectory;
     use rand::{RngExt, SeedableRng};
@@ -492,7 +493,7 @@ mod tests {
         sc.follow_measured(&v_after, r.alpha);
         let t = ScalerConfig::default().period_s;
         let arm_moved: Vec<f64> = q_c.iter().zip(&v_after).map(|(q, v)| q + v * t).collect();
-        let off = sc.q_c().iter().zip(&arm_moved).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let off = max_abs_diff(sc.q_c(), &arm_moved);
         assert!(off < 1e-9, "q_c is {off} rad from where the arm went (s = {})", sc.s());
         assert!(sc.s() > 1.0 + 1e-3 && sc.s() < 1.2, "{}", sc.s());
     }
@@ -525,7 +526,7 @@ mod tests {
             arm.step(sc.q_dot_cmd());
             sc.follow_measured(arm.q_dot(), r.alpha);
             relaxed += usize::from(r.accel_relaxed);
-            let gap = arm.q().iter().zip(sc.q_c()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let gap = max_abs_diff(arm.q(), sc.q_c());
             worst = worst.max(gap);
             assert!(gap < 5e-3, "tick {tick}: the arm is {gap} rad from q_c at s = {}", sc.s());
             if r.done {
@@ -534,7 +535,7 @@ mod tests {
         }
         assert!(relaxed > 10, "the brake must be beyond the arm: {relaxed} relaxed ticks");
         assert!(sc.s() >= 3.0, "{}", sc.s());
-        let off = arm.q().iter().zip(&goal).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let off = max_abs_diff(arm.q(), &goal);
         assert!(off < 5e-3, "the arm ends {off} rad from the goal (worst gap {worst})");
     }
 
@@ -575,7 +576,7 @@ mod tests {
                 }
                 sc.follow_measured(arm.q_dot(), r.alpha);
                 relaxed += usize::from(r.accel_relaxed);
-                worst = arm.q().iter().zip(sc.q_c()).map(|(a, b)| (a - b).abs()).fold(worst, f64::max);
+                worst = worst.max(max_abs_diff(arm.q(), sc.q_c()));
                 if r.done {
                     break;
                 }

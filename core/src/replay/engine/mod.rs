@@ -34,6 +34,7 @@ use super::summary::{
     Timings, Violations,
 };
 use super::world::{LoggedSpan, World, WorldInput, logged_finish};
+use crate::plan::joint_space::max_abs_diff;
 use crate::plan::{Alg2Event, MotionOutcome};
 use crate::robot::{DirectedRows, Kinematics, SimConfig, SimulatedArm};
 use crate::safety::{Capsule, RobotSide, SafetyMonitor, StopCause, VoxelGrid};
@@ -445,13 +446,13 @@ pub fn run(
         }
         // Where the arm could not follow (a give-up), the path parameter follows the arm.
         let realized_alpha = match (report.as_ref(), scaler.as_mut()) {
-            (Some(r), Some(sc)) => sc.follow_measured(arm.q_dot(), r.alpha),
+            (Some(r), Some(sc)) => {
+                let alpha = sc.follow_measured(arm.q_dot(), r.alpha);
+                out.path_gap_rad = out.path_gap_rad.max(max_abs_diff(arm.q(), sc.q_c()));
+                alpha
+            }
             _ => 1.0,
         };
-        if let (Some(_), Some(sc)) = (report.as_ref(), scaler.as_ref()) {
-            let gap = arm.q().iter().zip(sc.q_c()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            out.path_gap_rad = out.path_gap_rad.max(gap);
-        }
         watch.lap(&mut layers.arm_s);
 
         // 8. Figures and records.
