@@ -47,6 +47,7 @@ pub fn comparison(runs: &[Run]) -> Result<DataFrame, ReportError> {
         int("replans_solved", &|r| r.summary.replans.solved),
         int("tmp_fails", &|r| r.summary.replans.tmp_fails),
         int("fails", &|r| r.summary.replans.fails),
+        int("late_brakes", &|r| r.summary.replans.late_brakes),
         float("min_distance_m", &|r| r.summary.safety.min_distance_m),
         float("min_margin_mps", &|r| r.summary.safety.min_margin_mps),
         int("violations", &|r| r.summary.safety.violations.count),

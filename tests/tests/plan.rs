@@ -262,11 +262,11 @@ fn bench_replan_json_reports_the_closed_loop_figures() {
     assert_eq!((v["maps"].as_u64(), v["ticks"].as_u64()), (Some(150), Some(5000)), "15 Hz and 500 Hz for 10 s");
     // Seeded, with a sample budget: these counts are the same on any machine.
     let r = &v["replans"];
-    let counts: Vec<_> = ["count", "solved", "tmp_fails", "retries", "retries_solved", "fails"]
+    let counts: Vec<_> = ["count", "solved", "tmp_fails", "retries", "retries_solved", "fails", "late_brakes"]
         .iter()
         .map(|k| r[k].as_u64().unwrap_or_else(|| panic!("replans.{k}: {v}")))
         .collect();
-    assert_eq!(counts, [5, 3, 2, 2, 2, 0], "{r}");
+    assert_eq!(counts, [5, 3, 2, 2, 2, 0, 0], "{r}");
     assert_eq!(v["tmp_fail_why"], serde_json::json!({ "goal": 0, "start": 2, "no_path": 0, "refused": 0 }));
     assert_eq!((v["motions"].as_u64(), v["motions_failed"].as_u64()), (Some(2), Some(0)));
     assert_eq!(v["robot_failures"], serde_json::json!([]));

@@ -65,6 +65,7 @@ fn comparison_figures_are_the_summaries() {
             ("replans_solved", num("/replans/solved")),
             ("tmp_fails", num("/replans/tmp_fails")),
             ("fails", num("/replans/fails")),
+            ("late_brakes", num("/replans/late_brakes")),
             ("min_distance_m", num("/safety/min_distance_m")),
             ("min_margin_mps", num("/safety/min_margin_mps")),
             ("violations", num("/safety/violations/count")),

@@ -252,6 +252,7 @@ fn print_table(outputs: &[ReplayOutput]) -> anyhow::Result<()> {
         ("reschedules", Box::new(|s: &Summary| s.reschedules.len().to_string())),
         ("replans (solved)", Box::new(|s: &Summary| format!("{} ({})", s.replans.count, s.replans.solved))),
         ("tmpFails / Fails", Box::new(|s: &Summary| format!("{} / {}", s.replans.tmp_fails, s.replans.fails))),
+        ("late brakes", Box::new(|s: &Summary| s.replans.late_brakes.to_string())),
         ("min distance", Box::new(move |s: &Summary| fmt(s.safety.min_distance_m, " m"))),
         ("min margin", Box::new(move |s: &Summary| fmt(s.safety.min_margin_mps, " m/s"))),
         ("violations", Box::new(|s: &Summary| s.safety.violations.count.to_string())),

@@ -12,7 +12,8 @@
 //!    comes to rest exactly at `q_free`, and the new piece, planned from `q_free` on the
 //!    dynamic scene, starts there at rest. Position, velocity and acceleration stay continuous
 //!    (see [`brake`](TrajectoryPlanner) below) and the merged trajectory only ever runs on
-//!    checked segments.
+//!    checked segments. When the arm cannot stop at `q_free` within its acceleration limits,
+//!    it stops farther along its path, the nearest point where it can (a late brake, below).
 //! 4. A failed replan is temporary (`tmpFail`): the trajectory ends at `q_free`; after `T`
 //!    (`retry_after_s`) a full plan from there on the dynamic scene is tried, and again every
 //!    `T` until one succeeds.
@@ -32,6 +33,25 @@
 //! `sigma_ddot` is 0 at both ends, so `q`, `q_dot = q_old' sigma_dot` and
 //! `q_ddot = q_old'' sigma_dot^2 + q_old' sigma_ddot` match the old trajectory at `s_a` and are
 //! zero at `q_free`. The brake is stored as knots every `BRAKE_KNOT_S` with the exact values.
+//!
+//! Its peak deceleration is about `3 |q_dot| / (4 D)`, so a collision found close ahead of a
+//! fast arm asks for more than the arm has. The paper's Alg. 2 brakes there anyway; but the
+//! scaler commands speeds within the acceleration limits, so the arm would overshoot `q_free`
+//! while `q_c` stopped there, and run the new piece offset from it, off every checked path.
+//! So `D` is the smallest value from `s_free - s_a` on whose brake the scaler can run at
+//! `s_dot`, how fast it runs `s` when the collision is found. A steady `s_dot` scales a
+//! path's acceleration by `s_dot^2`, so the test is the scaler's own
+//! ([`RateCap`](crate::scale::RateCap)), which also keeps the scaler from running the brake
+//! any faster later; a slowed arm stops sooner, a held one at `q_free`. A brake longer than
+//! `s_free - s_a` is late ([`Alg2Stats::late_brakes`], `late_brake` in the events): it stops
+//! past `q_free`, in the step found blocked, and its curve is certified on the static scene
+//! only, as the old trajectory there was. What keeps the human safe there is what does
+//! everywhere, the speed bound of the safety layer (Eq. 15); the replan starts where the arm
+//! stops, and is a `tmpFail` (`Blocked::Start`) when that is within `d_adm` of the human.
+//! When even a brake up to the old trajectory's next stop of its own (a waypoint at rest, or
+//! its end) is too hard, the arm keeps to the old trajectory up to that stop, which is within
+//! the limits.
+//!
 //! On a rest-to-rest old trajectory the knots lie on one straight segment, and so do the
 //! quintic pieces between them: the brake runs on certified segments. On a blended one the
 //! pieces leave the old curve slightly, so the brake's own curve is certified against the
@@ -64,7 +84,7 @@ use std::time::Instant;
 use super::joint_space::max_abs_diff;
 use super::timing::rest_knots;
 use super::{Budget, HumanObstacles, PlanError, Planner, Timing};
-use crate::scale::{JointTrajectory, Knot};
+use crate::scale::{JointTrajectory, Knot, RateCap};
 
 /// Spacing of the knots that store a brake, nominal s.
 const BRAKE_KNOT_S: f64 = 0.01;
@@ -128,14 +148,18 @@ pub enum Phase {
 pub enum Alg2Event {
     /// The horizon is clear (or nothing is to be checked).
     Clear,
-    /// A collision in the horizon; the trajectory was replanned from `q_free` at `s_free`.
+    /// A collision in the horizon; the trajectory was replanned from `q_free` at `s_free`, or
+    /// from where a late brake stopped (`late_brake`: the arm could not stop at `q_free`
+    /// within its acceleration limits).
     Replanned {
         s_free: f64,
+        late_brake: bool,
         planning_us: f64,
     },
     /// A collision in the horizon and no way around it: tmpFail.
     TmpFail {
         s_free: f64,
+        late_brake: bool,
         planning_us: f64,
         why: Blocked,
     },
@@ -167,9 +191,10 @@ pub enum Blocked {
 pub struct Alg2Stats {
     pub tmp_fails: usize,
     pub retries: usize,
-    /// Brakes that had to exceed the joint acceleration limits to stop at `q_free` (the
-    /// collision was too close for the limits; the scaler's own limits still apply).
-    pub hard_brakes: usize,
+    /// Brakes that could not stop the arm at `q_free` within its acceleration limits (the
+    /// collision was too close for them at the scaler's rate) and stopped farther along the
+    /// old trajectory (see the module docs).
+    pub late_brakes: usize,
     /// Brakes whose curve the certified check did not accept even with the densest knots
     /// (see the module docs): the robot still brakes along it, the safest motion it has.
     pub uncertified_brakes: usize,
@@ -254,14 +279,16 @@ impl TrajectoryPlanner {
 
     /// A new map at `now_s` (Alg. 2, lines 6-13): its human obstacles replace the previous
     /// ones, and the `h_P` steps ahead of the scaler's nominal time `s` are checked against
-    /// them; a collision there brakes and replans.
-    pub fn on_map(&mut self, now_s: f64, s: f64, human: HumanObstacles) -> Alg2Event {
+    /// them; a collision there brakes and replans. `s_dot` is how fast the scaler runs `s`
+    /// ([`Scaler::s_dot`](crate::scale::Scaler::s_dot)), for which the brake keeps within the
+    /// arm's acceleration limits; 1 (full speed) is the safe value when it is not known.
+    pub fn on_map(&mut self, now_s: f64, s: f64, s_dot: f64, human: HumanObstacles) -> Alg2Event {
         self.planner.checker.set_human(human);
         match self.phase {
             Phase::Executing if self.trajectory.as_ref().is_some_and(|t| s < t.end_s()) => {
                 match self.first_blocked_step(s) {
                     None => Alg2Event::Clear,
-                    Some(s_free) => self.replan(now_s, s, s_free),
+                    Some(s_free) => self.replan(now_s, s, s_dot, s_free),
                 }
             }
             _ => Alg2Event::Clear,
@@ -287,25 +314,25 @@ impl TrajectoryPlanner {
     fn first_blocked_step(&mut self, s: f64) -> Option<f64> {
         let traj = self.trajectory.as_ref()?;
         let to_s = (s + self.config.horizon_steps as f64 * self.config.step_s).min(traj.end_s());
-        first_blocked(&mut self.planner, traj, &self.knots, (s, to_s), self.config.step_s, self.config.timing)
+        first_blocked(&mut self.planner, traj, &self.knots, (s, to_s), self.config.step_s, self.config.timing, true)
     }
 
     /// Lines 8-12: brake to rest at `q_free`, plan from there on the dynamic scene, merge.
-    fn replan(&mut self, now_s: f64, s: f64, s_free: f64) -> Alg2Event {
-        let t_stop = self.brake(s, s_free);
+    fn replan(&mut self, now_s: f64, s: f64, s_dot: f64, s_free: f64) -> Alg2Event {
+        let (t_stop, late_brake) = self.brake(s, s_dot, s_free);
         let q_free = self.knots.last().map(|k| k.q.clone()).unwrap_or_default();
         let began = Instant::now();
         let result = self.extend_from_end(t_stop, &q_free);
         let planning_us = began.elapsed().as_secs_f64() * 1e6;
         match result {
             Ok(()) => {
-                self.certify_junction(t_stop);
-                Alg2Event::Replanned { s_free, planning_us }
+                self.certify_junction(t_stop, late_brake);
+                Alg2Event::Replanned { s_free, late_brake, planning_us }
             }
             Err(why) => {
                 self.stats.tmp_fails += 1;
                 self.phase = Phase::TmpFail { since_s: now_s };
-                Alg2Event::TmpFail { s_free, planning_us, why }
+                Alg2Event::TmpFail { s_free, late_brake, planning_us, why }
             }
         }
     }
@@ -313,14 +340,15 @@ impl TrajectoryPlanner {
     /// The brake's last piece ends with the new motion's acceleration rather than the rest it
     /// was certified with (see [`extend_from_end`](Self::extend_from_end)): a blended
     /// trajectory's piece up to `t_stop` is certified again, and counted in
-    /// [`Alg2Stats::uncertified_brakes`] if the check rejects it. A rest-to-rest motion leaves
-    /// at rest: nothing changed.
-    fn certify_junction(&mut self, t_stop: f64) {
+    /// [`Alg2Stats::uncertified_brakes`] if the check rejects it (on the static scene after a
+    /// late brake, as the brake itself). A rest-to-rest motion leaves at rest: nothing changed.
+    fn certify_junction(&mut self, t_stop: f64, late_brake: bool) {
         let (Timing::Blended, Some(traj)) = (self.config.timing, self.trajectory.as_ref()) else { return };
         let at = self.knots.partition_point(|k| k.t_s < t_stop);
         let Some(before) = at.checked_sub(1).map(|i| self.knots[i].t_s) else { return };
         let span = (before, t_stop);
-        if first_blocked(&mut self.planner, traj, &self.knots, span, self.config.step_s, Timing::Blended).is_some() {
+        let (step_s, dynamic) = (self.config.step_s, !late_brake);
+        if first_blocked(&mut self.planner, traj, &self.knots, span, step_s, Timing::Blended, dynamic).is_some() {
             self.stats.uncertified_brakes += 1;
         }
     }
@@ -365,19 +393,19 @@ impl TrajectoryPlanner {
         Ok(())
     }
 
-    /// Replaces the trajectory after `s` by a brake along it to rest at `q_old(s_free)`; returns
-    /// the time at which it is at rest. See the module docs.
-    fn brake(&mut self, s: f64, s_free: f64) -> f64 {
-        let Some(old) = self.trajectory.take() else { return s };
+    /// Replaces the trajectory after `s` by a brake along it to rest at `q_old(s_free)`, or
+    /// farther along it where the arm cannot stop that soon (a late brake; see the module
+    /// docs); returns the time at which it is at rest, and whether the brake is late.
+    fn brake(&mut self, s: f64, s_dot: f64, s_free: f64) -> (f64, bool) {
+        let Some(old) = self.trajectory.take() else { return (s, false) };
         let dof = old.dof();
-        let is_rest = |k: &Knot| k.q_dot.iter().chain(&k.q_ddot).all(|v| *v == 0.0);
         let rest_before = self
             .knots
             .iter()
             .filter(|k| k.t_s >= s && k.t_s <= s_free && is_rest(k))
             .map(|k| k.t_s)
             .fold(f64::NEG_INFINITY, f64::max);
-        let s_a = rest_before.max(s);
+        let mut s_a = rest_before.max(s);
         let (mut q, mut v, mut a) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
         old.eval(s_a, &mut q, &mut v, &mut a);
         let before = [q.clone(), v.clone(), a.clone()];
@@ -387,52 +415,116 @@ impl TrajectoryPlanner {
             // The collision is in the very next step: stop as soon as the brake allows.
             delta = self.config.step_s / 4.0;
         }
+        let (junction_s, mut from) = (s_a, Knot { t_s: s_a, q, q_dot: v, q_ddot: a });
+        let mut late = false;
+        if moving {
+            // Where the old trajectory comes to rest by itself after `q_free` (a waypoint of a
+            // rest-to-rest motion, or its end) within the limits: no brake need go past it.
+            let own_stop_s =
+                self.knots.iter().find(|k| k.t_s > s_a + delta && is_rest(k)).map_or(old.end_s(), |k| k.t_s);
+            match self.shortest_brake(&old, &from, delta, own_stop_s - s_a, s_dot) {
+                Some(d) => {
+                    late = d > delta;
+                    delta = d;
+                }
+                None => {
+                    late = true;
+                    s_a = own_stop_s;
+                    delta = 0.0;
+                    old.eval(s_a, &mut from.q, &mut from.q_dot, &mut from.q_ddot);
+                    from.t_s = s_a;
+                }
+            }
+        }
         self.knots.retain(|k| k.t_s < s_a);
-        let from = Knot { t_s: s_a, q, q_dot: v, q_ddot: a };
         if delta > 1e-9 {
             // Sparse knots first; denser ones while the certified check rejects the curve
             // they make (the quintics between them leave a curved old trajectory slightly).
+            // A late brake runs into the step found blocked: its curve is certified on the
+            // static scene, where the old trajectory was.
             let (mut spacing_s, step_s, timing) = (BRAKE_KNOT_S, self.config.step_s, self.config.timing);
-            let (knots, hard, certified) = loop {
-                let (knots, hard) = self.brake_knots(&old, &from, delta, spacing_s);
+            let (knots, certified) = loop {
+                let knots = self.brake_knots(&old, &from, delta, spacing_s);
                 // A rest-to-rest brake is on the old trajectory's certified segments.
                 let certified = timing == Timing::RestToRest
                     || JointTrajectory::new(&knots).is_ok_and(|brake| {
                         let span = (s_a, brake.end_s());
-                        first_blocked(&mut self.planner, &brake, &knots, span, step_s, timing).is_none()
+                        first_blocked(&mut self.planner, &brake, &knots, span, step_s, timing, !late).is_none()
                     });
                 if certified || spacing_s <= MIN_BRAKE_KNOT_S {
-                    break (knots, hard, certified);
+                    break (knots, certified);
                 }
                 spacing_s /= 4.0;
             };
-            self.stats.hard_brakes += usize::from(hard);
             self.stats.uncertified_brakes += usize::from(!certified);
             self.knots.extend(knots);
         } else {
-            // Already at rest at q_free.
+            // At rest at q_free, or where the old trajectory stops by itself.
             let zero = vec![0.0; dof];
             self.knots.push(Knot { q_dot: zero.clone(), q_ddot: zero, ..from });
         }
+        self.stats.late_brakes += usize::from(late);
         self.rebuild();
         if let Some(new) = &self.trajectory {
             let (mut q, mut v, mut a) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
-            new.eval(s_a, &mut q, &mut v, &mut a);
+            new.eval(junction_s, &mut q, &mut v, &mut a);
             for (slot, (x, y)) in self.stats.junction_jump.iter_mut().zip([&q, &v, &a].into_iter().zip(&before)) {
                 *slot = slot.max(max_abs_diff(x, y));
             }
         }
-        self.knots.last().map_or(s, |k| k.t_s)
+        (self.knots.last().map_or(s, |k| k.t_s), late)
+    }
+
+    /// The shortest brake of the module docs from `from`, in `[delta, cap]` (nominal s), that
+    /// the arm follows within its joint acceleration limits while the scaler runs at `s_dot`:
+    /// the scaler's own test, [`RateCap::steady`] of the brake at least `s_dot` (a steady
+    /// `s_dot` scales the path's acceleration by `s_dot^2`); `None` when not even `cap` does.
+    /// The brake's peak acceleration falls about as `1 / delta`, so the search grows `delta`
+    /// by the excess and then bisects between the last brake too hard and the first one within
+    /// the limits.
+    fn shortest_brake(&self, old: &JointTrajectory, from: &Knot, delta: f64, cap: f64, s_dot: f64) -> Option<f64> {
+        let model = self.planner.checker.model();
+        // The squared excess of the rate over the brake's steady rate (within: at most 1).
+        let excess = |d: f64| {
+            let knots = self.brake_knots(old, from, d, BRAKE_KNOT_S);
+            JointTrajectory::new(&knots).map_or(f64::INFINITY, |brake| (s_dot / RateCap::steady(model, &brake)).powi(2))
+        };
+        // A rate of 1 measured as 1 + 1 ulp is full speed, which every brake within the
+        // limits allows.
+        let within = |e: f64| e <= 1.0 + 1e-9;
+        let mut e = excess(delta);
+        if within(e) {
+            return Some(delta);
+        }
+        let (mut hard, mut d) = (delta, delta);
+        let mut good = loop {
+            if d >= cap {
+                return None;
+            }
+            d = (d * e.clamp(1.25, 16.0)).min(cap);
+            e = excess(d);
+            if within(e) {
+                break d;
+            }
+            hard = d;
+        };
+        for _ in 0..8 {
+            let mid = 0.5 * (hard + good);
+            if within(excess(mid)) {
+                good = mid;
+            } else {
+                hard = mid;
+            }
+        }
+        Some(good)
     }
 
     /// The brake of the module docs from `from` (the old trajectory's state at `s_a`) over
-    /// `2 delta`, as knots about `spacing_s` apart from `from` on, and whether one of them
-    /// exceeds the joint acceleration limits.
-    fn brake_knots(&self, old: &JointTrajectory, from: &Knot, delta: f64, spacing_s: f64) -> (Vec<Knot>, bool) {
+    /// `2 delta`, as knots about `spacing_s` apart from `from` on.
+    fn brake_knots(&self, old: &JointTrajectory, from: &Knot, delta: f64, spacing_s: f64) -> Vec<Knot> {
         let (s_a, dof) = (from.t_s, from.q.len());
         let pieces = ((2.0 * delta / spacing_s).ceil() as usize).max(2);
         let (mut qo, mut vo, mut ao) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
-        let mut hard = false;
         let mut knots = vec![from.clone()];
         for i in 1..=pieces {
             let tau = i as f64 / pieces as f64;
@@ -441,7 +533,7 @@ impl TrajectoryPlanner {
             let sdd = (12.0 * tau * tau - 12.0 * tau) / (4.0 * delta);
             old.eval(sigma, &mut qo, &mut vo, &mut ao);
             let last = i == pieces;
-            let knot = Knot {
+            knots.push(Knot {
                 t_s: s_a + 2.0 * delta * tau,
                 q: qo.clone(),
                 q_dot: if last { vec![0.0; dof] } else { vo.iter().map(|x| x * sd).collect() },
@@ -450,15 +542,9 @@ impl TrajectoryPlanner {
                 } else {
                     ao.iter().zip(&vo).map(|(a, v)| a * sd * sd + v * sdd).collect()
                 },
-            };
-            hard |= knot
-                .q_ddot
-                .iter()
-                .zip(&self.planner.checker.model().joints)
-                .any(|(x, j)| x.abs() > j.limits.acceleration * (1.0 + 1e-9));
-            knots.push(knot);
+            });
         }
-        (knots, hard)
+        knots
     }
 
     fn rebuild(&mut self) {
@@ -476,8 +562,15 @@ impl TrajectoryPlanner {
     }
 }
 
+/// A knot at rest: zero speed and acceleration, exactly (a waypoint of a rest-to-rest motion,
+/// the end of a motion or of a brake).
+fn is_rest(k: &Knot) -> bool {
+    k.q_dot.iter().chain(&k.q_ddot).all(|v| *v == 0.0)
+}
+
 /// `checkTraj`: the start of the first step (`step_s` long, from `from_s`; the last one ends at
-/// `to_s`) of `traj` (through `knots`) that collides with the dynamic scene, if any.
+/// `to_s`) of `traj` (through `knots`) that collides with the dynamic scene (or with the static
+/// one alone, `dynamic = false`), if any.
 ///
 /// `Timing::RestToRest`: every piece between knots lies on the straight segment between them
 /// (a rest-to-rest quintic, or a brake along one), so a step is certified as the chain of
@@ -494,6 +587,7 @@ fn first_blocked(
     (from_s, to_s): (f64, f64),
     step_s: f64,
     timing: Timing,
+    dynamic: bool,
 ) -> Option<f64> {
     let dof = traj.dof();
     let (mut prev, mut q, mut speed) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
@@ -509,13 +603,13 @@ fn first_blocked(
                 let inside = knots.iter().filter(|kn| kn.t_s > t0 && kn.t_s < t1).map(|kn| kn.q.as_slice());
                 traj.eval(t1, &mut q, &mut [], &mut []);
                 let chain: Vec<&[f64]> = std::iter::once(prev.as_slice()).chain(inside).chain([q.as_slice()]).collect();
-                chain.windows(2).all(|w| planner.edges.is_free(&mut planner.checker, w[0], w[1], true))
+                chain.windows(2).all(|w| planner.edges.is_free(&mut planner.checker, w[0], w[1], dynamic))
             }
             Timing::Blended => {
                 speed_bound(traj, knots, t0, t1, &mut speed);
                 let span = t1 - t0;
                 speed.iter_mut().for_each(|v| *v *= span);
-                planner.edges.curve_is_free(&mut planner.checker, &speed, true, |t, q| {
+                planner.edges.curve_is_free(&mut planner.checker, &speed, dynamic, |t, q| {
                     traj.eval(t0 + t * span, q, &mut [], &mut []);
                 })
             }
@@ -625,9 +719,14 @@ mod tests {
 
     use crate::plan::joint_space::max_abs_diff as max_diff;
 
-    /// A map and a tick at the same time, as the replay engine calls them.
+    /// A map and a tick at the same time, as the replay engine calls them, the scaler running
+    /// `s` at full speed.
     fn update(alg: &mut TrajectoryPlanner, now_s: f64, s: f64, human: HumanObstacles) -> Alg2Event {
-        match alg.on_map(now_s, s, human) {
+        update_at(alg, now_s, s, 1.0, human)
+    }
+
+    fn update_at(alg: &mut TrajectoryPlanner, now_s: f64, s: f64, s_dot: f64, human: HumanObstacles) -> Alg2Event {
+        match alg.on_map(now_s, s, s_dot, human) {
             Alg2Event::Clear => alg.on_tick(now_s, s),
             event => event,
         }
@@ -638,7 +737,7 @@ mod tests {
         let mut alg =
             TrajectoryPlanner::start(planner(Scene::default(), 20_000), Alg2Config::default(), &START, &GOAL).unwrap();
         let end = alg.trajectory().unwrap().end_s();
-        assert_eq!(alg.on_map(0.0, 0.0, HumanObstacles::empty()), Alg2Event::Clear);
+        assert_eq!(alg.on_map(0.0, 0.0, 1.0, HumanObstacles::empty()), Alg2Event::Clear);
         assert_eq!(alg.on_tick(end - 0.01, end - 0.01), Alg2Event::Clear);
         assert_eq!(alg.on_tick(end, end), Alg2Event::Finished, "no map needed to finish");
         assert_eq!(alg.outcome(), Some(MotionOutcome::Reached));
@@ -650,7 +749,7 @@ mod tests {
             let config = Alg2Config { replan_budget: budget, ..Alg2Config::default() };
             let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
             let mid = eval(alg.trajectory().unwrap(), 1.0)[0].clone();
-            let e = alg.on_map(0.0, 0.2, human_at(tool_at(&mid), 0.15));
+            let e = alg.on_map(0.0, 0.2, 1.0, human_at(tool_at(&mid), 0.15));
             assert!(matches!(e, Alg2Event::Replanned { .. }), "{e:?}");
             alg.trajectory().unwrap().end_s()
         };
@@ -665,7 +764,7 @@ mod tests {
         outside[0] = 9.0;
         alg.goal = outside.to_vec();
         let mid = eval(alg.trajectory().unwrap(), 1.0)[0].clone();
-        let e = alg.on_map(0.0, 0.2, human_at(tool_at(&mid), 0.15));
+        let e = alg.on_map(0.0, 0.2, 1.0, human_at(tool_at(&mid), 0.15));
         let Alg2Event::TmpFail { why: Blocked::Refused(message), .. } = e else { panic!("{e:?}") };
         assert!(
             message.starts_with("the goal configuration: joint ") && message.contains(": 9 is outside"),
@@ -688,8 +787,9 @@ mod tests {
         let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
         assert_eq!(alg.phase(), Phase::Executing, "admissible on the static map");
         let old = alg.trajectory().unwrap().clone();
-        // The robot is moving when the human steps onto the middle of its path, 1 s ahead.
-        let s_now = 0.4;
+        // The robot is moving when the human steps onto the middle of its path, 1 s ahead, early
+        // enough for it to stop at `q_free` within its limits at full speed.
+        let s_now = 0.1;
         let mid = eval(&old, old.end_s() / 2.0)[0].clone();
         assert!(matches!(update(&mut alg, 0.0, s_now, HumanObstacles::empty()), Alg2Event::Clear));
         let event = update(&mut alg, 0.5, s_now, human_at(tool_at(&mid), 0.15));
@@ -803,8 +903,8 @@ mod tests {
     }
 
     /// The blended motion is at speed sooner: seen at the fifth map, the human halfway leaves
-    /// 0.2 s to stop, and the brake would exceed the acceleration limits (a hard brake, which
-    /// the scaler must notice), so the human appears at the second map.
+    /// 0.2 s to stop, and the brake would exceed the acceleration limits (a late brake, past
+    /// `q_free`), so the human appears at the second map.
     #[test]
     fn the_scaler_does_not_notice_a_blended_replan() {
         the_scaler_does_not_notice_a_replan_with(Timing::Blended, 33);
@@ -827,7 +927,7 @@ mod tests {
         for tick in 0..5000 {
             // A map every 33 ticks (15 Hz).
             if tick % 33 == 0 && tick >= appears {
-                let event = update(&mut alg, tick as f64 * 0.002, scaler.s(), human.clone());
+                let event = update_at(&mut alg, tick as f64 * 0.002, scaler.s(), scaler.s_dot(), human.clone());
                 if matches!(event, Alg2Event::Replanned { .. }) {
                     scaler.replace_path(PathVelocity::new(alg.trajectory().unwrap().clone()));
                 }
@@ -848,7 +948,7 @@ mod tests {
             }
         }
         assert!(events.iter().any(|(_, e)| matches!(e, Alg2Event::Replanned { .. })), "{events:?}");
-        assert_eq!((alg.stats().hard_brakes, alg.stats().uncertified_brakes), (0, 0));
+        assert_eq!((alg.stats().late_brakes, alg.stats().uncertified_brakes), (0, 0), "{events:?}");
         // The commanded speed never changes by more than the acceleration limit allows in a tick.
         assert!(worst_step <= 5.0 * 0.002 * (1.0 + 1e-6), "{worst_step}");
         assert!(max_diff(arm.q(), &GOAL) < 1e-3, "{:?}", arm.q());
@@ -894,13 +994,53 @@ mod tests {
             let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
             let first = alg.trajectory().unwrap().end_s();
             let mid = eval(alg.trajectory().unwrap(), first / 2.0)[0].clone();
-            let e = alg.on_map(0.0, 0.2, human_at(tool_at(&mid), 0.15));
-            assert!(matches!(e, Alg2Event::Replanned { .. }), "{timing:?}: {e:?}");
+            // Early enough for the arm to stop at `q_free` within its limits at full speed.
+            let e = alg.on_map(0.0, 0.1, 1.0, human_at(tool_at(&mid), 0.15));
+            assert!(matches!(e, Alg2Event::Replanned { late_brake: false, .. }), "{timing:?}: {e:?}");
             (first, alg.trajectory().unwrap().end_s())
         };
         let (rest, blended) = (run(Timing::RestToRest), run(Timing::Blended));
         assert!(blended.0 < rest.0, "first plan: {blended:?} vs {rest:?}");
         assert!(blended.1 < rest.1, "after the replan: {blended:?} vs {rest:?}");
+    }
+
+    /// A human found 0.2 s ahead of a blended motion at full speed: stopping at `q_free` asks
+    /// for more than the arm's acceleration (the paper's brake). The brake stops later, on
+    /// the old trajectory's path, within the limits; there the arm is within `d_adm` of the
+    /// human, so the replan is a tmpFail of a blocked start. At half the rate, the arm brakes
+    /// with a quarter of the acceleration, and the same collision stops it at `q_free`.
+    #[test]
+    fn a_brake_the_arm_cannot_follow_stops_later_within_its_limits() {
+        let run = |s_dot| {
+            let config =
+                Alg2Config { timing: Timing::Blended, replan_budget: Budget::Samples(5_000), ..Alg2Config::default() };
+            let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
+            let old = alg.trajectory().unwrap().clone();
+            let mid = eval(&old, old.end_s() / 2.0)[0].clone();
+            let e = alg.on_map(0.0, 0.3, s_dot, human_at(tool_at(&mid), 0.15));
+            (old, alg, e)
+        };
+        let (_, slow, e) = run(0.5);
+        assert!(matches!(e, Alg2Event::Replanned { late_brake: false, .. }), "{e:?}");
+        assert_eq!(slow.stats().late_brakes, 0);
+        let (old, alg, e) = run(1.0);
+        let Alg2Event::TmpFail { s_free, late_brake: true, why: Blocked::Start, .. } = e else { panic!("{e:?}") };
+        assert_eq!(alg.stats().late_brakes, 1);
+        let new = alg.trajectory().unwrap();
+        let mut s = 0.3;
+        while s <= new.end_s() {
+            let a = &eval(new, s)[2];
+            assert!(a.iter().all(|x| x.abs() <= 5.0 * 1.05), "{a:?} at s = {s}");
+            s += 1e-4;
+        }
+        // At rest past q_free, on the old trajectory.
+        let [stop, v, acc] = eval(new, new.end_s());
+        assert!(v.iter().chain(&acc).all(|x| x.abs() < 1e-9), "{v:?} {acc:?}");
+        let sigma = (0..=20_000)
+            .map(|i| s_free + (old.end_s() - s_free) * f64::from(i) / 20_000.0)
+            .min_by(|a, b| max_diff(&eval(&old, *a)[0], &stop).total_cmp(&max_diff(&eval(&old, *b)[0], &stop)))
+            .unwrap();
+        assert!(sigma > s_free && max_diff(&eval(&old, sigma)[0], &stop) < 1e-3, "{sigma} vs {s_free}");
     }
 
     #[test]

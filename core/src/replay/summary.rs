@@ -79,6 +79,10 @@ pub struct ReplanFigures {
     pub retries_solved: u64,
     /// Motions whose goal was unreachable on the static map (Alg. 2 `Fail`).
     pub fails: u64,
+    /// Collisions found too close ahead for the arm to stop at `q_free` within its
+    /// acceleration limits: it stopped farther along its path (a late brake of Alg. 2).
+    #[serde(default)]
+    pub late_brakes: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -110,10 +114,13 @@ pub struct SafetyFigures {
     /// The farthest the arm was from the point of its path the scaler stood at (`q_c = q(s)`,
     /// Eq. 20) after a tick of a motion, largest over the joints, rad. The arm trails `q_c` by
     /// about a millirad at full speed (it holds each tick's speed command over the tick); a
-    /// larger gap opens where it cannot follow the path, when the path brakes harder than the
-    /// arm's acceleration limits allow (Alg. 2's brake to `q_free` with the human close). Since
-    /// the command is a speed (Eq. 18), such a gap stays as an offset from the planned,
-    /// collision-checked path, and from the replans that start at `q_c`, until the motion ends.
+    /// larger gap opens where it cannot follow the path: a brake harder than its acceleration
+    /// limits allow at the rate it runs. Alg. 2 brakes within them (past `q_free` if need be,
+    /// [`ReplanFigures::late_brakes`]) and the scaler never runs a path faster than it can
+    /// follow it to its next stop ([`RateCap`](crate::scale::RateCap)), so such gaps stay
+    /// small. Since the command is a speed (Eq. 18), a gap stays as an offset from the
+    /// planned, collision-checked path, and from the replans that start at `q_c`, until the
+    /// motion ends.
     #[serde(default)]
     pub path_gap_rad: f64,
 }

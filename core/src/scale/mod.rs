@@ -8,10 +8,12 @@
 
 mod eq17;
 mod filter;
+mod rate_cap;
 mod scaler;
 mod trajectory;
 
 pub use eq17::{Problem, Row, Solution, solve, solve_reference};
 pub use filter::LowPass;
+pub use rate_cap::RateCap;
 pub use scaler::{Eq17Solver, SafetyInput, Scaler, ScalerConfig, ScalerStats, TickReport};
 pub use trajectory::{JointTrajectory, Knot, PathVelocity, TrajectoryError};

@@ -2,7 +2,7 @@
 
 use nalgebra::Vector3;
 
-use super::{LowPass, PathVelocity, Problem, Row, Solution, solve, solve_reference};
+use super::{LowPass, PathVelocity, Problem, RateCap, Row, Solution, solve, solve_reference};
 use crate::robot::{DirectedRows, Kinematics, RobotModel};
 
 /// Settings of the scaler.
@@ -140,6 +140,8 @@ pub struct ScalerStats {
 pub struct Scaler {
     model: RobotModel,
     path: PathVelocity,
+    /// How fast the path may be run and still followed to its next stop.
+    cap: RateCap,
     config: ScalerConfig,
     solver: Eq17Solver,
     filter: LowPass,
@@ -170,17 +172,19 @@ impl Scaler {
         assert_eq!(path.trajectory().dof(), n, "path and model must have the same joints");
         let rows = DirectedRows::new(model);
         let mut q_c = vec![0.0; n];
-        path.eval(path.s_start(), &mut q_c, &mut []);
+        let path_start_s = path.s_start();
+        path.eval(path_start_s, &mut q_c, &mut []);
         Self {
             model: model.clone(),
             s: path.s_start(),
+            cap: RateCap::new(model, path.trajectory()),
             path,
             config,
             solver,
             filter: LowPass::new(config.filter_cutoff_hz, config.period_s),
             kin: Kinematics::new(model),
             problem: Problem {
-                hard: Vec::with_capacity(rows.len() + 2 * n),
+                hard: Vec::with_capacity(rows.len() + 2 * n + 1),
                 accel: Vec::with_capacity(2 * n),
                 delta_s: 1.0,
             },
@@ -190,7 +194,7 @@ impl Scaler {
             q_dot_cmd: vec![0.0; n],
             q_c,
             stats: ScalerStats::default(),
-            s_before: 0.0,
+            s_before: path_start_s,
             last: LastTick::default(),
         }
     }
@@ -204,6 +208,13 @@ impl Scaler {
         self.s
     }
 
+    /// How fast `s` ran over the last tick, `ds/dt` (the alpha the arm realised times the
+    /// nominal `s_dot`; 0 before the first tick of a path). Alg. 2 brakes for it: at a steady
+    /// `s_dot` the arm's acceleration along the path is `s_dot^2` times the path's own.
+    pub fn s_dot(&self) -> f64 {
+        (self.s - self.s_before) / self.config.period_s
+    }
+
     pub fn path(&self) -> &PathVelocity {
         &self.path
     }
@@ -213,6 +224,7 @@ impl Scaler {
     /// is C2 after it, so nothing here needs to know a replan happened.
     pub fn replace_path(&mut self, path: PathVelocity) {
         assert_eq!(path.trajectory().dof(), self.model.dof(), "path and model must have the same joints");
+        self.cap = RateCap::new(&self.model, path.trajectory());
         self.path = path;
     }
 
@@ -221,6 +233,7 @@ impl Scaler {
     pub fn start_path(&mut self, path: PathVelocity) {
         self.replace_path(path);
         self.s = self.path.s_start();
+        self.s_before = self.s;
         self.path.eval(self.s, &mut self.q_c, &mut []);
         self.q_dot_cmd.iter_mut().for_each(|v| *v = 0.0);
     }
@@ -330,6 +343,8 @@ impl Scaler {
             c_max = c_max.max(c);
             p.hard.push(Row { c, b: v_max });
         }
+        // Not in Eq. 17: no faster than the arm can follow the path to its next stop.
+        p.hard.push(Row { c: s_dot, b: self.cap.at(self.path.trajectory(), self.s) });
         for (j, joint) in self.model.joints.iter().enumerate() {
             let (v_lim, a_lim) = (joint.limits.velocity, joint.limits.acceleration);
             let c = self.dq_ds[j] * s_dot;
@@ -498,30 +513,44 @@ mod tests {
         assert!(sc.s() > 1.0 + 1e-3 && sc.s() < 1.2, "{}", sc.s());
     }
 
-    /// Closed through the simulated arm, a path that brakes to rest far harder than the arm can
-    /// (Alg. 2's brake when the collision is in the next step) and goes on from there: the arm
-    /// overshoots the rest point, the path parameter follows it, and the arm never leaves
-    /// `q_c = q(s)` by more than a few mrad, to the end of the path.
+    /// A path at cruise speed, 0.5 rad along `u` in 1 s from rest and on to rest 1 rad later,
+    /// and the same path braking to rest 25 ms after the cruise: 80 rad/s^2 where the arm
+    /// has 5 (Alg. 2's brake when the collision is in the next step and the rate cap is
+    /// ignored).
+    fn cruise_then_brake(q0: &[f64]) -> (JointTrajectory, JointTrajectory) {
+        let u = [0.6, 1.0, -0.5, 0.4, 0.3, -0.2];
+        let zero = vec![0.0; 6];
+        let start = [knot(0.0, q0.to_vec(), zero.clone()), knot(1.0, along(q0, &u, 0.5), u.to_vec())];
+        let cruise = [knot(1.5, along(q0, &u, 1.0), u.to_vec()), knot(2.5, along(q0, &u, 1.5), zero.clone())];
+        let brake = [knot(1.025, along(q0, &u, 0.5125), zero.clone()), knot(3.0, along(q0, &u, 1.5125), zero.clone())];
+        let [a, b] = [&cruise[..], &brake[..]].map(|rest| JointTrajectory::new(&[&start[..], rest].concat()).unwrap());
+        (a, b)
+    }
+
+    /// Closed through the simulated arm: at full speed the path is replaced by one that brakes
+    /// to rest far harder than the arm can. The arm overshoots the rest point, the path
+    /// parameter follows it, and the arm never leaves `q_c = q(s)` by more than a few mrad, to
+    /// the end of the path.
     #[test]
     fn the_arm_stays_on_the_path_through_a_hard_brake_to_rest() {
         let m = UrModel::Ur10e.model();
         let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
-        let u = [0.6, 1.0, -0.5, 0.4, 0.3, -0.2];
-        let zero = vec![0.0; 6];
-        let cruise: Vec<f64> = u.to_vec();
-        let knots = [
-            knot(0.0, q0.to_vec(), zero.clone()),
-            knot(1.0, along(&q0, &u, 0.5), cruise),
-            // At rest 25 ms later: 80 rad/s^2 where the arm has 5.
-            knot(1.025, along(&q0, &u, 0.5125), zero.clone()),
-            knot(3.0, along(&q0, &u, 1.5125), zero.clone()),
-        ];
-        let goal = knots[3].q.clone();
-        let traj = JointTrajectory::new(&knots).unwrap();
-        let mut sc = Scaler::new(&m, PathVelocity::new(traj), ScalerConfig::default(), Eq17Solver::Fast);
+        let (cruise, brake) = cruise_then_brake(&q0);
+        let goal = {
+            let mut q = vec![0.0; 6];
+            brake.eval(brake.end_s(), &mut q, &mut [], &mut []);
+            q
+        };
+        let mut sc = Scaler::new(&m, PathVelocity::new(cruise), ScalerConfig::default(), Eq17Solver::Fast);
         let mut arm = SimulatedArm::new(&m, &q0, SimConfig::default());
         let (mut worst, mut relaxed) = (0.0f64, 0);
+        let mut brake = Some(brake);
         for tick in 0..5000 {
+            if sc.s() > 0.99
+                && let Some(b) = brake.take()
+            {
+                sc.replace_path(PathVelocity::new(b));
+            }
             let r = sc.tick(&free(), arm.q(), arm.q_dot());
             arm.step(sc.q_dot_cmd());
             sc.follow_measured(arm.q_dot(), r.alpha);
@@ -537,6 +566,46 @@ mod tests {
         assert!(sc.s() >= 3.0, "{}", sc.s());
         let off = max_abs_diff(arm.q(), &goal);
         assert!(off < 5e-3, "the arm ends {off} rad from the goal (worst gap {worst})");
+    }
+
+    /// The same hard brake, but known from the start, while safety holds the arm slow and then
+    /// lets it go (the human steps back) before the brake. Without the rate cap the one-tick
+    /// rows let alpha climb to 1 into the brake (11 mrad past the stop in `hrc bench replan`);
+    /// with it, the arm runs at the rate it can follow to the stop, gives up no limit, and
+    /// stays on the path as closely as at cruise.
+    #[test]
+    fn a_released_arm_does_not_speed_into_a_brake_it_cannot_follow() {
+        let m = UrModel::Ur10e.model();
+        let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
+        let (cruise, brake) = cruise_then_brake(&q0);
+        let gap_with = |traj: JointTrajectory| {
+            let mut sc = Scaler::new(&m, PathVelocity::new(traj), ScalerConfig::default(), Eq17Solver::Fast);
+            let mut arm = SimulatedArm::new(&m, &q0, SimConfig::default());
+            let (mut worst, mut relaxed, mut fastest) = (0.0f64, 0, 0.0f64);
+            for tick in 0..10_000 {
+                let slow = SafetyInput { v_max_mps: 0.05, n_rh: Vector3::new(1.0, 0.0, 0.0), stop: false };
+                let input = if tick < 600 { slow } else { free() };
+                let r = sc.tick(&input, arm.q(), arm.q_dot());
+                arm.step(sc.q_dot_cmd());
+                sc.follow_measured(arm.q_dot(), r.alpha);
+                relaxed += usize::from(r.accel_relaxed);
+                worst = worst.max(max_abs_diff(arm.q(), sc.q_c()));
+                if sc.s() < 1.0 {
+                    fastest = fastest.max(r.alpha);
+                }
+                if r.done {
+                    break;
+                }
+            }
+            (worst, relaxed, fastest)
+        };
+        let cap = (0..6).map(|j| (5.0 / brake.peak_abs_q_ddot(1, j)).sqrt()).fold(1.0, f64::min);
+        let (cruise_gap, _, cruise_alpha) = gap_with(cruise);
+        let (gap, relaxed, alpha) = gap_with(brake);
+        assert_eq!(relaxed, 0, "no limit given up");
+        assert!(gap <= cruise_gap * 1.05, "{gap} rad from the path, {cruise_gap} at cruise");
+        assert_eq!(cruise_alpha, 1.0, "free, the cruise runs at full speed");
+        assert!((alpha - cap).abs() < 1e-9, "free, the brake path runs at {alpha}, its cap {cap}");
     }
 
     /// A stop where a curved path (knots whose speeds point different ways, as blended

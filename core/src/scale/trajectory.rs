@@ -99,7 +99,48 @@ impl JointTrajectory {
         self.end_s() - self.start_s()
     }
 
-    fn segment(&self, t: f64) -> usize {
+    /// Number of segments, one between each two knots.
+    pub fn segments(&self) -> usize {
+        self.times_s.len() - 1
+    }
+
+    /// Whether the segment `seg` starts at rest: zero speed and acceleration in every joint,
+    /// as knot `seg` was given.
+    pub fn starts_at_rest(&self, seg: usize) -> bool {
+        self.coefs[seg * self.dof..(seg + 1) * self.dof].iter().all(|c| c[1] == 0.0 && c[2] == 0.0)
+    }
+
+    /// The largest `|q_ddot_j|` over segment `seg`, exactly: `q_ddot` is a cubic there, whose
+    /// extremes are at the segment's ends or where its derivative (a quadratic) vanishes.
+    pub fn peak_abs_q_ddot(&self, seg: usize, j: usize) -> f64 {
+        let c = &self.coefs[seg * self.dof + j];
+        let h = self.times_s[seg + 1] - self.times_s[seg];
+        let acc = |tau: f64| (2.0 * c[2] + tau * (6.0 * c[3] + tau * (12.0 * c[4] + tau * 20.0 * c[5]))).abs();
+        let mut peak = acc(0.0).max(acc(h));
+        // q_dddot = 6 c3 + 24 c4 tau + 60 c5 tau^2.
+        let (qa, qb, qc) = (60.0 * c[5], 24.0 * c[4], 6.0 * c[3]);
+        let mut consider = |tau: f64| {
+            if tau > 0.0 && tau < h {
+                peak = peak.max(acc(tau));
+            }
+        };
+        // The roots in the form that keeps its precision when `qa` is tiny (a nearly cubic
+        // `q`): `r = -(qb + sign(qb) sqrt(disc)) / 2`, roots `r / qa` and `qc / r`.
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc >= 0.0 {
+            let r = -0.5 * (qb + qb.signum() * disc.sqrt());
+            if qa != 0.0 {
+                consider(r / qa);
+            }
+            if r != 0.0 {
+                consider(qc / r);
+            }
+        }
+        peak
+    }
+
+    /// The segment that holds `t` (clamped to the span).
+    pub fn segment(&self, t: f64) -> usize {
         let last = self.times_s.len() - 2;
         let c = self.cursor.get().min(last);
         let seg = if t >= self.times_s[c] && t <= self.times_s[c + 1] {

@@ -27,7 +27,8 @@ use crate::exit::Outcome;
 /// cell) abandons the rest of the chain and the run ends early: robot_failures says why.
 ///
 /// JSON keys: setup, tasks, tasks_finished, schedule_ms, replayed_s, ticks, maps, motions,
-/// motions_failed, plan_us, replans {count, solved, tmp_fails, retries, retries_solved, fails},
+/// motions_failed, plan_us, replans {count, solved, tmp_fails, retries, retries_solved, fails,
+/// late_brakes},
 /// replan_us and replan_solved_us {median, p95, p99, max}, median_us, p95_us, max_us (of
 /// replan_us), tmp_fail_why {goal, start, no_path, refused}, safety {violations {count,
 /// duration_s, worst_mps, outside_give_ups}, stop_s, slowed_s, accel_relaxed_ticks,
@@ -98,8 +99,15 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     )?;
     writeln!(
         out,
-        "replans: {} ({} solved, {} tmpFail), median {:.0} us, p95 {:.0} us, max {:.0} us; solved ones median {:.0} us",
-        p.count, p.solved, p.tmp_fails, r.replan_us.median, r.replan_us.p95, r.replan_us.max, r.replan_solved_us.median
+        "replans: {} ({} solved, {} tmpFail, {} braked past q_free), median {:.0} us, p95 {:.0} us, max {:.0} us; solved ones median {:.0} us",
+        p.count,
+        p.solved,
+        p.tmp_fails,
+        p.late_brakes,
+        r.replan_us.median,
+        r.replan_us.p95,
+        r.replan_us.max,
+        r.replan_solved_us.median
     )?;
     writeln!(
         out,

@@ -241,8 +241,8 @@ pub fn run(
             if let Some(run) = robot.as_mut()
                 && let Stage::Moving(alg) = &mut run.stage
             {
-                let s = scaler.as_ref().map_or(0.0, Scaler::s);
-                let event = alg.on_map(now_s, s, frame.human_obstacles(&map, side, cell.safety.d_adm_m));
+                let (s, s_dot) = scaler.as_ref().map_or((0.0, 1.0), |sc| (sc.s(), sc.s_dot()));
+                let event = alg.on_map(now_s, s, s_dot, frame.human_obstacles(&map, side, cell.safety.d_adm_m));
                 handle_alg2(&event, run.task.clone(), alg.trajectory(), scaler.as_mut(), &mut out, &mut timings, now_s);
             }
         }
@@ -654,16 +654,18 @@ fn handle_alg2(
     now_s: f64,
 ) {
     let changed = match event {
-        Alg2Event::Replanned { s_free, planning_us } => {
+        Alg2Event::Replanned { s_free, late_brake, planning_us } => {
             out.replans.count += 1;
             out.replans.solved += 1;
+            out.replans.late_brakes += u64::from(*late_brake);
             timings.replans_us.push(*planning_us);
             out.event(now_s, EventKind::Replan { task, s_free: *s_free });
             true
         }
-        Alg2Event::TmpFail { s_free, planning_us, why } => {
+        Alg2Event::TmpFail { s_free, late_brake, planning_us, why } => {
             out.replans.count += 1;
             out.replans.tmp_fails += 1;
+            out.replans.late_brakes += u64::from(*late_brake);
             timings.replans_us.push(*planning_us);
             out.event(now_s, EventKind::TmpFail { task, s_free: *s_free, why: why.clone() });
             true
