@@ -318,10 +318,11 @@ impl TrajectoryPlanner {
     }
 
     /// Lines 8-12: brake to rest at `q_free`, plan from there on the dynamic scene, merge.
+    /// `planning_us` counts the brake too, whose search for a followable stop is part of it.
     fn replan(&mut self, now_s: f64, s: f64, s_dot: f64, s_free: f64) -> Alg2Event {
+        let began = Instant::now();
         let (t_stop, late_brake) = self.brake(s, s_dot, s_free);
         let q_free = self.knots.last().map(|k| k.q.clone()).unwrap_or_default();
-        let began = Instant::now();
         let result = self.extend_from_end(t_stop, &q_free);
         let planning_us = began.elapsed().as_secs_f64() * 1e6;
         match result {

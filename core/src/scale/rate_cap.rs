@@ -6,8 +6,7 @@
 //! collision was found, is followable only as long as the arm stays that slow. If the bound
 //! of the safety layer then rises (the human steps back), the one-tick rows let `alpha` climb
 //! towards 1 while the path ahead still brakes; the arm, at the end of its acceleration,
-//! overshoots the path's stop, off the checked path (`hrc bench replan`, seed 6: 0.58 rad/s at
-//! a stop, 11 mrad past it).
+//! overshoots the path's stop, off the checked path (`safety.path_gap_rad` of a replay).
 //!
 //! A steady rate `r` scales the path's acceleration by `r^2` (`q_ddot = q'' r^2`, with
 //! `r_dot = 0`), so the arm can follow a segment at any steady `r <= sqrt(a_j / |q''_j|)`,
@@ -15,16 +14,17 @@
 //! these from it to the next knot at rest, where the path stops by itself and the arm with it
 //! (the speed command `alpha q'(s)` is zero there whatever `alpha`). Walking forward, the cap
 //! only ever rises up to that knot, so once `alpha` is within it, holding `alpha` stays
-//! within it, and the arm follows the path to its stop. A segment within the limits has cap
-//! 1; the planner's timings are (TOPP-RA to a tolerance of `SLACK`), so the cap binds on
-//! brakes only.
+//! within it, and the arm follows the path to its stop. A segment within the limits (up to
+//! `SLACK`) has cap 1; the planner's timings are, so the cap binds on brakes only.
 
 use super::JointTrajectory;
 use crate::robot::RobotModel;
 
-/// Excess over the acceleration limits below which a segment is taken as within them: what
-/// TOPP-RA's discretisation and the quintic interpolation between its knots leave, and what
-/// the scaler's acceleration rows absorb in a tick (about a microradian).
+/// Excess over the acceleration limits below which a segment is taken as within them. The
+/// planner's timings stay below their limits (blended MotionBenchMaker UR5 trajectories peak
+/// at 0.999 of them); the slack is for brakes a few percent over, which the arm then runs at
+/// full speed, the scaler's acceleration rows taking the excess, rather than Alg. 2 stopping
+/// them past `q_free`.
 const SLACK: f64 = 0.05;
 
 /// Per segment of a trajectory, the rate `ds/dt` the scaler may run it at.
