@@ -377,6 +377,9 @@ mod tests {
 
     /// Each way of choosing the tree and the samples solves the first cage problems of
     /// MotionBenchMaker UR5 on a sample budget, with edges that the certified check accepts.
+    /// Each option changes the run, and each pays here, what they are for: balance draws
+    /// fewer samples than strict alternation, and dynamic domain on top of it fewer still
+    /// (15769, 18654 with dynamic domain alone, 7430 with balance alone, 1847 with both).
     #[test]
     fn balanced_and_dynamic_domain_growth_solve_the_cage() {
         let (dir, model, allowed) = mbm::bundled();
@@ -384,20 +387,33 @@ mod tests {
         let mut checker = CollisionChecker::new(model.clone(), Scene::default(), Some(&allowed));
         let mut edges = EdgeChecker::new(&model);
         let mut rrt = RrtConnect::new();
+        let mut drawn = Vec::new();
         for balance in [false, true] {
             for dynamic_domain in [None, Some(DynamicDomain::default())] {
-                let config = RrtConfig { balance, dynamic_domain, max_samples: 50_000, ..RrtConfig::default() };
+                let config = RrtConfig {
+                    balance,
+                    dynamic_domain,
+                    max_samples: 50_000,
+                    time_limit_s: f64::INFINITY,
+                    ..RrtConfig::default()
+                };
+                let mut total = 0;
                 for p in problems.iter().take(3) {
                     checker.set_scene(p.scene.clone());
-                    let RrtOutcome::Solved { path, .. } =
+                    let RrtOutcome::Solved { path, samples } =
                         rrt.plan(&config, &mut checker, &mut edges, &p.start, &p.goal, false)
                     else {
                         panic!("cage {} unsolved with balance {balance}, {dynamic_domain:?}", p.number)
                     };
                     assert_eq!((&path[0], &path[path.len() - 1]), (&p.start, &p.goal));
                     assert!(path.windows(2).all(|w| edges.is_free(&mut checker, &w[0], &w[1], false)));
+                    total += samples;
                 }
+                drawn.push(total);
             }
         }
+        let [neither, domain_only, balance_only, both] = drawn[..] else { unreachable!() };
+        assert_ne!(domain_only, neither, "dynamic domain alone changes nothing: {drawn:?}");
+        assert!(both < balance_only && balance_only < neither, "{drawn:?}");
     }
 }

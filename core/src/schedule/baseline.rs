@@ -9,6 +9,7 @@ use std::time::Instant;
 use good_lp::{Expression, ProblemVariables, Variable, constraint, variable};
 
 use super::check::verify_sequences;
+use super::quality::push_quality_rows;
 use super::solver::{Milp, ModelSize, solve};
 use super::{Actor, Backend, Dag, Job, ScheduleError};
 
@@ -122,18 +123,7 @@ pub fn solve_baseline(job: &Job, backend: Backend, limit_s: Option<f64>) -> Resu
             }
         }
     }
-    for (m, b) in &job.quality_bounds {
-        let k = |i: usize| job.tasks[i].quality.get(m).copied().unwrap_or(0.0);
-        let human = |i: usize| ya(i, Actor::Human).unwrap_or_default();
-        if let Some(total) = b.total {
-            let e: Expression = (0..n).map(|i| k(i) * human(i)).sum();
-            constraints.push(constraint!(e <= total));
-        }
-        if let Some(avg) = b.average {
-            let e: Expression = (0..n).map(|i| (k(i) - avg) * human(i)).sum();
-            constraints.push(constraint!(e <= 0.0));
-        }
-    }
+    push_quality_rows(job, |i| ya(i, Actor::Human).unwrap_or_default(), &mut constraints);
     let both: Vec<(usize, Variable)> = y_human.iter().enumerate().filter_map(|(i, v)| v.map(|v| (i, v))).collect();
     let mut read: Vec<Variable> = both.iter().map(|&(_, v)| v).collect();
     read.extend(&s);

@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use good_lp::{Expression, ProblemVariables, Variable, constraint, variable};
 
+use super::quality::push_quality_rows;
 use super::solver::{Milp, ModelSize, solve};
 use super::{Actor, Backend, Dag, Job, ScheduleError};
 
@@ -117,17 +118,7 @@ pub fn solve_levels(job: &Job, backend: Backend, limit_s: Option<f64>) -> Result
     }
     let human_of =
         |i: usize| -> Expression { x[i].iter().filter(|(a, _, _)| *a == Actor::Human).map(|&(_, _, v)| v).sum() };
-    for (m, b) in &job.quality_bounds {
-        let k = |i: usize| job.tasks[i].quality.get(m).copied().unwrap_or(0.0);
-        if let Some(total) = b.total {
-            let e: Expression = (0..job.tasks.len()).map(|i| k(i) * human_of(i)).sum();
-            constraints.push(constraint!(e <= total));
-        }
-        if let Some(avg) = b.average {
-            let e: Expression = (0..job.tasks.len()).map(|i| (k(i) - avg) * human_of(i)).sum();
-            constraints.push(constraint!(e <= 0.0));
-        }
-    }
+    push_quality_rows(job, human_of, &mut constraints);
     let read: Vec<Variable> = x.iter().flatten().map(|&(_, _, v)| v).collect();
     let milp = Milp { vars, objective, constraints };
     let model_size = milp.size();

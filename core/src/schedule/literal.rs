@@ -9,6 +9,7 @@ use std::time::Instant;
 use good_lp::{Expression, ProblemVariables, Variable, constraint, variable};
 
 use super::check::{TOLERANCE_S, verify_sequences};
+use super::quality::push_quality_rows;
 use super::solver::{Milp, solve};
 use super::{Actor, Backend, Dag, Job, ScheduleError, SequencePlan, SequencedTask};
 
@@ -131,18 +132,8 @@ pub fn solve_literal(
             }
         }
     }
-    for (m, b) in &job.quality_bounds {
-        let k = |i: usize| job.tasks[i].quality.get(m).copied().unwrap_or(0.0);
-        let human = |i: usize| y[i][Actor::Human as usize].map_or_else(Expression::default, Expression::from);
-        if let Some(total) = b.total {
-            let e: Expression = (0..n).map(|i| k(i) * human(i)).sum();
-            constraints.push(constraint!(e <= total));
-        }
-        if let Some(avg) = b.average {
-            let e: Expression = (0..n).map(|i| (k(i) - avg) * human(i)).sum();
-            constraints.push(constraint!(e <= 0.0));
-        }
-    }
+    let human = |i: usize| y[i][Actor::Human as usize].map_or_else(Expression::default, Expression::from);
+    push_quality_rows(job, human, &mut constraints);
     let y_vars: Vec<(usize, Actor, Variable)> = y
         .iter()
         .enumerate()

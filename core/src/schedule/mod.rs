@@ -28,6 +28,7 @@ mod job;
 mod levels;
 mod literal;
 mod plan;
+mod quality;
 mod queues;
 mod random;
 mod record;
