@@ -490,8 +490,8 @@ impl TrajectoryPlanner {
             let knots = self.brake_knots(old, from, d, BRAKE_KNOT_S);
             JointTrajectory::new(&knots).map_or(f64::INFINITY, |brake| (s_dot / RateCap::steady(model, &brake)).powi(2))
         };
-        // A rate of 1 measured as 1 + 1 ulp is full speed, which every brake within the
-        // limits allows.
+        // A rate of 1 measured a few ulp above it (1.0000000000000009) is full speed, which
+        // every brake within the limits allows.
         let within = |e: f64| e <= 1.0 + 1e-9;
         let mut e = excess(delta);
         if within(e) {

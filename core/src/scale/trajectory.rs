@@ -115,7 +115,7 @@ impl JointTrajectory {
     pub fn peak_abs_q_ddot(&self, seg: usize, j: usize) -> f64 {
         let c = &self.coefs[seg * self.dof + j];
         let h = self.times_s[seg + 1] - self.times_s[seg];
-        let acc = |tau: f64| (2.0 * c[2] + tau * (6.0 * c[3] + tau * (12.0 * c[4] + tau * 20.0 * c[5]))).abs();
+        let acc = |tau: f64| q_ddot_at(c, tau).abs();
         let mut peak = acc(0.0).max(acc(h));
         // q_dddot = 6 c3 + 24 c4 tau + 60 c5 tau^2.
         let (qa, qb, qc) = (60.0 * c[5], 24.0 * c[4], 6.0 * c[3]);
@@ -169,7 +169,7 @@ impl JointTrajectory {
                 *o = c[1] + tau * (2.0 * c[2] + tau * (3.0 * c[3] + tau * (4.0 * c[4] + tau * 5.0 * c[5])));
             }
             if let Some(o) = q_ddot.get_mut(j) {
-                *o = 2.0 * c[2] + tau * (6.0 * c[3] + tau * (12.0 * c[4] + tau * 20.0 * c[5]));
+                *o = q_ddot_at(c, tau);
             }
         }
     }
@@ -182,6 +182,11 @@ fn quintic(h: f64, [p0, v0, a0]: [f64; 3], [p1, v1, a1]: [f64; 3]) -> [f64; 6] {
     let c4 = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * h + (3.0 * a0 - 2.0 * a1) * h2) / (2.0 * h4);
     let c5 = (12.0 * (p1 - p0) - 6.0 * (v1 + v0) * h - (a0 - a1) * h2) / (2.0 * h5);
     [p0, v0, a0 / 2.0, c3, c4, c5]
+}
+
+/// The second derivative at `tau` of the quintic `sum c_k tau^k`.
+fn q_ddot_at(c: &[f64; 6], tau: f64) -> f64 {
+    2.0 * c[2] + tau * (6.0 * c[3] + tau * (12.0 * c[4] + tau * 20.0 * c[5]))
 }
 
 /// The path-velocity decomposition of Eq. 2-3, `q_dot_des(t) = q'(s(t)) s_dot`.
