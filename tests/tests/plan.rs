@@ -21,9 +21,9 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
 }
 
 /// Seed 3 on box_ur5 problem 1 has a known result (measured once: 201 samples, 9 raw waypoints
-/// shortcut to 3, 13.881 s timed); whatever the seed, the path must start and end at the query,
-/// stay within the joint limits, be free when re-checked every millimetre, and be timed as the
-/// library times it.
+/// shortcut to 3, 13.881 s timed), with sampled checks and with certified ones; whatever the
+/// seed, the path must start and end at the query, stay within the joint limits, be free when
+/// re-checked every millimetre, and be timed as the library times it.
 #[test]
 fn plan_of_a_seeded_query_has_its_known_path_and_keeps_the_invariants() {
     let o = plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--timing", "rest-to-rest", "--json"]);
@@ -66,6 +66,25 @@ fn plan_of_a_seeded_query_has_its_known_path_and_keeps_the_invariants() {
 
     let again = json(&plan(&["--start", START, "--goal", GOAL, "--seed", "3", "--timing", "rest-to-rest", "--json"]));
     assert_eq!(again["waypoints"], v["waypoints"], "same seed, same path");
+
+    // Sampled checks are the default; certifying every edge as it is tried decides every edge
+    // of this query alike (measured once), so it finds the same path, more slowly.
+    assert_eq!(v["sampled_m"].as_f64(), Some(hrc_core::plan::SAMPLED_M), "{v}");
+    let certified = json(&plan(&[
+        "--start",
+        START,
+        "--goal",
+        GOAL,
+        "--seed",
+        "3",
+        "--timing",
+        "rest-to-rest",
+        "--sampled-m",
+        "0",
+        "--json",
+    ]));
+    assert_eq!((certified["sampled_m"].as_f64(), &certified["waypoints"]), (Some(0.0), &v["waypoints"]), "{certified}");
+    assert_eq!(certified["samples"], v["samples"], "{certified}");
 }
 
 /// `--timing` both ways on the seeded query: the same path; blended (the default) is shorter

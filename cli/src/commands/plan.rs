@@ -56,6 +56,12 @@ pub struct Args {
     /// Longest edge RRT-Connect grows by, rad (joint-space norm).
     #[arg(long, default_value_t = RrtConfig::default().range_rad, value_parser = super::positive)]
     range: f64,
+    /// Check edges by plain sampling at this sphere travel (m) while the trees grow and while
+    /// shortcutting, and certify only the edges of the shortcut path, falling back to
+    /// certified checks when one fails; 0 certifies every edge as it is tried. The path
+    /// returned is certified either way; sampling is about twice as fast.
+    #[arg(long, default_value_t = hrc_core::plan::SAMPLED_M, value_parser = super::non_negative)]
+    sampled_m: f64,
     /// How the path is timed.
     #[arg(long, value_enum, default_value_t = TimingArg::Blended)]
     timing: TimingArg,
@@ -64,10 +70,10 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     trajectory_csv: Option<PathBuf>,
     /// Print one JSON object: solved, planning_us, simplify_us, waypoints, duration_s, timing,
-    /// limits {velocity, acceleration} per joint, raw_waypoints, samples, robot, seed, and for
-    /// blended timing `blend` {dilation: the uniform slow-down the limit check of the knots
-    /// needed (1 = none), sharp_corners: corners passed at rest, time_optimal_s: the
-    /// time-optimal duration along the same path at the same limits}.
+    /// limits {velocity, acceleration} per joint, raw_waypoints, samples, robot, seed,
+    /// sampled_m, and for blended timing `blend` {dilation: the uniform slow-down the limit
+    /// check of the knots needed (1 = none), sharp_corners: corners passed at rest,
+    /// time_optimal_s: the time-optimal duration along the same path at the same limits}.
     #[arg(long)]
     json: bool,
 }
@@ -133,6 +139,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             range_rad: args.range,
             time_limit_s: args.time_limit_s,
             seed: args.seed,
+            sampled_m: RrtConfig::sampled_m_or_certified(args.sampled_m),
             ..RrtConfig::default()
         },
         ..PlannerConfig::default()
@@ -180,6 +187,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "samples": planned.samples,
             "robot": model.name,
             "seed": args.seed,
+            "sampled_m": args.sampled_m,
         }))?;
     } else if planned.path.is_some() {
         println!(

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::{LayerShares, Percentiles, ticks_in};
 use crate::bag::Problem;
-use crate::plan::{Blocked, CollisionChecker, Scene, Timing};
+use crate::plan::{Blocked, CollisionChecker, SAMPLED_M, Scene, Timing};
 use crate::replay::summary::{Event, EventKind, Layers, ReplanFigures, Violations};
 use crate::replay::{Cell as CellFile, NullRecorder, ReplayConfig, ReplayError, ReplayInputs, World, WorldInput, run};
 use crate::robot::{Kinematics, RobotModel, UrModel};
@@ -33,6 +33,9 @@ pub struct ReplanSetup {
     pub seed: u64,
     /// How Alg. 2 times its plans, replans and retries (`plan.timing` of the cell).
     pub timing: Timing,
+    /// Sampled checks while planning, m of sphere travel, 0 for certified ones
+    /// (`plan.sampled_m` of the cell).
+    pub sampled_m: f64,
 }
 
 impl Default for ReplanSetup {
@@ -48,6 +51,7 @@ impl Default for ReplanSetup {
             cycles_per_task: 5,
             seed: 1,
             timing: Timing::RestToRest,
+            sampled_m: SAMPLED_M,
         }
     }
 }
@@ -334,6 +338,7 @@ pub fn replan_session(setup: &ReplanSetup) -> Result<(CellFile, Job, ReplanWorld
     // The scene is bundled (a cell file names a scene file): the poses were drawn free in it.
     cell.scene = replan_cell();
     cell.plan.timing = setup.timing;
+    cell.plan.sampled_m = setup.sampled_m;
     let job = Job::parse(&job, "bench-replan/job.toml")?;
     Ok((cell, job, ReplanWorld::new(rng, setup)))
 }

@@ -57,7 +57,7 @@ pub use error::PlanError;
 pub use human::HumanObstacles;
 pub use motion::{EdgeChecker, MIN_STEP_M};
 pub use planner::{Fallback, Planned, Planner, PlannerConfig};
-pub use rrt::{Budget, DynamicDomain, RrtConfig, RrtConnect, RrtOutcome};
+pub use rrt::{Budget, DynamicDomain, RrtConfig, RrtConnect, RrtOutcome, SAMPLED_M};
 pub use scene::Scene;
 pub use simplify::{EdgeStatus, Shortcut, ShortcutConfig, shortcut, shortcut_lazily};
 pub use srdf::AllowedPairs;

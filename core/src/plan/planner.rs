@@ -112,10 +112,10 @@ impl Planner {
 
     /// Plans from `start` to `goal` on the static scene, or with the human too (`dynamic`).
     ///
-    /// With sampled checks ([`RrtConfig::sampled_m`]), the path found is shortcut by the same
-    /// checks and then only the edges kept are certified; when one fails, it is shortcut again
-    /// by certified checks, and when what that keeps of the trees fails too, the query is run
-    /// again with certified checks throughout, on what is left of the budget
+    /// With sampled checks ([`RrtConfig::sampled_m`], the default), the path found is shortcut
+    /// by the same checks and then only the edges kept are certified; when one fails, it is
+    /// shortcut again by certified checks, and when what that keeps of the trees fails too, the
+    /// query is run again with certified checks throughout, on what is left of the budget
     /// ([`Planned::fallback`]). So a returned path is certified either way.
     pub fn plan(&mut self, start: &[f64], goal: &[f64], dynamic: bool) -> Result<Planned, PlanError> {
         self.check_endpoint("goal", goal, dynamic)?;

@@ -17,6 +17,15 @@ use rand_chacha::ChaCha8Rng;
 use super::joint_space::{distance, lerp_into};
 use super::{CollisionChecker, EdgeChecker};
 
+/// The default resolution of the sampled checks ([`RrtConfig::sampled_m`]), m of sphere travel.
+/// On MotionBenchMaker UR5 (`hrc bench planner`, seed 0, 689 valid problems, callgrind
+/// instructions of `Planner::plan`) 0.1 m took 18.2 G against 18.8 G at 0.15 m and 20.2 G at
+/// 0.2 m, where more paths fail certification and are shortcut or planned again by certified
+/// checks; certifying every edge (`None`) doubles the median time. The paths it returns are
+/// certified all the same, so the sampled checks are the default of every caller: `hrc plan`,
+/// `hrc bench planner` and the replans of Alg. 2.
+pub const SAMPLED_M: f64 = 0.1;
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct RrtConfig {
     /// Longest edge a tree grows by, joint-space Euclidean norm, rad.
@@ -30,7 +39,8 @@ pub struct RrtConfig {
     /// `Some(m)`: edges are checked by plain sampling, configurations at most `m` of sphere
     /// travel apart (cheap probes: no clearances, no lever arms), so a path found is not
     /// certified; [`Planner`](super::Planner) certifies what it keeps of it. `None`: every
-    /// edge is certified ([`EdgeChecker::is_free`]).
+    /// edge is certified ([`EdgeChecker::is_free`]). Either way a returned path is certified.
+    /// Default [`SAMPLED_M`].
     pub sampled_m: Option<f64>,
     /// Grow the smaller tree (VAMP's `balance`): the tree grown last keeps growing while the
     /// other is at least twice its size; otherwise the trees take turns. When the start or the
@@ -84,6 +94,14 @@ impl DynamicDomain {
     }
 }
 
+impl RrtConfig {
+    /// [`sampled_m`](Self::sampled_m) from a flag or a cell setting, where 0 m asks for
+    /// certified checks of every edge.
+    pub fn sampled_m_or_certified(m: f64) -> Option<f64> {
+        (m > 0.0).then_some(m)
+    }
+}
+
 impl Default for RrtConfig {
     fn default() -> Self {
         Self {
@@ -91,7 +109,7 @@ impl Default for RrtConfig {
             time_limit_s: 1.0,
             max_samples: usize::MAX,
             seed: 0,
-            sampled_m: None,
+            sampled_m: Some(SAMPLED_M),
             balance: true,
             dynamic_domain: Some(DynamicDomain::default()),
         }
@@ -393,6 +411,8 @@ mod tests {
                 let config = RrtConfig {
                     balance,
                     dynamic_domain,
+                    // The trees' own edges are what this test checks as certified.
+                    sampled_m: None,
                     max_samples: 50_000,
                     time_limit_s: f64::INFINITY,
                     ..RrtConfig::default()

@@ -12,7 +12,9 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use super::ReplayError;
-use crate::plan::{AllowedPairs, Budget, CollisionChecker, Planner, PlannerConfig, RrtConfig, Scene, Timing};
+use crate::plan::{
+    AllowedPairs, Budget, CollisionChecker, Planner, PlannerConfig, RrtConfig, SAMPLED_M, Scene, Timing,
+};
 use crate::robot::{self, RobotModel, UrdfOptions};
 use crate::safety::{ForbiddenZone, HumanSide, SafetyConfig, SsmParams};
 use crate::schedule::{Actor, Job};
@@ -148,6 +150,10 @@ pub struct PlanSection {
     pub range: f64,
     /// Random shortcut attempts after each plan.
     pub shortcut_attempts: usize,
+    /// Sphere travel, m, between the configurations that the sampled checks probe while the
+    /// trees grow and while shortcutting ([`RrtConfig::sampled_m`]); the path kept is
+    /// certified edge by edge either way. 0 certifies every edge as it is tried.
+    pub sampled_m: f64,
     /// How Alg. 2 times its plans, replans and retries: `"rest-to-rest"` (a stop at every
     /// waypoint) or `"blended"` (through the waypoints, as a real controller moves).
     pub timing: Timing,
@@ -163,6 +169,7 @@ impl Default for PlanSection {
             budget: 2000,
             range: RrtConfig::default().range_rad,
             shortcut_attempts: PlannerConfig::default().shortcut_attempts,
+            sampled_m: SAMPLED_M,
             timing: Timing::RestToRest,
         }
     }
@@ -322,6 +329,13 @@ impl Cell {
         if !(p.retry_s >= 0.0 && p.retry_s.is_finite()) || p.budget == 0 || !(p.range > 0.0 && p.range.is_finite()) {
             return Err(input(f, "plan", "expected retry_s >= 0, budget >= 1 sample and range > 0"));
         }
+        if !(p.sampled_m >= 0.0 && p.sampled_m.is_finite()) {
+            return Err(input(
+                f,
+                "plan.sampled_m",
+                format!("expected a sphere travel >= 0 m (0: certify every edge), got {}", p.sampled_m),
+            ));
+        }
         let l = &self.latency;
         for (key, v) in
             [("latency.map_s", l.map_s), ("latency.replan_s", l.replan_s), ("latency.reschedule_s", l.reschedule_s)]
@@ -401,7 +415,12 @@ impl Cell {
     /// The planner of this cell: its scene and SRDF, with the sample budget (no time limit).
     pub fn planner(&self) -> Planner {
         let checker = CollisionChecker::new(self.model.clone(), self.scene.clone(), self.allowed.as_ref());
-        let mut rrt = RrtConfig { range_rad: self.plan.range, seed: self.plan.seed, ..RrtConfig::default() };
+        let mut rrt = RrtConfig {
+            range_rad: self.plan.range,
+            seed: self.plan.seed,
+            sampled_m: RrtConfig::sampled_m_or_certified(self.plan.sampled_m),
+            ..RrtConfig::default()
+        };
         Budget::Samples(self.plan.budget).apply(&mut rrt);
         Planner::new(checker, PlannerConfig { rrt, shortcut_attempts: self.plan.shortcut_attempts })
     }
@@ -461,6 +480,10 @@ mod tests {
         let in_file = format!("{CELL}\n[plan]\ntiming = \"blended\"\n");
         assert_eq!(parse(&in_file, &["plan.timing=rest-to-rest"]).unwrap().plan.timing, Timing::RestToRest);
         assert_eq!(parse(&in_file, &[]).unwrap().plan.timing, Timing::Blended);
+        // Sampled checks unless the cell asks for certified ones (0) everywhere.
+        assert_eq!(parse(CELL, &[]).unwrap().planner().config.rrt.sampled_m, Some(SAMPLED_M));
+        assert_eq!(parse(CELL, &["plan.sampled_m=0"]).unwrap().planner().config.rrt.sampled_m, None);
+        assert_eq!(parse(CELL, &["plan.sampled_m=0.2"]).unwrap().planner().config.rrt.sampled_m, Some(0.2));
     }
 
     #[test]
@@ -472,6 +495,7 @@ mod tests {
             (CELL.to_owned(), vec!["safety.a_max_mps2=-1"], "safety"),
             (CELL.to_owned(), vec!["plan.bogus=1"], "bogus"),
             (CELL.to_owned(), vec!["plan.timing=smooth"], "unknown variant `smooth`"),
+            (CELL.to_owned(), vec!["plan.sampled_m=-0.1"], "plan.sampled_m: expected a sphere travel >= 0 m"),
             (CELL.to_owned(), vec!["safety=1"], "safety"),
             (CELL.replace("ur10e", "ur99"), vec![], "robot.model"),
         ] {

@@ -56,9 +56,10 @@ pub struct Args {
     /// again by certified checks: reshortcut; when what that keeps of the trees fails too,
     /// plan again by certified checks: replanned). planning_us then ends with a path not yet
     /// certified, and simplify_us includes its certification (total_us is the sum). 0
-    /// certifies every edge as it is tried. Measured on this set: 0.1 m halves the median
-    /// against certifying every edge; 0.02 m is slower than certifying.
-    #[arg(long, default_value_t = 0.1)]
+    /// certifies every edge as it is tried. Measured on this set: 0.1 m (the planner's default,
+    /// as in hrc plan and replays) halves the median against certifying every edge; 0.02 m is
+    /// slower than certifying, 0.15 and 0.2 m fail certification more often and cost more.
+    #[arg(long, default_value_t = hrc_core::plan::SAMPLED_M)]
     sampled_m: f64,
     /// Grow the smaller of the two trees (true), or let them take turns (false).
     #[arg(long, default_value_t = RrtConfig::default().balance, action = clap::ArgAction::Set, value_name = "BOOL")]
@@ -152,7 +153,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             range_rad: args.range,
             time_limit_s: args.time_limit_s,
             seed: args.seed,
-            sampled_m: (args.sampled_m > 0.0).then_some(args.sampled_m),
+            sampled_m: RrtConfig::sampled_m_or_certified(args.sampled_m),
             balance: args.balance,
             dynamic_domain: args.dynamic_domain.0,
             ..RrtConfig::default()

@@ -59,6 +59,11 @@ pub struct Args {
     /// How Alg. 2 times its plans, replans and retries (the time of a replan includes it).
     #[arg(long, value_enum, default_value_t = TimingArg::RestToRest)]
     timing: TimingArg,
+    /// Sampled checks while the trees grow and while shortcutting, m of sphere travel (the
+    /// planner's default); 0 certifies every edge as it is tried. The paths kept are certified
+    /// either way, so the counts barely move and the times show what sampling saves.
+    #[arg(long, default_value_t = hrc_core::plan::SAMPLED_M, value_parser = crate::commands::non_negative)]
+    sampled_m: f64,
     #[arg(long)]
     json: bool,
 }
@@ -71,6 +76,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         budget: args.budget as usize,
         seed: args.seed,
         timing: args.timing.into(),
+        sampled_m: args.sampled_m,
         ..ReplanSetup::default()
     };
     eprintln!(
