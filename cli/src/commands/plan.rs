@@ -59,7 +59,9 @@ pub struct Args {
     /// Check edges by plain sampling at this sphere travel (m) while the trees grow and while
     /// shortcutting, and certify only the edges of the shortcut path, falling back to
     /// certified checks when one fails; 0 certifies every edge as it is tried. The path
-    /// returned is certified either way; sampling is about twice as fast.
+    /// returned is certified either way. Sampling pays in cluttered scenes (MotionBenchMaker
+    /// UR5: 0.5-0.63 of the certified median); in open ones, where the certified check steps
+    /// by the clearance, it can cost more.
     #[arg(long, default_value_t = hrc_core::plan::SAMPLED_M, value_parser = super::non_negative)]
     sampled_m: f64,
     /// How the path is timed.

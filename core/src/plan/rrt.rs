@@ -21,9 +21,11 @@ use super::{CollisionChecker, EdgeChecker};
 /// On MotionBenchMaker UR5 (`hrc bench planner`, seed 0, 689 valid problems, callgrind
 /// instructions of `Planner::plan`) 0.1 m took 18.2 G against 18.8 G at 0.15 m and 20.2 G at
 /// 0.2 m, where more paths fail certification and are shortcut or planned again by certified
-/// checks; certifying every edge (`None`) doubles the median time. The paths it returns are
-/// certified all the same, so the sampled checks are the default of every caller: `hrc plan`,
-/// `hrc bench planner` and the replans of Alg. 2.
+/// checks; certifying every edge (`None`) takes 1.6-2x the median time. In an open cell
+/// (`hrc bench replan`) plans cost more sampled, since the certified check steps by the
+/// clearance there, and replans around the human less. The paths it returns are certified all
+/// the same, so the sampled checks are the default of every caller: `hrc plan`, `hrc bench
+/// planner` and the plans and replans of Alg. 2.
 pub const SAMPLED_M: f64 = 0.1;
 
 #[derive(Debug, Clone, PartialEq)]

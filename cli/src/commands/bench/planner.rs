@@ -57,8 +57,9 @@ pub struct Args {
     /// plan again by certified checks: replanned). planning_us then ends with a path not yet
     /// certified, and simplify_us includes its certification (total_us is the sum). 0
     /// certifies every edge as it is tried. Measured on this set: 0.1 m (the planner's default,
-    /// as in hrc plan and replays) halves the median against certifying every edge; 0.02 m is
-    /// slower than certifying, 0.15 and 0.2 m fail certification more often and cost more.
+    /// as in hrc plan and replays) takes 0.5-0.63 of the median of certifying every edge;
+    /// 0.02 m is slower than certifying, 0.15 and 0.2 m fail certification more often and cost
+    /// more.
     #[arg(long, default_value_t = hrc_core::plan::SAMPLED_M)]
     sampled_m: f64,
     /// Grow the smaller of the two trees (true), or let them take turns (false).

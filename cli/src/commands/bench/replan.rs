@@ -61,7 +61,8 @@ pub struct Args {
     timing: TimingArg,
     /// Sampled checks while the trees grow and while shortcutting, m of sphere travel (the
     /// planner's default); 0 certifies every edge as it is tried. The paths kept are certified
-    /// either way, so the counts barely move and the times show what sampling saves.
+    /// either way, so the counts barely move. Measured in callgrind instructions: replans around
+    /// the human cost 10-35 % less sampled, plans in this open cell more.
     #[arg(long, default_value_t = hrc_core::plan::SAMPLED_M, value_parser = crate::commands::non_negative)]
     sampled_m: f64,
     #[arg(long)]
