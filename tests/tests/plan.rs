@@ -236,8 +236,8 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
 }
 
 /// `--balance` and `--dynamic-domain` reach the planner and the JSON: off, the first problem
-/// of cage is solved by another path than with the defaults; a malformed domain is a usage
-/// error.
+/// of cage is solved by another path than with the defaults; a malformed domain and a negative
+/// `--sampled-m` are usage errors.
 #[test]
 fn bench_planner_switches_the_tree_balance_and_the_dynamic_domain() {
     let first = ["bench", "planner", "--family", "cage", "--first", "1", "--json"];
@@ -253,6 +253,10 @@ fn bench_planner_switches_the_tree_balance_and_the_dynamic_domain() {
         assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
         assert!(stderr(&o).contains("--dynamic-domain"), "{bad}: {}", stderr(&o));
     }
+    // A negative sphere travel is a usage error, as for hrc plan, not a silent 0.
+    let o = run(&[&first[..], &["--sampled-m=-0.1"]].concat());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--sampled-m") && stderr(&o).contains(">= 0"), "{}", stderr(&o));
 }
 
 #[test]

@@ -7,12 +7,16 @@
 //! attached to the frame of the last joint that moves it (or to the base), so here a point of
 //! a link is stored once in that joint's frame, fixed links folded in, and a probe computes
 //! one rotation matrix per joint and one matrix-vector product per point. The results are
-//! those of `Kinematics` up to rounding (the tests compare them).
+//! those of `Kinematics` up to rounding (the tests compare them). The same computation runs
+//! for up to [`LANES`] configurations at once, one per vector lane, bit for bit the same
+//! ([`BodyFrames::update_lanes`], [`BodyFrames::place_lanes`]).
 
 use std::ops::Range;
 
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
+use super::collision::LANES;
+use super::distance::Spheres;
 use crate::robot::{JointKind, RobotModel};
 
 /// A point fixed to a link, stored in the frame it moves with.
@@ -194,6 +198,127 @@ impl BodyFrames {
     }
 }
 
+/// The joint frames of [`LANES`] configurations, one per vector lane, as of the last
+/// [`BodyFrames::update_lanes`]: per joint, the entries of its rotation (row by row) and of its
+/// translation, base frame, m.
+#[derive(Debug, Clone)]
+pub(crate) struct LaneFrames {
+    rotation: Vec<[[f64; LANES]; 9]>,
+    translation_m: Vec<[[f64; LANES]; 3]>,
+}
+
+impl BodyFrames {
+    /// Storage for [`update_lanes`](Self::update_lanes).
+    pub fn lane_frames(&self) -> LaneFrames {
+        let dof = self.steps.len();
+        LaneFrames { rotation: vec![[[0.0; LANES]; 9]; dof], translation_m: vec![[[0.0; LANES]; 3]; dof] }
+    }
+
+    /// [`update`](Self::update) for up to [`LANES`] configurations at once, one after the other
+    /// in `qs` (lanes past them repeat the first): bit for bit what `update` gives each, the
+    /// same products summed in the same order as nalgebra's, but one entry for all lanes at a
+    /// time, in loops the compiler vectorises.
+    #[inline(always)]
+    pub fn update_lanes(&self, qs: &[f64], out: &mut LaneFrames) {
+        let dof = self.steps.len();
+        let count = qs.len() / dof.max(1);
+        debug_assert!((1..=LANES).contains(&count));
+        for (j, step) in self.steps.iter().enumerate() {
+            let (s, t) = (&step.rotation, &step.translation_m);
+            let (mut r, mut tr) = ([[0.0; LANES]; 9], [[0.0; LANES]; 3]);
+            match step.parent {
+                Some(p) => {
+                    let (rp, tp) = (&out.rotation[p], &out.translation_m[p]);
+                    for i in 0..3 {
+                        for k in 0..3 {
+                            let (s0, s1, s2) = (s[(0, k)], s[(1, k)], s[(2, k)]);
+                            for l in 0..LANES {
+                                r[3 * i + k][l] = rp[3 * i][l] * s0 + rp[3 * i + 1][l] * s1 + rp[3 * i + 2][l] * s2;
+                            }
+                        }
+                        for l in 0..LANES {
+                            tr[i][l] =
+                                rp[3 * i][l] * t[0] + rp[3 * i + 1][l] * t[1] + rp[3 * i + 2][l] * t[2] + tp[i][l];
+                        }
+                    }
+                }
+                None => {
+                    for (e, r) in r.iter_mut().enumerate() {
+                        r.fill(s[(e / 3, e % 3)]);
+                    }
+                    for (i, tr) in tr.iter_mut().enumerate() {
+                        tr.fill(t[i]);
+                    }
+                }
+            }
+            match step.kind {
+                JointKind::Revolute => {
+                    let mut a = [[0.0; LANES]; 9];
+                    for l in 0..LANES {
+                        if l < count {
+                            let m = axis_rotation(&step.axis, qs[l * dof + j]);
+                            for (e, a) in a.iter_mut().enumerate() {
+                                a[l] = m[(e / 3, e % 3)];
+                            }
+                        } else {
+                            for a in a.iter_mut() {
+                                a[l] = a[0];
+                            }
+                        }
+                    }
+                    let rj = &mut out.rotation[j];
+                    for i in 0..3 {
+                        for k in 0..3 {
+                            for l in 0..LANES {
+                                rj[3 * i + k][l] = r[3 * i][l] * a[k][l]
+                                    + r[3 * i + 1][l] * a[3 + k][l]
+                                    + r[3 * i + 2][l] * a[6 + k][l];
+                            }
+                        }
+                    }
+                    out.translation_m[j] = tr;
+                }
+                JointKind::Prismatic => {
+                    let x = &step.axis;
+                    for (i, tr) in tr.iter_mut().enumerate() {
+                        for l in 0..LANES {
+                            let axis = r[3 * i][l] * x[0] + r[3 * i + 1][l] * x[1] + r[3 * i + 2][l] * x[2];
+                            tr[l] += axis * qs[if l < count { l * dof + j } else { j }];
+                        }
+                    }
+                    (out.rotation[j], out.translation_m[j]) = (r, tr);
+                }
+            }
+        }
+    }
+
+    /// Where the points of `set` are in each lane of `frames`, base frame, into `out`, point
+    /// `i` of lane `l` at `[i * LANES + l]`: [`place`](Self::place) for every lane, and the
+    /// rounding to `f32` of `to_parry_points`, bit for bit.
+    #[inline(always)]
+    pub fn place_lanes(&self, set: &AnchoredSet, frames: &LaneFrames, out: &mut Spheres) {
+        let [lx, ly, lz] = &set.local_m;
+        for (body, run) in &set.runs {
+            for i in run.clone() {
+                let (px, py, pz) = (lx[i], ly[i], lz[i]);
+                for (k, axis) in [&mut out.x, &mut out.y, &mut out.z].into_iter().enumerate() {
+                    let to: &mut [f32; LANES] = (&mut axis[i * LANES..][..LANES]).try_into().expect("whole lanes");
+                    match body {
+                        Some(j) => {
+                            let (r, t) = (&frames.rotation[*j], &frames.translation_m[*j][k]);
+                            let (r0, r1, r2) = (&r[3 * k], &r[3 * k + 1], &r[3 * k + 2]);
+                            for l in 0..LANES {
+                                to[l] = (r0[l] * px + r1[l] * py + r2[l] * pz + t[l]) as f32;
+                            }
+                        }
+                        None => to.fill([px, py, pz][k] as f32),
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Points in the base frame, m, as a structure of arrays.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Points {
@@ -268,6 +393,67 @@ mod tests {
                     for (j, column) in jacobian.iter().enumerate() {
                         let lever = levers[j * points.len() + i];
                         assert!((lever - column.norm()).abs() < 1e-12, "joint {j}: {lever} vs {}", column.norm());
+                    }
+                }
+            }
+        }
+    }
+
+    /// A revolute and a prismatic joint, each carrying a link, to reach both branches.
+    const SLIDER: &str = r#"<robot name="s">
+        <link name="a"/>
+        <link name="b"><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.05" length="0.4"/></geometry></collision></link>
+        <link name="c"><collision><origin xyz="0.1 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
+        <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 0.1" rpy="0.2 0 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="2" effort="1"/></joint>
+        <joint name="j2" type="prismatic"><parent link="b"/><child link="c"/><origin xyz="0 0 0.4" rpy="0 0.3 0"/><axis xyz="1 0 0"/><limit lower="-0.5" upper="0.5" velocity="0.3" effort="1"/></joint>
+    </robot>"#;
+
+    /// The lane kinematics give, in every lane, bit for bit the sphere centres that `update`,
+    /// `place` and `to_parry_points` give one configuration at a time, for 1 to `LANES`
+    /// configurations (the lanes past them repeat the first), on the UR10e, the MBM UR5 and a
+    /// model with a prismatic joint.
+    #[test]
+    fn lanes_place_every_configuration_as_one_by_one() {
+        let (_, ur5, _) = crate::plan::mbm::bundled();
+        let slider = crate::robot::parse_urdf(SLIDER, "s.urdf", &Default::default()).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        for model in [UrModel::Ur10e.model(), ur5, slider] {
+            let mut frames = BodyFrames::new(&model);
+            let points: Vec<Anchored> = model
+                .spheres()
+                .map(|(link, s)| frames.anchor(link, &s.centre_m))
+                .chain((0..model.links.len()).map(|l| frames.anchor(l, &Point3::new(0.1, -0.2, 0.3))))
+                .collect();
+            let set = AnchoredSet::new(&points);
+            let n = points.len();
+            let (mut one, mut soa) = (Points::zeros(n), Spheres::new(vec![0.0; n]));
+            let (mut lanes, mut out) = (frames.lane_frames(), Spheres::new(vec![0.0; n * LANES]));
+            for _ in 0..300 {
+                let count = rng.random_range(1..=LANES);
+                let qs: Vec<f64> = (0..count)
+                    .flat_map(|_| {
+                        model
+                            .joints
+                            .iter()
+                            .map(|j| rng.random_range(j.limits.lower..=j.limits.upper))
+                            .collect::<Vec<_>>()
+                    })
+                    .collect();
+                frames.update_lanes(&qs, &mut lanes);
+                frames.place_lanes(&set, &lanes, &mut out);
+                for lane in 0..LANES {
+                    let from = if lane < count { lane } else { 0 };
+                    frames.update(&qs[from * model.dof()..][..model.dof()]);
+                    frames.place(&set, &mut one);
+                    crate::plan::scene::to_parry_points(&one, &mut soa);
+                    for i in 0..n {
+                        let got = [out.x[i * LANES + lane], out.y[i * LANES + lane], out.z[i * LANES + lane]];
+                        assert_eq!(
+                            got.map(f32::to_bits),
+                            [soa.x[i], soa.y[i], soa.z[i]].map(f32::to_bits),
+                            "{} point {i} lane {lane} of {count}",
+                            model.name
+                        );
                     }
                 }
             }

@@ -8,7 +8,7 @@ use parry3d::math::Vector;
 
 use crate::robot::RobotModel;
 
-use super::body_frames::{Anchored, AnchoredSet, BodyFrames, Points};
+use super::body_frames::{Anchored, AnchoredSet, BodyFrames, LaneFrames, Points};
 use super::distance::Spheres;
 use super::scene::to_parry_points;
 use super::self_collision::{BodyBoxes, SelfPairs, gap};
@@ -85,7 +85,20 @@ pub struct CollisionChecker {
     /// that asked for them.
     levers: Vec<f64>,
     always_in_contact: Vec<(String, String)>,
+    /// The sphere centres of the configurations of the last [`all_free`](Self::all_free),
+    /// sphere by sphere, [`LANES`] configurations each (`[s * LANES + lane]`), radii repeated.
+    lanes: Spheres,
+    /// The joint frames of those configurations.
+    lane_frames: LaneFrames,
+    /// Per sphere and lane, buffers for [`Scene::clearances`].
+    lane_scratch: Vec<f32>,
+    lane_clearances: Vec<f32>,
 }
+
+/// Configurations decided at once by [`CollisionChecker::all_free`]: one per vector lane, 8
+/// as in VAMP (Thomason, Kingston & Kavraki, ICRA 2024), which checks a motion several
+/// configurations at a time.
+pub const LANES: usize = 8;
 
 /// Random configurations that decide which link pairs are in contact by construction.
 pub const ALWAYS_SAMPLES: usize = 1000;
@@ -180,6 +193,7 @@ impl CollisionChecker {
         let link_of: Vec<usize> = spheres.iter().map(|s| s.link).collect();
         let level_of: Vec<usize> = spheres.iter().map(|s| model.moved_by(s.link)).collect();
         let bodies = bodies(&model, &spheres);
+        let lane_frames = frames.lane_frames();
         Self {
             frames,
             soa: Spheres::new(spheres.iter().map(|s| s.radius_m).collect()),
@@ -197,6 +211,10 @@ impl CollisionChecker {
             model,
             scene,
             human: HumanObstacles::empty(),
+            lane_frames,
+            lanes: Spheres::new(spheres.iter().flat_map(|s| [s.radius_m; LANES]).collect()),
+            lane_scratch: vec![0.0; spheres.len() * LANES],
+            lane_clearances: vec![0.0; spheres.len() * LANES],
             spheres,
             always_in_contact,
         }
@@ -244,6 +262,66 @@ impl CollisionChecker {
                 Contact::Human { link: link(sphere), cell_m: [f64::from(cell.x), f64::from(cell.y), f64::from(cell.z)] }
             }
         })
+    }
+
+    /// Whether every configuration of `qs` is free: at most [`LANES`] of them, one after the
+    /// other (`qs.len()` a multiple of the dof). Each is decided as [`is_free`](Self::is_free)
+    /// decides it (the same tests, term by term), but all at once: the scene's candidates are
+    /// found once per body for all lanes, and each sphere-primitive and sphere-pair test runs
+    /// over the lanes in one vector loop. Says nothing of which is in collision, so it costs
+    /// the most when the first would have been.
+    ///
+    /// On an x86-64 processor with AVX2 the loops run four `f64` or eight `f32` lanes per
+    /// instruction instead of the baseline's two or four (the build targets the baseline, so
+    /// the wider code is chosen at run time). Both give the same bits: AVX2 adds width, and
+    /// no fused multiply-add is enabled that could round differently.
+    // The one unsafe call: the AVX2 code may only run where the processor has AVX2, which is
+    // checked just before.
+    #[allow(unsafe_code)]
+    pub fn all_free(&mut self, qs: &[f64], dynamic: bool) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, checked just above.
+            return unsafe { self.all_free_avx2(qs, dynamic) };
+        }
+        self.all_free_here(qs, dynamic)
+    }
+
+    /// [`all_free_here`](Self::all_free_here) compiled for AVX2, the kernels it calls inlined
+    /// (they are `#[inline(always)]` so that they take the wider instructions too).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn all_free_avx2(&mut self, qs: &[f64], dynamic: bool) -> bool {
+        self.all_free_here(qs, dynamic)
+    }
+
+    /// [`all_free`](Self::all_free) for any processor.
+    #[inline(always)]
+    fn all_free_here(&mut self, qs: &[f64], dynamic: bool) -> bool {
+        let (dof, n) = (self.model.dof(), self.spheres.len());
+        let count = qs.len() / dof.max(1);
+        assert!((1..=LANES).contains(&count) && qs.len() == count * dof, "1 to {LANES} configurations");
+        self.frames.update_lanes(qs, &mut self.lane_frames);
+        self.frames.place_lanes(&self.anchored, &self.lane_frames, &mut self.lanes);
+        for (own, bounds) in self.bodies.iter().zip(&mut self.body_boxes) {
+            let own = own.start * LANES..own.end * LANES;
+            *bounds = self.lanes.view(own.clone()).bounds(0.0);
+            let (lo, hi) = *bounds;
+            self.candidates.clear();
+            self.scene.overlapping(lo, hi, &mut self.candidates);
+            let (scratch, out) = (&mut self.lane_scratch[own.clone()], &mut self.lane_clearances[own.clone()]);
+            if self.scene.clearances(self.lanes.view(own), 0.0, &self.candidates, scratch, out).is_err() {
+                return false;
+            }
+        }
+        let boxes = BodyBoxes { boxes: &self.body_boxes, grown_m: 0.0 };
+        if !self.self_pairs.is_empty() && self.self_pairs.any_overlap_in_lanes(&self.lanes, &boxes) {
+            return false;
+        }
+        !(dynamic
+            && !self.human.is_empty()
+            && (0..n * LANES)
+                .any(|i| self.human.sphere_clearance(self.lanes.centre(i), self.lanes.radius_m[i], 0.0).is_err()))
     }
 
     /// The clearance slots of the last probe that found no collision (see
@@ -483,5 +561,50 @@ pub(crate) mod tests {
             }
         }
         assert!(blocked > 200 && free > 200, "{blocked} blocked, {free} free");
+    }
+
+    /// Deciding configurations lanes at a time changes no decision: in MotionBenchMaker UR5
+    /// scenes, with and without human cells, batches of 1 to `LANES` seeded random
+    /// configurations (around the arm's reach, so that about half collide) are all free by
+    /// `all_free` exactly when each is free by `is_free`, by the processor's widest path and
+    /// by the portable one.
+    #[test]
+    fn lanes_decide_as_one_by_one() {
+        use rand::{RngExt, SeedableRng};
+        let (dir, model, allowed) = crate::plan::mbm::bundled();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let (mut blocked, mut free) = (0, 0);
+        for scene in ["bookshelf_small_ur5/scene0001.yaml", "cage_ur5/scene0002.yaml", "table_pick_ur5/scene0003.yaml"]
+        {
+            let scene = Scene::load(&dir.join("problems").join(scene)).unwrap();
+            let mut lanes = CollisionChecker::new(model.clone(), scene, Some(&allowed));
+            let mut one = lanes.clone();
+            let cells: Vec<Point3<f64>> = (0..40)
+                .map(|_| {
+                    Point3::new(rng.random_range(-0.8..0.8), rng.random_range(-0.8..0.8), rng.random_range(0.0..1.2))
+                })
+                .collect();
+            for dynamic in [false, true] {
+                let human =
+                    if dynamic { HumanObstacles::from_centres(&cells, 0.05, 0.05) } else { HumanObstacles::empty() };
+                lanes.set_human(human.clone());
+                one.set_human(human);
+                for _ in 0..400 {
+                    let count = rng.random_range(1..=LANES);
+                    // Near one configuration, as along an edge, so that some batches are free.
+                    let centre: Vec<f64> = (0..6).map(|_| rng.random_range(-3.1..3.1)).collect();
+                    let spread = rng.random_range(0.0..0.3);
+                    let qs: Vec<f64> = (0..count)
+                        .flat_map(|_| centre.iter().map(|c| c + rng.random_range(-spread..=spread)).collect::<Vec<_>>())
+                        .collect();
+                    let expected = qs.chunks(6).all(|q| one.is_free(q, dynamic));
+                    assert_eq!(lanes.all_free(&qs, dynamic), expected, "{qs:?}");
+                    assert_eq!(lanes.all_free_here(&qs, dynamic), expected, "{qs:?}");
+                    blocked += usize::from(!expected);
+                    free += usize::from(expected);
+                }
+            }
+        }
+        assert!(blocked > 600 && free > 600, "{blocked} blocked, {free} free");
     }
 }

@@ -111,6 +111,7 @@ impl Placed {
 
     /// Per sphere, its clearance to this primitive: the distance from its centre to the solid
     /// minus its radius (negative: it penetrates), into `out` (as long as `spheres`).
+    #[inline(always)]
     pub fn clearances(&self, spheres: SphereSoa<'_>, out: &mut [f32]) {
         let [r0, r1, r2] = self.rows;
         let [ox, oy, oz] = self.origin_m;
@@ -182,6 +183,7 @@ impl Boxes {
 
     /// Appends to `out` the boxes that overlap the box `[lo, hi]` (base frame, m), in order:
     /// the only obstacles any ball inside it can touch.
+    #[inline(always)]
     pub fn overlapping(&self, lo: [f32; 3], hi: [f32; 3], out: &mut Vec<u32>) {
         for start in (0..self.lo[0].len()).step_by(BLOCK) {
             let mut apart = [false; BLOCK];
@@ -203,6 +205,7 @@ impl Boxes {
 
 impl SphereSoa<'_> {
     /// The bounding box of the spheres, each grown by `margin_m` (base frame, m).
+    #[inline(always)]
     pub fn bounds(&self, margin_m: f32) -> ([f32; 3], [f32; 3]) {
         let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
         for (k, c) in [self.x, self.y, self.z].into_iter().enumerate() {

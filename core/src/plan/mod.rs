@@ -7,7 +7,9 @@
 //! - [`collision`]: the robot's spheres against the scene, itself and the human, posed by
 //!   `body_frames` (the joint frames only, fixed links folded in);
 //!   [`distance`]: sphere-to-primitive distances for many spheres at once, vectorised;
-//!   `self_collision`: the sphere pairs of links that may not touch, vectorised too.
+//!   `self_collision`: the sphere pairs of links that may not touch, vectorised too;
+//!   [`CollisionChecker::all_free`]: up to [`collision::LANES`] configurations at once, one per
+//!   vector lane, as VAMP checks a motion.
 //! - [`motion`]: certified edge checks: an accepted edge is collision-free along its whole
 //!   length, not only at samples.
 //! - [`planner`]: one query end to end (endpoint checks, planning, shortcutting, timings).

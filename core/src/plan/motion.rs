@@ -34,6 +34,7 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 use super::CollisionChecker;
+use super::collision::LANES;
 use super::joint_space::lerp_into;
 use crate::robot::{JointKind, RobotModel};
 
@@ -67,6 +68,8 @@ pub struct EdgeChecker {
     travel: Vec<f64>,
     dq: Vec<f64>,
     scratch: Vec<f64>,
+    /// Configurations of a sampled edge waiting to be checked together.
+    batch: Vec<f64>,
     /// Clearance slots of the probed configurations of the current edge, one row per probe.
     rows: Vec<f32>,
     /// Lever arms of the probed configurations, one row of joints x spheres per probe.
@@ -125,6 +128,7 @@ impl EdgeChecker {
             travel: vec![0.0; spheres],
             dq: vec![0.0; dof],
             scratch: vec![0.0; dof],
+            batch: Vec::with_capacity(LANES * dof),
             rows: Vec::new(),
             lever_rows: Vec::new(),
             nearest_m: Vec::new(),
@@ -313,7 +317,9 @@ impl EdgeChecker {
 
     /// Plain sampling: whether every configuration of `a`-`b` at most `resolution_m` of sphere
     /// travel apart is free, `b` included. No certification; for re-checking a path
-    /// independently of [`is_free`](Self::is_free).
+    /// independently of [`is_free`](Self::is_free). Each configuration is decided as
+    /// [`CollisionChecker::is_free`] decides it; all but the first, [`LANES`] at a time by
+    /// [`CollisionChecker::all_free`].
     pub fn samples_free(
         &mut self,
         checker: &mut CollisionChecker,
@@ -323,12 +329,31 @@ impl EdgeChecker {
         resolution_m: f64,
     ) -> bool {
         let n = ((self.travel_m(a, b) / resolution_m).ceil() as usize).max(1);
-        let mut q = std::mem::take(&mut self.scratch);
-        let free = coarse_to_fine(n, |i| {
-            lerp_into(&mut q, a, b, i as f64 / n as f64);
-            checker.is_free(&q, dynamic)
+        let dof = a.len();
+        let mut batch = std::mem::take(&mut self.batch);
+        batch.clear();
+        // The first sample (the end `b`) alone, by the scalar probe, which tests the last hit
+        // first: a blocked edge is often found there, and a batch costs several probes' worth
+        // of kinematics. The rest, coarse to fine still, LANES at a time. Measured on
+        // MotionBenchMaker UR5 (the first 15 problems of each family, instructions of
+        // `Planner::plan`): batches from the first sample on cost 9 % more than this.
+        let mut first = true;
+        let mut free = coarse_to_fine(n, |i| {
+            let at = batch.len();
+            batch.resize(at + dof, 0.0);
+            lerp_into(&mut batch[at..], a, b, i as f64 / n as f64);
+            if !first && batch.len() < LANES * dof {
+                return true;
+            }
+            let free = if first { checker.is_free(&batch, dynamic) } else { checker.all_free(&batch, dynamic) };
+            first = false;
+            batch.clear();
+            free
         });
-        self.scratch = q;
+        if free && !batch.is_empty() {
+            free = checker.all_free(&batch, dynamic);
+        }
+        self.batch = batch;
         free
     }
 }

@@ -224,6 +224,7 @@ impl Scene {
 
     /// Appends to `out` the obstacles whose bounding box overlaps the box `[lo, hi]` (base
     /// frame, m): the candidates for every ball inside it.
+    #[inline(always)]
     pub fn overlapping(&self, lo: [f32; 3], hi: [f32; 3], out: &mut Vec<u32>) {
         self.boxes.overlapping(lo, hi, out);
     }
@@ -268,6 +269,7 @@ impl Scene {
     /// within [`FAST_ERROR_M`] of touching, where rounding could decide, is measured by the
     /// reference; elsewhere the fast clearance less `FAST_ERROR_M` stands for it. The first
     /// penetration found is returned as (sphere, obstacle).
+    #[inline(always)]
     pub(crate) fn clearances(
         &self,
         spheres: SphereSoa<'_>,

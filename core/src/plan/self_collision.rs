@@ -22,6 +22,7 @@
 
 use std::ops::Range;
 
+use super::collision::LANES;
 use super::distance::Spheres;
 
 /// How much farther apart than needed two bodies' boxes must stand to skip their pairs, m: it
@@ -120,6 +121,7 @@ impl SelfPairs {
 
     /// Marks the blocks whose bodies' boxes stand more than `gap_m` apart (plus the margin),
     /// so that every pair of theirs has a gap of at least `gap_m`.
+    #[inline(always)]
     fn mark_apart(&mut self, boxes: &BodyBoxes<'_>, gap_m: f32) {
         debug_assert!(boxes.grown_m >= 0.0);
         let gap_m = gap_m + APART_MARGIN_M - 2.0 * boxes.grown_m;
@@ -169,6 +171,38 @@ impl SelfPairs {
             }
         }
         None
+    }
+
+    /// Whether any pair overlaps (by the exact test [`gap`] `< 0`) in any of the
+    /// [`LANES`] configurations of `lanes`, whose sphere `s` in lane `l` is `lanes[s * LANES +
+    /// l]`; `boxes` bound each body over all lanes. Pair by pair, one configuration per
+    /// vector lane: the decision [`first_overlap`](Self::first_overlap) makes lane by lane.
+    #[inline(always)]
+    pub fn any_overlap_in_lanes(&mut self, lanes: &Spheres, boxes: &BodyBoxes<'_>) -> bool {
+        self.mark_apart(boxes, 0.0);
+        let at = |v: &[f32], s: usize| -> [f32; LANES] { v[s * LANES..][..LANES].try_into().expect("whole lanes") };
+        for (block, _) in self.blocks.iter().zip(&self.apart).filter(|(_, apart)| !**apart) {
+            let outer = self.bodies[block.outer].clone();
+            // A count, not a flag: the compiler vectorises an integer sum.
+            let mut overlaps = 0u32;
+            for row in &self.rows[block.rows.clone()] {
+                let a = row.inner as usize;
+                let (ax, ay, az, ar) = (at(&lanes.x, a), at(&lanes.y, a), at(&lanes.z, a), at(&lanes.radius_m, a));
+                let mask = &self.mask[row.mask_at as usize..][..outer.len()];
+                for (b, _) in outer.clone().zip(mask).filter(|(_, m)| **m) {
+                    let (bx, by, bz, br) = (at(&lanes.x, b), at(&lanes.y, b), at(&lanes.z, b), at(&lanes.radius_m, b));
+                    for l in 0..LANES {
+                        // Term by term as `gap`.
+                        let (dx, dy, dz) = (ax[l] - bx[l], ay[l] - by[l], az[l] - bz[l]);
+                        overlaps += u32::from((dx * dx + dy * dy + dz * dz).sqrt() - (ar[l] + br[l]) < 0.0);
+                    }
+                }
+            }
+            if overlaps > 0 {
+                return true;
+            }
+        }
+        false
     }
 
     /// Lowers, for every pair of different levels, the outer sphere's clearance in the slot

@@ -60,7 +60,7 @@ pub struct Args {
     /// as in hrc plan and replays) takes 0.5-0.63 of the median of certifying every edge;
     /// 0.02 m is slower than certifying, 0.15 and 0.2 m fail certification more often and cost
     /// more.
-    #[arg(long, default_value_t = hrc_core::plan::SAMPLED_M)]
+    #[arg(long, default_value_t = hrc_core::plan::SAMPLED_M, value_parser = crate::commands::non_negative)]
     sampled_m: f64,
     /// Grow the smaller of the two trees (true), or let them take turns (false).
     #[arg(long, default_value_t = RrtConfig::default().balance, action = clap::ArgAction::Set, value_name = "BOOL")]
