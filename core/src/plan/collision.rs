@@ -95,6 +95,14 @@ pub struct CollisionChecker {
     lane_clearances: Vec<f32>,
 }
 
+/// Which sphere centres a check reads: those of one configuration (the last probe) or those
+/// of up to [`LANES`] configurations (the last [`CollisionChecker::all_free`]).
+#[derive(Debug, Clone, Copy)]
+enum Centres {
+    Probe,
+    Lanes,
+}
+
 /// Configurations decided at once by [`CollisionChecker::all_free`]: one per vector lane, 8
 /// as in VAMP (Thomason, Kingston & Kavraki, ICRA 2024), which checks a motion several
 /// configurations at a time.
@@ -303,16 +311,8 @@ impl CollisionChecker {
         assert!((1..=LANES).contains(&count) && qs.len() == count * dof, "1 to {LANES} configurations");
         self.frames.update_lanes(qs, &mut self.lane_frames);
         self.frames.place_lanes(&self.anchored, &self.lane_frames, &mut self.lanes);
-        for (own, bounds) in self.bodies.iter().zip(&mut self.body_boxes) {
-            let own = own.start * LANES..own.end * LANES;
-            *bounds = self.lanes.view(own.clone()).bounds(0.0);
-            let (lo, hi) = *bounds;
-            self.candidates.clear();
-            self.scene.overlapping(lo, hi, &mut self.candidates);
-            let (scratch, out) = (&mut self.lane_scratch[own.clone()], &mut self.lane_clearances[own.clone()]);
-            if self.scene.clearances(self.lanes.view(own), 0.0, &self.candidates, scratch, out).is_err() {
-                return false;
-            }
+        if self.scene_clearances(Centres::Lanes, 0.0).is_err() {
+            return false;
         }
         let boxes = BodyBoxes { boxes: &self.body_boxes, grown_m: 0.0 };
         if !self.self_pairs.is_empty() && self.self_pairs.any_overlap_in_lanes(&self.lanes, &boxes) {
@@ -404,26 +404,40 @@ impl CollisionChecker {
         }
     }
 
-    /// The clearances of the current centres (see [`probe_spheres`](Self::probe_spheres)), or
-    /// the first collision.
-    fn measure(&mut self, dynamic: bool, cap_m: f32) -> Result<(), Hit> {
-        // The obstacles whose bounding boxes overlap each body's, grown by the cap, first: an
-        // obstacle outside cannot lower the clearance of its spheres below the cap.
+    /// The scene's part of a probe, for the centres of the last probe or of the last lanes:
+    /// per body, the box of its spheres grown by `cap_m` (into `body_boxes`), then the
+    /// clearances to the obstacles whose boxes overlap it, capped at `cap_m` (an obstacle
+    /// outside cannot lower them below the cap). Or the first penetration, as (index into
+    /// those centres, obstacle).
+    #[inline(always)]
+    fn scene_clearances(&mut self, centres: Centres, cap_m: f32) -> Result<(), (usize, usize)> {
+        let (per, spheres, scratch, out) = match centres {
+            Centres::Probe => (1, &self.soa, &mut self.scratch, &mut self.clearances),
+            Centres::Lanes => (LANES, &self.lanes, &mut self.lane_scratch, &mut self.lane_clearances),
+        };
         for (own, bounds) in self.bodies.iter().zip(&mut self.body_boxes) {
-            *bounds = self.soa.view(own.clone()).bounds(cap_m);
+            let own = own.start * per..own.end * per;
+            *bounds = spheres.view(own.clone()).bounds(cap_m);
             let (lo, hi) = *bounds;
             self.candidates.clear();
             self.scene.overlapping(lo, hi, &mut self.candidates);
             self.scene
                 .clearances(
-                    self.soa.view(own.clone()),
+                    spheres.view(own.clone()),
                     cap_m,
                     &self.candidates,
-                    &mut self.scratch[own.clone()],
-                    &mut self.clearances[own.clone()],
+                    &mut scratch[own.clone()],
+                    &mut out[own.clone()],
                 )
-                .map_err(|(i, obstacle)| Hit::Scene { sphere: own.start + i, obstacle })?;
+                .map_err(|(i, obstacle)| (own.start + i, obstacle))?;
         }
+        Ok(())
+    }
+
+    /// The clearances of the current centres (see [`probe_spheres`](Self::probe_spheres)), or
+    /// the first collision.
+    fn measure(&mut self, dynamic: bool, cap_m: f32) -> Result<(), Hit> {
+        self.scene_clearances(Centres::Probe, cap_m).map_err(|(sphere, obstacle)| Hit::Scene { sphere, obstacle })?;
         if !self.self_pairs.is_empty() {
             // With no clearances to measure (`cap_m` 0) only an overlap matters.
             let boxes = BodyBoxes { boxes: &self.body_boxes, grown_m: cap_m };
