@@ -28,12 +28,65 @@ struct Block {
     end: u32,
 }
 
+/// Cell centres as a structure of arrays, so that a block's distances are computed several
+/// cells per vector instruction.
+#[derive(Debug, Clone, Default)]
+struct Centres {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+impl Centres {
+    fn at(&self, i: usize) -> Vector {
+        Vector::new(self.x[i], self.y[i], self.z[i])
+    }
+
+    /// The squared distance from `p` to the cube of half side `half` about cell `i`.
+    fn d2(&self, i: usize, p: Vector, half: f32) -> f32 {
+        cube_d2([self.x[i], self.y[i], self.z[i]], p, half)
+    }
+
+    /// The least [`d2`](Self::d2) over the cells `range`, [`MIN_LANES`] cells at a time.
+    fn min_d2(&self, range: std::ops::Range<usize>, p: Vector, half: f32) -> f32 {
+        let (x, y, z) = (&self.x[range.clone()], &self.y[range.clone()], &self.z[range]);
+        let mut lanes = [f32::INFINITY; MIN_LANES];
+        let (xs, ys, zs) = (x.chunks_exact(MIN_LANES), y.chunks_exact(MIN_LANES), z.chunks_exact(MIN_LANES));
+        let tail = (xs.remainder(), ys.remainder(), zs.remainder());
+        for ((cx, cy), cz) in xs.zip(ys).zip(zs) {
+            for k in 0..MIN_LANES {
+                let d2 = cube_d2([cx[k], cy[k], cz[k]], p, half);
+                lanes[k] = if d2 < lanes[k] { d2 } else { lanes[k] };
+            }
+        }
+        let mut least = lanes.into_iter().fold(f32::INFINITY, f32::min);
+        for ((&cx, &cy), &cz) in tail.0.iter().zip(tail.1).zip(tail.2) {
+            least = least.min(cube_d2([cx, cy, cz], p, half));
+        }
+        least
+    }
+}
+
+/// The squared distance from `p` to the cube of half side `half` about `c`: written as
+/// `((c - p).abs() - half).max(0).length_squared()` of glam, operation for operation, so that
+/// both give the same bits.
+#[inline(always)]
+fn cube_d2(c: [f32; 3], p: Vector, half: f32) -> f32 {
+    let dx = ((c[0] - p.x).abs() - half).max(0.0);
+    let dy = ((c[1] - p.y).abs() - half).max(0.0);
+    let dz = ((c[2] - p.z).abs() - half).max(0.0);
+    dx * dx + dy * dy + dz * dz
+}
+
+/// Cells per pass of [`Centres::min_d2`]: two SSE vectors of `f32`.
+const MIN_LANES: usize = 8;
+
 /// The cells to keep out of, as cube centres grouped by block, in the map's frame, `f32`.
 #[derive(Debug, Clone, Default)]
 pub struct HumanObstacles {
     /// The map's frame from the base frame; `None` when they are the same.
     map_from_base: Option<Pose>,
-    centres: Vec<Vector>,
+    centres: Centres,
     blocks: Vec<Block>,
     half_cell_m: f32,
     d_adm_m: f32,
@@ -85,15 +138,19 @@ impl HumanObstacles {
             maxs: Vector::splat(f32::NEG_INFINITY),
             ..Self::default()
         };
-        out.centres = keyed.iter().map(|&(_, c)| c).collect();
+        out.centres = Centres {
+            x: keyed.iter().map(|&(_, c)| c.x).collect(),
+            y: keyed.iter().map(|&(_, c)| c.y).collect(),
+            z: keyed.iter().map(|&(_, c)| c.z).collect(),
+        };
         let mut start = 0;
         while start < keyed.len() {
             let key = keyed[start].0;
             let end = start + keyed[start..].iter().take_while(|&&(k, _)| k == key).count();
             let (mut mins, mut maxs) = (Vector::splat(f32::INFINITY), Vector::splat(f32::NEG_INFINITY));
-            for c in &out.centres[start..end] {
-                mins = mins.min(*c - half);
-                maxs = maxs.max(*c + half);
+            for &(_, c) in &keyed[start..end] {
+                mins = mins.min(c - half);
+                maxs = maxs.max(c + half);
             }
             out.mins = out.mins.min(mins);
             out.maxs = out.maxs.max(maxs);
@@ -112,11 +169,11 @@ impl HumanObstacles {
     }
 
     pub fn is_empty(&self) -> bool {
-        self.centres.is_empty()
+        self.centres.x.is_empty()
     }
 
     pub fn cell_count(&self) -> usize {
-        self.centres.len()
+        self.centres.x.len()
     }
 
     /// The clearance of a sphere: the distance from its surface to the nearest cell cube
@@ -130,21 +187,32 @@ impl HumanObstacles {
             let d = (mins - centre).max(centre - maxs).max(Vector::ZERO);
             d.length_squared() >= reach * reach
         };
-        if self.centres.is_empty() || far(self.mins, self.maxs) {
+        if self.is_empty() || far(self.mins, self.maxs) {
             return Ok(cap_m);
         }
-        let half = Vector::splat(self.half_cell_m);
+        let (half, keep) = (self.half_cell_m, radius_m + self.d_adm_m);
         let mut best2 = reach * reach;
         for b in &self.blocks {
             if far(b.mins, b.maxs) {
                 continue;
             }
-            for c in &self.centres[b.start as usize..b.end as usize] {
-                let d2 = ((*c - centre).abs() - half).max(Vector::ZERO).length_squared();
+            let cells = b.start as usize..b.end as usize;
+            // The block's least distance first, many cells per instruction; only a block
+            // with a cell within `d_adm` is walked cell by cell, to name the first one.
+            let least = self.centres.min_d2(cells.clone(), centre, half);
+            if least >= best2 {
+                continue;
+            }
+            if least.sqrt() >= keep {
+                best2 = least;
+                continue;
+            }
+            for i in cells {
+                let d2 = self.centres.d2(i, centre, half);
                 if d2 < best2 {
                     best2 = d2;
-                    if best2.sqrt() < radius_m + self.d_adm_m {
-                        return Err(*c);
+                    if best2.sqrt() < keep {
+                        return Err(self.centres.at(i));
                     }
                 }
             }
