@@ -225,7 +225,7 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     let total = |k: &str| v["duration_s_total"][k].as_f64().unwrap_or_else(|| panic!("{k}: {v}"));
     let (rest, blended, optimal) = (total("rest_to_rest"), total("blended"), total("time_optimal"));
     assert!(0.0 < optimal && optimal <= blended && blended <= 0.75 * rest && blended <= 1.1 * optimal, "{v}");
-    assert_eq!((count("invalid_trajectories"), count("sharp_corners")), (0, 0), "{v}");
+    assert_eq!((count("invalid_trajectories"), count("untimed")), (0, 0), "{v}");
     let o = run(&["bench", "planner", "--family", "table_under_pick", "--first", "1", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);

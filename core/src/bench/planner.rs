@@ -48,6 +48,9 @@ pub struct FamilyBench {
     pub invalid_trajectories: usize,
     /// Corners left without an arc (their arcs were not free): the trajectory stops there.
     pub sharp_corners: usize,
+    /// Solved paths that blended timing could not time (none that move); their blended
+    /// duration counts as 0 in `duration_s_total`.
+    pub untimed: usize,
 }
 
 /// Durations of the same paths timed three ways, s.
@@ -86,6 +89,7 @@ struct Tally {
     durations: Durations,
     invalid_trajectories: usize,
     sharp_corners: usize,
+    untimed: usize,
 }
 
 impl Tally {
@@ -107,6 +111,7 @@ impl Tally {
             duration_s_total: self.durations,
             invalid_trajectories: self.invalid_trajectories,
             sharp_corners: self.sharp_corners,
+            untimed: self.untimed,
         }
     }
 }
@@ -176,6 +181,7 @@ pub fn planner_mbm(
                     t.durations.blended += duration;
                     t.durations.time_optimal += optimal;
                     t.sharp_corners += sharp;
+                    t.untimed += usize::from(blended.is_none());
                     t.invalid_trajectories += usize::from(!traj_ok);
                     t.solved += 1;
                     t.invalid_paths += usize::from(!ok);

@@ -13,8 +13,8 @@
 //! line meets an arc (the centripetal term); between knots the quintic pieces smooth that. That is
 //! what the scaler needs: it follows `q_des(s)` with `s_dot = alpha` (Eq. 2-3) and reads
 //! `q'(s)` and `q''(s)` only as bounded quantities, and its own tracking is bounded by the
-//! joint limits the trajectory respects. After building, the knots' trajectory is checked at
-//! [`LIMIT_CHECKS_PER_KNOT`] points per knot interval against the limits, and uniformly
+//! joint limits the trajectory respects. After building, the knots' trajectory is checked
+//! against the limits at the exact peaks of its pieces ([`limit_use`]), and uniformly
 //! slowed (time scaled by `k`, velocity by `1 / k`, acceleration by `1 / k^2`) if the
 //! discretization overshot anywhere.
 //!
@@ -60,9 +60,6 @@ pub const KNOT_RATE_HZ: f64 = 500.0;
 /// The share of the limits TOPP-RA is given (see [`blended`]).
 pub const LIMIT_MARGIN: f64 = 0.98;
 
-/// Points per knot interval at which a blended trajectory's limits are checked.
-pub const LIMIT_CHECKS_PER_KNOT: usize = 32;
-
 /// A blended trajectory and how it was made.
 #[derive(Debug, Clone)]
 pub struct Blended {
@@ -100,23 +97,20 @@ pub fn blended(
     let margin = |l: &[f64]| l.iter().map(|x| x * LIMIT_MARGIN).collect::<Vec<f64>>();
     let profile = topp::parametrize(&geometry, &margin(&velocity), &margin(&acceleration), TOPP_GRID_RAD)?;
     let mut knots = sample_knots(&geometry, &profile, velocity.len());
-    let trajectory = JointTrajectory::new(&knots).ok()?;
-    // The check samples finitely many points: 0.1 % more covers the curvature of a peak
-    // between them.
+    let mut trajectory = JointTrajectory::new(&knots).ok()?;
+    // The peaks are exact; the margin covers the rounding of the scaled pieces.
     let dilation = match limit_use(&trajectory, &velocity, &acceleration) {
-        worst if worst > 1.0 => worst * (1.0 + 1e-3),
+        worst if worst > 1.0 => worst * (1.0 + 1e-9),
         _ => 1.0,
     };
-    let trajectory = if dilation > 1.0 {
+    if dilation > 1.0 {
         for k in &mut knots {
             k.t_s *= dilation;
             k.q_dot.iter_mut().for_each(|v| *v /= dilation);
             k.q_ddot.iter_mut().for_each(|v| *v /= dilation * dilation);
         }
-        JointTrajectory::new(&knots).ok()?
-    } else {
-        trajectory
-    };
+        trajectory.dilate(dilation);
+    }
     Some(Blended { trajectory, knots, path: geometry, sharp_corners, dilation })
 }
 
@@ -128,7 +122,8 @@ pub fn time_optimal_s(model: &RobotModel, path: &BlendedPath) -> Option<f64> {
 }
 
 /// Knots at [`KNOT_RATE_HZ`] from `t = 0` and one at the end, with the exact position and
-/// velocity of the path and the profile.
+/// velocity of the path and the profile, and the mean acceleration over the half intervals
+/// around each knot.
 fn sample_knots(path: &BlendedPath, profile: &topp::Profile, dof: usize) -> Vec<Knot> {
     let duration = profile.duration_s() + SMOOTHING_S;
     let n = (duration * KNOT_RATE_HZ).floor() as usize;
@@ -147,46 +142,58 @@ fn sample_knots(path: &BlendedPath, profile: &topp::Profile, dof: usize) -> Vec<
             Some(at)
         })
         .collect();
-    let eval = |t_s: f64, q: &mut [f64], q_dot: &mut [f64]| {
+    let mut d1 = vec![0.0; dof];
+    let mut eval = |t_s: f64, q: &mut [f64], q_dot: &mut [f64]| {
         let (s, s_dot) = profile.smoothed(t_s - 0.5 * SMOOTHING_S, SMOOTHING_S);
         let k = offsets.partition_point(|&o| o <= s).saturating_sub(1);
-        let mut d1 = vec![0.0; dof];
         path.pieces[k].eval((s - offsets[k]).min(path.pieces[k].length()), q, &mut d1, &mut []);
         for (v, d) in q_dot.iter_mut().zip(&d1) {
             *v = d * s_dot;
         }
     };
-    let half = 0.5 / KNOT_RATE_HZ;
-    let (mut before, mut after) = (vec![0.0; dof], vec![0.0; dof]);
+    // The half intervals' ends: the start, the midpoints between knots, the end. The exact
+    // acceleration jumps between TOPP-RA's stages, and a one-sided value there would make the
+    // quintic pieces overshoot it; a mean of values within the limits is within them.
+    let bounds: Vec<f64> = std::iter::once(0.0)
+        .chain(times.windows(2).map(|w| 0.5 * (w[0] + w[1])))
+        .chain(std::iter::once(duration))
+        .collect();
+    let bound_q_dot: Vec<Vec<f64>> = bounds
+        .iter()
+        .map(|&t_s| {
+            let mut q_dot = vec![0.0; dof];
+            eval(t_s, &mut [], &mut q_dot);
+            q_dot
+        })
+        .collect();
     times
-        .into_iter()
-        .map(|t_s| {
+        .iter()
+        .enumerate()
+        .map(|(k, &t_s)| {
             let (mut q, mut q_dot) = (vec![0.0; dof], vec![0.0; dof]);
             eval(t_s, &mut q, &mut q_dot);
-            // The mean acceleration over the half knot intervals around the knot: the exact
-            // acceleration jumps between TOPP-RA's stages, and a one-sided value there would
-            // make the quintic pieces overshoot it; a mean of values within the limits is.
-            let (t0, t1) = ((t_s - half).max(0.0), (t_s + half).min(duration));
-            eval(t0, &mut [], &mut before);
-            eval(t1, &mut [], &mut after);
-            let q_ddot = before.iter().zip(&after).map(|(a, b)| (b - a) / (t1 - t0)).collect();
+            let span = bounds[k + 1] - bounds[k];
+            let q_ddot = bound_q_dot[k].iter().zip(&bound_q_dot[k + 1]).map(|(a, b)| (b - a) / span).collect();
             Knot { t_s, q, q_dot, q_ddot }
         })
         .collect()
 }
 
-/// The largest of `|q_dot_j| / v_j` and `sqrt(|q_ddot_j| / a_j)` over [`LIMIT_CHECKS_PER_KNOT`]
-/// points per knot interval of `trajectory` (and its ends): the time scale that brings it
-/// within the limits.
+/// The largest of `|q_dot_j| / v_j` and `sqrt(|q_ddot_j| / a_j)` over `trajectory`, from the
+/// exact peaks of each quintic piece ([`JointTrajectory::peak_abs_q_dot`],
+/// [`JointTrajectory::peak_abs_q_ddot`]): the time scale that brings it within the limits.
+///
+/// The speed's peak needs a root search; a piece is spared it when its bound
+/// ([`JointTrajectory::q_dot_bound`]) shows it cannot raise the result.
 pub fn limit_use(trajectory: &JointTrajectory, velocity: &[f64], acceleration: &[f64]) -> f64 {
-    let dof = velocity.len();
-    let (mut v, mut a) = (vec![0.0; dof], vec![0.0; dof]);
-    let n = ((trajectory.duration_s() * KNOT_RATE_HZ).ceil() as usize + 1) * LIMIT_CHECKS_PER_KNOT;
     let mut worst: f64 = 0.0;
-    for i in 0..=n {
-        trajectory.eval(trajectory.start_s() + trajectory.duration_s() * i as f64 / n as f64, &mut [], &mut v, &mut a);
-        for j in 0..dof {
-            worst = worst.max(v[j].abs() / velocity[j]).max((a[j].abs() / acceleration[j]).sqrt());
+    for seg in 0..trajectory.segments() {
+        for j in 0..velocity.len() {
+            let a_peak = trajectory.peak_abs_q_ddot(seg, j);
+            worst = worst.max((a_peak / acceleration[j]).sqrt());
+            if trajectory.q_dot_bound(seg, j, a_peak) > worst * velocity[j] {
+                worst = worst.max(trajectory.peak_abs_q_dot(seg, j) / velocity[j]);
+            }
         }
     }
     worst

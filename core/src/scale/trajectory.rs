@@ -83,6 +83,25 @@ impl JointTrajectory {
         ])
     }
 
+    /// The same motion `k` times slower about its start, `q(t_0 + (t - t_0) / k)`: the
+    /// trajectory through the knots at `t_0 + k (t_i - t_0)` with speeds divided by `k` and
+    /// accelerations by `k^2`, by scaling each piece's coefficients (`c_m / k^m`).
+    pub fn dilate(&mut self, k: f64) {
+        let t0 = self.times_s[0];
+        for t in &mut self.times_s {
+            *t = t0 + (*t - t0) * k;
+        }
+        let mut scale = [1.0; 6];
+        for m in 1..6 {
+            scale[m] = scale[m - 1] / k;
+        }
+        for c in &mut self.coefs {
+            for (x, f) in c.iter_mut().zip(scale) {
+                *x *= f;
+            }
+        }
+    }
+
     pub fn dof(&self) -> usize {
         self.dof
     }
@@ -113,30 +132,44 @@ impl JointTrajectory {
     /// The largest `|q_ddot_j|` over segment `seg`, exactly: `q_ddot` is a cubic there, whose
     /// extremes are at the segment's ends or where its derivative (a quadratic) vanishes.
     pub fn peak_abs_q_ddot(&self, seg: usize, j: usize) -> f64 {
-        let c = &self.coefs[seg * self.dof + j];
-        let h = self.times_s[seg + 1] - self.times_s[seg];
-        let acc = |tau: f64| q_ddot_at(c, tau).abs();
-        let mut peak = acc(0.0).max(acc(h));
-        // q_dddot = 6 c3 + 24 c4 tau + 60 c5 tau^2.
-        let (qa, qb, qc) = (60.0 * c[5], 24.0 * c[4], 6.0 * c[3]);
-        let mut consider = |tau: f64| {
-            if tau > 0.0 && tau < h {
-                peak = peak.max(acc(tau));
+        let (c, h) = self.piece(seg, j);
+        jerk_roots(c, h)
+            .fold(q_ddot_at(c, 0.0).abs().max(q_ddot_at(c, h).abs()), |peak, tau| peak.max(q_ddot_at(c, tau).abs()))
+    }
+
+    /// The largest `|q_dot_j|` over segment `seg`, exactly: `q_dot` is a quartic there, whose
+    /// extremes are at the segment's ends or where `q_ddot` (a cubic) vanishes. The cubic is
+    /// monotone between the roots of its derivative, so each of its roots in the segment lies
+    /// in one of those pieces where it changes sign, and is found there by Newton's method
+    /// kept inside the bracket ([`cubic_root`]).
+    pub fn peak_abs_q_dot(&self, seg: usize, j: usize) -> f64 {
+        let (c, h) = self.piece(seg, j);
+        let mut peak = q_dot_at(c, 0.0).abs().max(q_dot_at(c, h).abs());
+        let mut lo = 0.0;
+        for hi in jerk_roots(c, h).chain(std::iter::once(h)) {
+            let (a_lo, a_hi) = (q_ddot_at(c, lo), q_ddot_at(c, hi));
+            if a_lo == 0.0 {
+                peak = peak.max(q_dot_at(c, lo).abs());
+            } else if a_lo * a_hi < 0.0 {
+                peak = peak.max(q_dot_at(c, cubic_root(c, [lo, hi], [a_lo, a_hi])).abs());
             }
-        };
-        // The roots in the form that keeps its precision when `qa` is tiny (a nearly cubic
-        // `q`): `r = -(qb + sign(qb) sqrt(disc)) / 2`, roots `r / qa` and `qc / r`.
-        let disc = qb * qb - 4.0 * qa * qc;
-        if disc >= 0.0 {
-            let r = -0.5 * (qb + qb.signum() * disc.sqrt());
-            if qa != 0.0 {
-                consider(r / qa);
-            }
-            if r != 0.0 {
-                consider(qc / r);
-            }
+            lo = hi;
         }
         peak
+    }
+
+    /// A bound on `|q_dot_j|` over segment `seg` that needs no root search, given `a_peak >=
+    /// |q_ddot_j|` there: from the ends' speeds `v_0`, `v_1` and the duration `h`,
+    /// `|q_dot(tau)| <= min(|v_0| + a_peak tau, |v_1| + a_peak (h - tau)) <= (|v_0| + |v_1| +
+    /// a_peak h) / 2`.
+    pub fn q_dot_bound(&self, seg: usize, j: usize, a_peak: f64) -> f64 {
+        let (c, h) = self.piece(seg, j);
+        0.5 * (c[1].abs() + q_dot_at(c, h).abs() + a_peak * h)
+    }
+
+    /// The coefficients of joint `j` on segment `seg`, and the segment's duration, s.
+    fn piece(&self, seg: usize, j: usize) -> (&[f64; 6], f64) {
+        (&self.coefs[seg * self.dof + j], self.times_s[seg + 1] - self.times_s[seg])
     }
 
     /// The segment that holds `t` (clamped to the span).
@@ -166,7 +199,7 @@ impl JointTrajectory {
                 *o = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))));
             }
             if let Some(o) = q_dot.get_mut(j) {
-                *o = c[1] + tau * (2.0 * c[2] + tau * (3.0 * c[3] + tau * (4.0 * c[4] + tau * 5.0 * c[5])));
+                *o = q_dot_at(c, tau);
             }
             if let Some(o) = q_ddot.get_mut(j) {
                 *o = q_ddot_at(c, tau);
@@ -184,9 +217,70 @@ fn quintic(h: f64, [p0, v0, a0]: [f64; 3], [p1, v1, a1]: [f64; 3]) -> [f64; 6] {
     [p0, v0, a0 / 2.0, c3, c4, c5]
 }
 
+/// Iterations of [`cubic_root`] at most (each at least halves the bracket, so this is only a
+/// bound: Newton's steps converge in a few).
+const ROOT_STEPS: usize = 64;
+
+/// The root of `q_ddot` (a cubic, monotone on `[lo, hi]`, of values `a_lo`, `a_hi` of
+/// opposite signs at its ends): Newton's steps from the secant's root, each replaced by the
+/// bracket's midpoint when it would leave the bracket, until a step is below `1e-12` of the
+/// bracket. `q_dot` is flat at the root, so its value there is exact to rounding.
+fn cubic_root(c: &[f64; 6], [mut lo, mut hi]: [f64; 2], [a_lo, a_hi]: [f64; 2]) -> f64 {
+    let tol = 1e-12 * (hi - lo);
+    let mut tau = lo + (hi - lo) * a_lo / (a_lo - a_hi);
+    for _ in 0..ROOT_STEPS {
+        let a = q_ddot_at(c, tau);
+        if a == 0.0 {
+            break;
+        }
+        if a * a_lo > 0.0 {
+            lo = tau;
+        } else {
+            hi = tau;
+        }
+        let jerk = 6.0 * c[3] + tau * (24.0 * c[4] + tau * 60.0 * c[5]);
+        let newton = tau - a / jerk;
+        let next = if newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
+        let step = (next - tau).abs();
+        tau = next;
+        if step <= tol {
+            break;
+        }
+    }
+    tau
+}
+
+/// The first derivative at `tau` of the quintic `sum c_k tau^k`.
+fn q_dot_at(c: &[f64; 6], tau: f64) -> f64 {
+    c[1] + tau * (2.0 * c[2] + tau * (3.0 * c[3] + tau * (4.0 * c[4] + tau * 5.0 * c[5])))
+}
+
 /// The second derivative at `tau` of the quintic `sum c_k tau^k`.
 fn q_ddot_at(c: &[f64; 6], tau: f64) -> f64 {
     2.0 * c[2] + tau * (6.0 * c[3] + tau * (12.0 * c[4] + tau * 20.0 * c[5]))
+}
+
+/// The times in `(0, h)` where the quintic's third derivative (the jerk, `6 c3 + 24 c4 tau +
+/// 60 c5 tau^2`) vanishes, in increasing order.
+fn jerk_roots(c: &[f64; 6], h: f64) -> impl Iterator<Item = f64> {
+    let (qa, qb, qc) = (60.0 * c[5], 24.0 * c[4], 6.0 * c[3]);
+    // The roots in the form that keeps its precision when `qa` is tiny (a nearly cubic
+    // `q`): `r = -(qb + sign(qb) sqrt(disc)) / 2`, roots `r / qa` and `qc / r`.
+    let disc = qb * qb - 4.0 * qa * qc;
+    let mut roots = [f64::NAN; 2];
+    if disc >= 0.0 {
+        let r = -0.5 * (qb + qb.signum() * disc.sqrt());
+        if qa != 0.0 {
+            roots[0] = r / qa;
+        }
+        if r != 0.0 {
+            roots[1] = qc / r;
+        }
+    }
+    if roots[1] < roots[0] {
+        roots.swap(0, 1);
+    }
+    roots.into_iter().filter(move |&tau| tau > 0.0 && tau < h)
 }
 
 /// The path-velocity decomposition of Eq. 2-3, `q_dot_des(t) = q'(s(t)) s_dot`.
@@ -260,6 +354,79 @@ mod tests {
             t.eval(s + 1e-6, &mut qb, &mut [], &mut []);
             t.eval(s, &mut [], &mut v, &mut []);
             assert!(((qb[0] - qa[0]) / 2e-6 - v[0]).abs() < 1e-6);
+        }
+    }
+
+    /// Seeded random segments (knots with random position, speed and acceleration, and some
+    /// with a zero speed or acceleration at an end): the exact peaks of `|q_dot|` and
+    /// `|q_ddot|` are never below the largest of 20 001 samples and exceed it by no more than
+    /// the curvature between two samples allows; the speed's cheap bound is above its peak.
+    #[test]
+    fn exact_peaks_bound_every_sample_and_are_reached() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let n = 20_000;
+        for case in 0..3000 {
+            let mut draw = |zero: bool| if zero { 0.0 } else { rng.random_range(-3.0..3.0) };
+            let zeros = case % 4;
+            let h = 10f64.powf(draw(false) / 3.0 - 1.0);
+            let k0 =
+                Knot { t_s: 0.0, q: vec![draw(false)], q_dot: vec![draw(zeros == 1)], q_ddot: vec![draw(zeros >= 2)] };
+            let k1 =
+                Knot { t_s: h, q: vec![draw(false)], q_dot: vec![draw(zeros == 3)], q_ddot: vec![draw(zeros == 1)] };
+            let t = JointTrajectory::new(&[k0, k1]).unwrap();
+            let (mut v, mut a) = ([0.0], [0.0]);
+            let (mut v_max, mut a_max, mut j_max): (f64, f64, f64) = (0.0, 0.0, 0.0);
+            let mut a_last: Option<f64> = None;
+            for i in 0..=n {
+                t.eval(h * f64::from(i) / f64::from(n), &mut [], &mut v, &mut a);
+                v_max = v_max.max(v[0].abs());
+                a_max = a_max.max(a[0].abs());
+                if let Some(last) = a_last {
+                    j_max = j_max.max((a[0] - last).abs() * f64::from(n) / h);
+                }
+                a_last = Some(a[0]);
+            }
+            let (v_peak, a_peak) = (t.peak_abs_q_dot(0, 0), t.peak_abs_q_ddot(0, 0));
+            assert!(t.q_dot_bound(0, 0, a_peak) >= v_peak * (1.0 - 1e-12), "case {case}: the bound");
+            let dt = h / f64::from(n);
+            // Between samples dt apart, a smooth function peaks at most |f''| dt^2 / 8 above
+            // them; |q_dot''| is |q_dddot| and |q_ddot'| bounds the change of a.
+            let v_slack = j_max * dt * dt / 8.0 + 1e-12 * v_max.max(1.0);
+            let a_slack = a_max * 1e-6 + j_max * dt;
+            assert!(v_peak >= v_max * (1.0 - 1e-12) && v_peak <= v_max + v_slack, "case {case}: {v_peak} vs {v_max}");
+            assert!(a_peak >= a_max * (1.0 - 1e-12) && a_peak <= a_max + a_slack, "case {case}: {a_peak} vs {a_max}");
+        }
+    }
+
+    /// A dilated trajectory is the one through the dilated knots.
+    #[test]
+    fn dilating_is_building_from_slowed_knots() {
+        let knots =
+            [knot(0.5, 0.0, 0.0, 0.0), knot(1.2, 1.0, 0.5, -1.0), knot(2.5, 0.2, 0.3, 2.0), knot(2.6, 0.25, 0.0, 0.0)];
+        let k = 1.37;
+        let slowed: Vec<Knot> = knots
+            .iter()
+            .map(|n| Knot {
+                t_s: 0.5 + (n.t_s - 0.5) * k,
+                q: n.q.clone(),
+                q_dot: n.q_dot.iter().map(|v| v / k).collect(),
+                q_ddot: n.q_ddot.iter().map(|a| a / (k * k)).collect(),
+            })
+            .collect();
+        let want = JointTrajectory::new(&slowed).unwrap();
+        let mut got = JointTrajectory::new(&knots).unwrap();
+        got.dilate(k);
+        assert!((got.end_s() - want.end_s()).abs() < 1e-12);
+        let (mut a, mut b) = (([0.0; 2], [0.0; 2], [0.0; 2]), ([0.0; 2], [0.0; 2], [0.0; 2]));
+        for i in 0..=1000 {
+            let t = 0.5 + (want.end_s() - 0.5) * f64::from(i) / 1000.0;
+            got.eval(t, &mut a.0, &mut a.1, &mut a.2);
+            want.eval(t, &mut b.0, &mut b.1, &mut b.2);
+            for j in 0..2 {
+                assert!((a.0[j] - b.0[j]).abs() < 1e-9 && (a.1[j] - b.1[j]).abs() < 1e-9, "{t}");
+                assert!((a.2[j] - b.2[j]).abs() < 1e-7, "{t}: {} vs {}", a.2[j], b.2[j]);
+            }
         }
     }
 

@@ -121,6 +121,7 @@ fn family_json(f: &FamilyBench) -> serde_json::Value {
         "duration_s_total": f.duration_s_total,
         "invalid_trajectories": f.invalid_trajectories,
         "sharp_corners": f.sharp_corners,
+        "untimed": f.untimed,
     })
 }
 
