@@ -217,8 +217,8 @@ fn quintic(h: f64, [p0, v0, a0]: [f64; 3], [p1, v1, a1]: [f64; 3]) -> [f64; 6] {
     [p0, v0, a0 / 2.0, c3, c4, c5]
 }
 
-/// Iterations of [`cubic_root`] at most (each at least halves the bracket, so this is only a
-/// bound: Newton's steps converge in a few).
+/// Iterations of [`cubic_root`] at most: a bound only, as Newton's steps converge in a few
+/// (and a midpoint step, taken when Newton's would leave the bracket, halves it).
 const ROOT_STEPS: usize = 64;
 
 /// The root of `q_ddot` (a cubic, monotone on `[lo, hi]`, of values `a_lo`, `a_hi` of
