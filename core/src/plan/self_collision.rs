@@ -34,7 +34,13 @@ const APART_MARGIN_M: f32 = 1e-5;
 /// below compute it the same way, term by term.
 pub(crate) fn gap(spheres: &Spheres, a: usize, b: usize) -> f32 {
     let (dx, dy, dz) = (spheres.x[a] - spheres.x[b], spheres.y[a] - spheres.y[b], spheres.z[a] - spheres.z[b]);
-    (dx * dx + dy * dy + dz * dz).sqrt() - (spheres.radius_m[a] + spheres.radius_m[b])
+    gap_of([dx, dy, dz], spheres.radius_m[a], spheres.radius_m[b])
+}
+
+/// The gap of two spheres whose centres are `d` apart (m), of radii `ra` and `rb`.
+#[inline(always)]
+fn gap_of([dx, dy, dz]: [f32; 3], ra: f32, rb: f32) -> f32 {
+    (dx * dx + dy * dy + dz * dz).sqrt() - (ra + rb)
 }
 
 /// The pairs between two bodies: those of `rows` (a range of [`SelfPairs::rows`]), each an
@@ -192,9 +198,8 @@ impl SelfPairs {
                 for (b, _) in outer.clone().zip(mask).filter(|(_, m)| **m) {
                     let (bx, by, bz, br) = (at(&lanes.x, b), at(&lanes.y, b), at(&lanes.z, b), at(&lanes.radius_m, b));
                     for l in 0..LANES {
-                        // Term by term as `gap`.
-                        let (dx, dy, dz) = (ax[l] - bx[l], ay[l] - by[l], az[l] - bz[l]);
-                        overlaps += u32::from((dx * dx + dy * dy + dz * dz).sqrt() - (ar[l] + br[l]) < 0.0);
+                        let d = [ax[l] - bx[l], ay[l] - by[l], az[l] - bz[l]];
+                        overlaps += u32::from(gap_of(d, ar[l], br[l]) < 0.0);
                     }
                 }
             }

@@ -216,24 +216,17 @@ fn x_upper(rows: &[Row], step: f64, next: f64, xmax: f64) -> f64 {
     if step <= 0.0 {
         return xmax.min(next);
     }
+    // `0 <= x + 2 step u <= next` bounds `u` by two lines of one slope too, like a row.
     let reach = -1.0 / (2.0 * step);
+    let reach = Row { lower: 0.0, upper: -next * reach, slope: reach };
     let mut x = xmax;
-    let mut crossing = |lower: f64, lower_slope: f64, upper: f64, upper_slope: f64| {
-        let rise = lower_slope - upper_slope;
-        if rise > 0.0 {
-            x = x.min((upper - lower) / rise);
+    for lo in rows.iter().chain([&reach]) {
+        for hi in rows.iter().chain([&reach]) {
+            let rise = lo.slope - hi.slope;
+            if rise > 0.0 {
+                x = x.min((hi.upper - lo.lower) / rise);
+            }
         }
-    };
-    // `u >= -x / 2 step` (`x_{i+1} >= 0`) and `u <= (next - x) / 2 step` (`x_{i+1} <= next`)
-    // have one slope: they never cross each other.
-    for lo in rows {
-        crossing(lo.lower, lo.slope, -next * reach, reach);
-        for hi in rows {
-            crossing(lo.lower, lo.slope, hi.upper, hi.slope);
-        }
-    }
-    for hi in rows {
-        crossing(0.0, reach, hi.upper, hi.slope);
     }
     x.max(0.0)
 }
