@@ -17,6 +17,7 @@ use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 use super::collision::LANES;
 use super::distance::Spheres;
+use super::sin_cos::sin_cos;
 use crate::robot::{JointKind, RobotModel};
 
 /// A point fixed to a link, stored in the frame it moves with.
@@ -134,7 +135,10 @@ impl BodyFrames {
                 (self.axis[k][j], self.origin_m[k][j]) = (axis[k], translation_m[k]);
             }
             (self.rotation[j], self.translation_m[j]) = match step.kind {
-                JointKind::Revolute => (rotation * axis_rotation(&step.axis, q[j]), translation_m),
+                JointKind::Revolute => {
+                    let (sin, cos) = sin_cos(q[j]);
+                    (rotation * Matrix3::from_row_slice(&axis_rotation(&step.axis, sin, cos)), translation_m)
+                }
                 JointKind::Prismatic => (rotation, translation_m + axis * q[j]),
             };
         }
@@ -255,15 +259,9 @@ impl BodyFrames {
                 JointKind::Revolute => {
                     let mut a = [[0.0; LANES]; 9];
                     for l in 0..LANES {
-                        if l < count {
-                            let m = axis_rotation(&step.axis, qs[l * dof + j]);
-                            for (e, a) in a.iter_mut().enumerate() {
-                                a[l] = m[(e / 3, e % 3)];
-                            }
-                        } else {
-                            for a in a.iter_mut() {
-                                a[l] = a[0];
-                            }
+                        let (sin, cos) = sin_cos(qs[if l < count { l * dof + j } else { j }]);
+                        for (a, m) in a.iter_mut().zip(axis_rotation(&step.axis, sin, cos)) {
+                            a[l] = m;
                         }
                     }
                     let rj = &mut out.rotation[j];
@@ -333,12 +331,13 @@ impl Points {
     }
 }
 
-/// The rotation by `angle_rad` about the unit `axis` (Rodrigues).
-fn axis_rotation(axis: &Vector3<f64>, angle_rad: f64) -> Matrix3<f64> {
-    let (s, c) = angle_rad.sin_cos();
+/// The rotation about the unit `axis` by the angle of sine `s` and cosine `c` (Rodrigues),
+/// row by row.
+#[inline(always)]
+fn axis_rotation(axis: &Vector3<f64>, s: f64, c: f64) -> [f64; 9] {
     let k = 1.0 - c;
     let (x, y, z) = (axis.x, axis.y, axis.z);
-    Matrix3::new(
+    [
         c + x * x * k,
         x * y * k - z * s,
         x * z * k + y * s,
@@ -348,7 +347,7 @@ fn axis_rotation(axis: &Vector3<f64>, angle_rad: f64) -> Matrix3<f64> {
         z * x * k - y * s,
         z * y * k + x * s,
         c + z * z * k,
-    )
+    ]
 }
 
 #[cfg(test)]

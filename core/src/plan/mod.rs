@@ -47,6 +47,7 @@ pub mod rrt;
 pub mod scene;
 mod self_collision;
 pub mod simplify;
+mod sin_cos;
 pub mod srdf;
 #[cfg(test)]
 mod test_rng;
