@@ -333,13 +333,30 @@ impl VoxelGrid {
         Some((lo, hi))
     }
 
-    /// Iterates `(index, cell)` over cells that are not free.
+    /// Iterates `(index, cell)` over cells that are not free, in index order.
     pub fn non_free(&self) -> impl Iterator<Item = (usize, Cell)> + '_ {
-        // Most of a map is free: eight free cells are skipped with one test.
-        self.cells.chunks(8).enumerate().filter(|(_, c)| c.iter().fold(0, |a, b| a | b) & 0b11 != 0).flat_map(
-            |(k, c)| c.iter().enumerate().filter(|(_, b)| **b & 0b11 != 0).map(move |(i, &b)| (k * 8 + i, Cell(b))),
-        )
+        self.non_free_runs().flat_map(|(start, run)| {
+            run.iter().enumerate().filter(|(_, b)| **b & 0b11 != 0).map(move |(i, &b)| (start + i, Cell(b)))
+        })
     }
+
+    /// Iterates, in index order, the runs of cell bytes (as [`bytes`](Self::bytes)) that
+    /// hold a cell not free, each with the index of its first cell: every cell not free is in
+    /// one of them. Most of a map is free: a run of free cells is skipped by OR-ing its bytes
+    /// as words (a loop the compiler vectorises); a byte-wise fold over runs of eight cost a
+    /// fifth of the per-map work of `hrc bench replan`.
+    pub fn non_free_runs(&self) -> impl Iterator<Item = (usize, &[u8])> + '_ {
+        const RUN: usize = 64;
+        self.cells.chunks(RUN).enumerate().filter(|(_, c)| any_state(c)).map(|(k, c)| (k * RUN, c))
+    }
+}
+
+/// Whether any byte of `cells` has a state bit set (is not free), eight bytes per word.
+fn any_state(cells: &[u8]) -> bool {
+    const STATE: u64 = u64::from_ne_bytes([0b11; 8]);
+    let words = cells.chunks_exact(8);
+    let tail = words.remainder().iter().fold(0, |a, b| a | b) & 0b11 != 0;
+    tail || words.fold(0, |a, w| a | u64::from_ne_bytes(w.try_into().expect("eight bytes"))) & STATE != 0
 }
 
 #[cfg(test)]
@@ -436,6 +453,36 @@ mod tests {
         assert!(VoxelGrid::from_cell_centres(0, "", &off, 0.05, 1_000_000).is_err(), "0.25 is not on the 0.1 lattice");
         assert!(VoxelGrid::from_cell_centres(0, "", &pts, 0.05, 5).is_err());
         assert!(VoxelGrid::from_cell_centres(0, "", &[], 0.05, 5).is_err());
+    }
+
+    /// On seeded random grids of odd sizes (a partial last run), sparse and dense: every cell
+    /// not free, in index order, as a plain filter gives them.
+    #[test]
+    fn non_free_gives_every_cell_not_free_in_order() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for case in 0..200 {
+            let size = [rng.random_range(1..20), rng.random_range(1..20), rng.random_range(1..9)];
+            let mut grid = VoxelGrid::filled(0, "cell", geometry(size), Cell::FREE).unwrap();
+            let density = [0.001, 0.05, 0.5][case % 3];
+            for z in 0..size[2] {
+                for y in 0..size[1] {
+                    for x in 0..size[0] {
+                        if rng.random_bool(density) {
+                            let state = [CellState::Occupied, CellState::Occluded][rng.random_range(0..2)];
+                            grid.set([x, y, z], Cell::new(state, Label::Human));
+                        } else if rng.random_bool(0.1) {
+                            grid.set([x, y, z], Cell::new(CellState::Free, Label::Robot));
+                        }
+                    }
+                }
+            }
+            let plain: Vec<(usize, Cell)> = (0..grid.geometry().cell_count())
+                .map(|i| (i, grid.get(grid.geometry().coords(i)).unwrap()))
+                .filter(|(_, c)| c.state() != CellState::Free)
+                .collect();
+            assert_eq!(grid.non_free().collect::<Vec<_>>(), plain, "case {case}");
+        }
     }
 
     #[test]
