@@ -11,7 +11,7 @@
 use nalgebra::{Isometry3, Point3};
 use parry3d::math::{Pose, Vector};
 
-use crate::safety::{HumanSide, VoxelGrid};
+use crate::safety::{Cell, GridGeometry, HumanSide, VoxelGrid};
 
 use super::scene::{to_parry_point, to_parry_pose};
 
@@ -92,6 +92,55 @@ pub struct HumanObstacles {
     d_adm_m: f32,
     mins: Vector,
     maxs: Vector,
+    /// All the cells, when only the surface ones are in `centres` ([`from_grid`](Self::from_grid)).
+    inside: Option<Inside>,
+}
+
+/// Which cells of a grid are on the human side, one bit each in the grid's order, for telling
+/// whether a point lies in one of them.
+#[derive(Debug, Clone)]
+struct Inside {
+    geometry: GridGeometry,
+    bits: Vec<u64>,
+}
+
+impl Inside {
+    /// The cells `cells` (indices) of a grid of `geometry`.
+    fn new(geometry: GridGeometry, cells: &[usize]) -> Self {
+        let mut bits = vec![0u64; geometry.cell_count().div_ceil(64)];
+        for &index in cells {
+            bits[index / 64] |= 1 << (index % 64);
+        }
+        Self { geometry, bits }
+    }
+
+    fn has(&self, index: usize) -> bool {
+        self.bits[index / 64] & (1 << (index % 64)) != 0
+    }
+
+    /// Whether cell `index` has a face towards a cell not on the human side or towards the
+    /// grid's edge.
+    fn on_surface(&self, index: usize) -> bool {
+        let [x, y, z] = self.geometry.coords(index);
+        let [sx, sy, sz] = self.geometry.size;
+        let (row, layer) = (sx as usize, sx as usize * sy as usize);
+        x == 0
+            || y == 0
+            || z == 0
+            || x + 1 == sx
+            || y + 1 == sy
+            || z + 1 == sz
+            || ![index - 1, index + 1, index - row, index + row, index - layer, index + layer]
+                .iter()
+                .all(|&i| self.has(i))
+    }
+
+    /// The centre of the cell on the human side that holds `p` (the map's frame), if one does.
+    fn cell_at(&self, p: Vector) -> Option<Vector> {
+        let g = &self.geometry;
+        let coords = g.cell_of(&Point3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)))?;
+        self.has(g.index(coords)?).then(|| to_parry_point(&g.centre_m(coords)))
+    }
 }
 
 impl HumanObstacles {
@@ -101,18 +150,38 @@ impl HumanObstacles {
     }
 
     /// The cells of `grid` that `side` counts as human, kept `d_adm_m` away from.
+    ///
+    /// Only the cells on the surface of that set (with a face towards a cell outside it, or
+    /// towards the grid's edge) are measured: from a point outside every cell, the nearest
+    /// cell is at the distance of a surface cell. (The nearest point `x` of the set lies on
+    /// the cubes around it that contain it, some in the set and some, the one the point's
+    /// side reaches, not; those cubes are face-connected, so one in the set has a face
+    /// towards one out of it, and it contains `x`.) A point inside a cell of the set is found
+    /// by its index in the grid ([`Inside`]). On the maps of `hrc bench replan` (seed 6) 37 % of the
+    /// human side's cells are on its surface.
     pub fn from_grid(grid: &VoxelGrid, side: HumanSide, d_adm_m: f64) -> Self {
         let g = grid.geometry();
-        let mut keyed: Vec<(u64, Vector)> = grid
-            .non_free()
-            .filter(|&(_, cell)| side.contains(cell))
-            .map(|(index, _)| {
+        // By the byte, not the cell: a map holds tens of thousands of cells not free.
+        let human: [bool; 256] = std::array::from_fn(|b| Cell::from_byte(b as u8).is_some_and(|c| side.contains(c)));
+        let mut cells = Vec::new();
+        for (start, run) in grid.non_free_runs() {
+            for (i, &b) in run.iter().enumerate() {
+                if human[usize::from(b)] {
+                    cells.push(start + i);
+                }
+            }
+        }
+        let inside = Inside::new(*g, &cells);
+        let mut keyed: Vec<(u64, Vector)> = cells
+            .into_iter()
+            .filter(|&index| inside.on_surface(index))
+            .map(|index| {
                 let c = g.coords(index);
                 let key = (u64::from(c[0] / BLOCK) << 42) | (u64::from(c[1] / BLOCK) << 21) | u64::from(c[2] / BLOCK);
                 (key, to_parry_point(&g.centre_m(c)))
             })
             .collect();
-        Self::from_keyed(&mut keyed, g.resolution_m, d_adm_m)
+        Self { inside: Some(inside), ..Self::from_keyed(&mut keyed, g.resolution_m, d_adm_m) }
     }
 
     /// Cubes of side `resolution_m` at the given centres (base frame), kept `d_adm_m` away from.
@@ -172,6 +241,7 @@ impl HumanObstacles {
         self.centres.x.is_empty()
     }
 
+    /// The cells measured: from a grid, those on the surface of the human side.
     pub fn cell_count(&self) -> usize {
         self.centres.x.len()
     }
@@ -189,6 +259,9 @@ impl HumanObstacles {
         };
         if self.is_empty() || far(self.mins, self.maxs) {
             return Ok(cap_m);
+        }
+        if let Some(cell) = self.inside.as_ref().and_then(|inside| inside.cell_at(centre)) {
+            return Err(cell);
         }
         let (half, keep) = (self.half_cell_m, radius_m + self.d_adm_m);
         let mut best2 = reach * reach;
@@ -223,8 +296,10 @@ impl HumanObstacles {
 
 #[cfg(test)]
 mod tests {
+    use nalgebra::Vector3;
+
     use super::*;
-    use crate::safety::{Cell, CellState, GridGeometry, Label};
+    use crate::safety::{CellState, Label};
 
     #[test]
     fn clearance_is_measured_to_the_cell_cube() {
@@ -268,6 +343,74 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Solid random boxes of human, occluded and robot-shadow cells, measured by their surface
+    /// only, against every cell of the human side one by one: the same decisions (away from
+    /// ties within 1e-5 m of `d_adm`) and the same clearances, for spheres all over the grid,
+    /// deep inside the boxes too.
+    #[test]
+    fn the_surface_decides_as_every_cell() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let (mut inside, mut near, mut measured, mut interior) = (0, 0, 0, 0);
+        for case in 0..30 {
+            let geometry =
+                GridGeometry { origin_m: Point3::new(-0.4, 0.3, -0.2), resolution_m: 0.05, size: [24, 20, 28] };
+            let mut grid = VoxelGrid::filled(0, "cell", geometry, Cell::FREE).unwrap();
+            let kinds = [
+                Cell::new(CellState::Occupied, Label::Human),
+                Cell::new(CellState::Occluded, Label::Unknown),
+                Cell::new(CellState::Occluded, Label::Robot),
+                Cell::new(CellState::Occupied, Label::Robot),
+            ];
+            for _ in 0..rng.random_range(1..6) {
+                let lo =
+                    Point3::new(rng.random_range(-0.6..0.8), rng.random_range(0.1..1.3), rng.random_range(-0.4..1.2));
+                let size =
+                    Vector3::new(rng.random_range(0.0..0.9), rng.random_range(0.0..0.9), rng.random_range(0.0..0.9));
+                grid.fill_box(&lo, &(lo + size), kinds[rng.random_range(0..kinds.len())]);
+            }
+            let side = HumanSide::default();
+            let g = *grid.geometry();
+            let all: Vec<Point3<f64>> =
+                grid.non_free().filter(|&(_, c)| side.contains(c)).map(|(i, _)| g.centre_m(g.coords(i))).collect();
+            let h = HumanObstacles::from_grid(&grid, side, 0.1);
+            interior += all.len() - h.cell_count();
+            for _ in 0..2000 {
+                let p =
+                    Point3::new(rng.random_range(-0.5..0.9), rng.random_range(0.2..1.4), rng.random_range(-0.3..1.3));
+                let r = rng.random_range(0.01..0.1);
+                let nearest = all
+                    .iter()
+                    .map(|c| (c - p).map(|v| (v.abs() - 0.025).max(0.0)).norm())
+                    .fold(f64::INFINITY, f64::min);
+                let keep = r + 0.1;
+                if (nearest - keep).abs() < 1e-5 {
+                    continue;
+                }
+                match h.sphere_clearance(to_parry_point(&p), r as f32, 0.2) {
+                    Err(_) => {
+                        assert!(nearest < keep, "case {case}: {p} refused at {nearest}");
+                        if nearest == 0.0 {
+                            inside += 1;
+                        } else {
+                            near += 1;
+                        }
+                    }
+                    Ok(c) => {
+                        assert!(nearest > keep, "case {case}: {p} admitted at {nearest}");
+                        assert!(
+                            (f64::from(c) - (nearest - keep).min(0.2)).abs() < 1e-5,
+                            "case {case}: {c} vs {nearest}"
+                        );
+                        measured += 1;
+                    }
+                }
+            }
+        }
+        assert!(interior > 3000, "{interior} cells left out");
+        assert!(inside > 300 && near > 1000 && measured > 1000, "{inside} inside, {near} near, {measured} measured");
     }
 
     #[test]
