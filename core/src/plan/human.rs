@@ -152,13 +152,13 @@ impl HumanObstacles {
     /// The cells of `grid` that `side` counts as human, kept `d_adm_m` away from.
     ///
     /// Only the cells on the surface of that set (with a face towards a cell outside it, or
-    /// towards the grid's edge) are measured: from a point outside every cell, the nearest
-    /// cell is at the distance of a surface cell. (The nearest point `x` of the set lies on
-    /// the cubes around it that contain it, some in the set and some, the one the point's
-    /// side reaches, not; those cubes are face-connected, so one in the set has a face
-    /// towards one out of it, and it contains `x`.) A point inside a cell of the set is found
-    /// by its index in the grid ([`Inside`]). On the maps of `hrc bench replan` (seed 6) 37 % of the
-    /// human side's cells are on its surface.
+    /// towards the grid's edge) are measured: from a point `p` outside every cell, the nearest
+    /// cell is at the distance of a surface cell. (Let `x` be the point of the set nearest to
+    /// `p`. The grid cubes that contain `x` are face-connected; some are in the set, and the
+    /// one that the segment from `x` to `p` enters is not. So one in the set has a face towards
+    /// one out of it, and it is `|p - x|` from `p`.) A point inside a cell of the set is found
+    /// by its index in the grid ([`Inside`]). On the maps of `hrc bench replan` (seed 6), 37 %
+    /// of the human side's cells are on its surface.
     pub fn from_grid(grid: &VoxelGrid, side: HumanSide, d_adm_m: f64) -> Self {
         let g = grid.geometry();
         // By the byte, not the cell: a map holds tens of thousands of cells not free.

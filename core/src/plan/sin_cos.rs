@@ -9,10 +9,10 @@
 //! for two (the baseline and AVX2).
 //!
 //! Method (Cephes `sin.c`): the angle is reduced by the nearest multiple `k` of `pi/2`, with
-//! `pi/2` split in three parts so that the reduction is exact to about `1e-22` for the angles
-//! of joints (`|x|` up to about `1e5` rad here, far more than joint limits); on `[-pi/4,
-//! pi/4]` Cephes' minimax polynomials give `sin` and `cos` within about one unit in the last
-//! place, and the quadrant `k mod 4` swaps and negates them.
+//! `pi/2` split in three parts so that the reduction adds no error that matters for the
+//! angles of joints (the tests go to `1e5` rad, far beyond joint limits); on `[-pi/4, pi/4]`
+//! Cephes' minimax polynomials give `sin` and `cos` within about one unit in the last place,
+//! and the quadrant `k mod 4` swaps and negates them.
 //!
 //! [`all_free`]: super::CollisionChecker::all_free
 

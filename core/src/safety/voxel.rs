@@ -343,8 +343,9 @@ impl VoxelGrid {
     /// Iterates, in index order, the runs of cell bytes (as [`bytes`](Self::bytes)) that
     /// hold a cell not free, each with the index of its first cell: every cell not free is in
     /// one of them. Most of a map is free: a run of free cells is skipped by OR-ing its bytes
-    /// as words (a loop the compiler vectorises); a byte-wise fold over runs of eight cost a
-    /// fifth of the per-map work of `hrc bench replan`.
+    /// as words (a loop the compiler vectorises). A byte-wise fold over runs of eight was most
+    /// of what `HumanObstacles::from_grid`, once per map, cost in `hrc bench replan`: a third
+    /// of the replay's instructions.
     pub fn non_free_runs(&self) -> impl Iterator<Item = (usize, &[u8])> + '_ {
         const RUN: usize = 64;
         self.cells.chunks(RUN).enumerate().filter(|(_, c)| any_state(c)).map(|(k, c)| (k * RUN, c))
