@@ -11,7 +11,7 @@
 use nalgebra::{Isometry3, Point3};
 use parry3d::math::{Pose, Vector};
 
-use crate::safety::{Cell, GridGeometry, HumanSide, VoxelGrid};
+use crate::safety::{GridGeometry, HumanSide, VoxelGrid, human_cells};
 
 use super::scene::{to_parry_point, to_parry_pose};
 
@@ -106,10 +106,10 @@ struct Inside {
 
 impl Inside {
     /// The cells `cells` (indices) of a grid of `geometry`.
-    fn new(geometry: GridGeometry, cells: &[usize]) -> Self {
+    fn new(geometry: GridGeometry, cells: &[u32]) -> Self {
         let mut bits = vec![0u64; geometry.cell_count().div_ceil(64)];
         for &index in cells {
-            bits[index / 64] |= 1 << (index % 64);
+            bits[index as usize / 64] |= 1 << (index % 64);
         }
         Self { geometry, bits }
     }
@@ -161,19 +161,12 @@ impl HumanObstacles {
     /// of the human side's cells are on its surface.
     pub fn from_grid(grid: &VoxelGrid, side: HumanSide, d_adm_m: f64) -> Self {
         let g = grid.geometry();
-        // By the byte, not the cell: a map holds tens of thousands of cells not free.
-        let human: [bool; 256] = std::array::from_fn(|b| Cell::from_byte(b as u8).is_some_and(|c| side.contains(c)));
         let mut cells = Vec::new();
-        for (start, run) in grid.non_free_runs() {
-            for (i, &b) in run.iter().enumerate() {
-                if human[usize::from(b)] {
-                    cells.push(start + i);
-                }
-            }
-        }
+        human_cells(grid, side, &mut cells);
         let inside = Inside::new(*g, &cells);
         let mut keyed: Vec<(u64, Vector)> = cells
             .into_iter()
+            .map(|index| index as usize)
             .filter(|&index| inside.on_surface(index))
             .map(|index| {
                 let c = g.coords(index);
@@ -299,7 +292,7 @@ mod tests {
     use nalgebra::Vector3;
 
     use super::*;
-    use crate::safety::{CellState, Label};
+    use crate::safety::{Cell, CellState, Label};
 
     #[test]
     fn clearance_is_measured_to_the_cell_cube() {

@@ -182,6 +182,12 @@ fn pair_in_metres(g: &GridGeometry, h: [f64; 3], q: [f64; 3], r: f64, dist: f64,
     }
 }
 
+/// The indices of the human-side cells of `grid`, in order, into `out`: the scan of
+/// [`DistanceQuery::closest`], for the planner's human obstacles.
+pub(crate) fn human_cells(grid: &VoxelGrid, side: HumanSide, out: &mut Vec<u32>) {
+    scan(grid.bytes(), side, false, out, &mut Vec::new());
+}
+
 /// Collects the indices of human-side cells and, if asked, of occupied robot cells.
 fn scan(bytes: &[u8], side: HumanSide, robot_cells: bool, human: &mut Vec<u32>, robot: &mut Vec<u32>) {
     human.clear();

@@ -21,6 +21,7 @@ mod ssm;
 mod voxel;
 mod zones;
 
+pub(crate) use distance::human_cells;
 pub use distance::{Capsule, ClosestPair, DistanceQuery, Proximity, RobotSide};
 pub use error::SafetyError;
 pub use fusion::fuse;

@@ -335,29 +335,14 @@ impl VoxelGrid {
 
     /// Iterates `(index, cell)` over cells that are not free, in index order.
     pub fn non_free(&self) -> impl Iterator<Item = (usize, Cell)> + '_ {
-        self.non_free_runs().flat_map(|(start, run)| {
-            run.iter().enumerate().filter(|(_, b)| **b & 0b11 != 0).map(move |(i, &b)| (start + i, Cell(b)))
-        })
-    }
-
-    /// Iterates, in index order, the runs of cell bytes (as [`bytes`](Self::bytes)) that
-    /// hold a cell not free, each with the index of its first cell: every cell not free is in
-    /// one of them. Most of a map is free: a run of free cells is skipped by OR-ing its bytes
-    /// as words (a loop the compiler vectorises). A byte-wise fold over runs of eight was most
-    /// of what `HumanObstacles::from_grid`, once per map, cost in `hrc bench replan`: a third
-    /// of the replay's instructions.
-    pub fn non_free_runs(&self) -> impl Iterator<Item = (usize, &[u8])> + '_ {
+        // Most of a map is free: 64 free cells are skipped with one vectorised test, as
+        // `safety::distance` scans a map. Runs of 8 cost most of what the planner's human
+        // obstacles (`HumanObstacles::from_grid`, once per map) took in `hrc bench replan`.
         const RUN: usize = 64;
-        self.cells.chunks(RUN).enumerate().filter(|(_, c)| any_state(c)).map(|(k, c)| (k * RUN, c))
+        self.cells.chunks(RUN).enumerate().filter(|(_, c)| c.iter().fold(0, |a, b| a | b) & 0b11 != 0).flat_map(
+            |(k, c)| c.iter().enumerate().filter(|(_, b)| **b & 0b11 != 0).map(move |(i, &b)| (k * RUN + i, Cell(b))),
+        )
     }
-}
-
-/// Whether any byte of `cells` has a state bit set (is not free), eight bytes per word.
-fn any_state(cells: &[u8]) -> bool {
-    const STATE: u64 = u64::from_ne_bytes([0b11; 8]);
-    let words = cells.chunks_exact(8);
-    let tail = words.remainder().iter().fold(0, |a, b| a | b) & 0b11 != 0;
-    tail || words.fold(0, |a, w| a | u64::from_ne_bytes(w.try_into().expect("eight bytes"))) & STATE != 0
 }
 
 #[cfg(test)]
