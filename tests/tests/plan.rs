@@ -21,7 +21,7 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
 }
 
 /// Seed 3 on box_ur5 problem 1 has a known result (measured once: 201 samples, 9 raw waypoints
-/// shortcut to 3, 13.881 s timed), with sampled checks and with certified ones; whatever the
+/// shortcut to 3, 14.147 s timed), with sampled checks and with certified ones; whatever the
 /// seed, the path must start and end at the query, stay within the joint limits, be free when
 /// re-checked every millimetre, and be timed as the library times it.
 #[test]
@@ -37,15 +37,15 @@ fn plan_of_a_seeded_query_has_its_known_path_and_keeps_the_invariants() {
     let path: Vec<Vec<f64>> = v["waypoints"].as_array().unwrap().iter().map(floats).collect();
     assert_eq!(path.len(), 3, "{v}");
     let via = [
-        -0.71353395449353,
-        -1.2908130451495485,
-        1.9162563587424746,
-        -2.0950104177411966,
-        -0.3538907788690299,
-        0.6481421523081422,
+        -0.7528754449002564,
+        -1.2901118755432224,
+        1.9690329637463924,
+        -2.1057953085318903,
+        -0.32843249192042073,
+        0.6026819897045647,
     ];
     assert!(path[1].iter().zip(via).all(|(a, b)| (a - b).abs() < 1e-9), "{:?}", path[1]);
-    assert!((v["duration_s"].as_f64().unwrap() - 13.88076317510226).abs() < 1e-9, "{v}");
+    assert!((v["duration_s"].as_f64().unwrap() - 14.14670736092296).abs() < 1e-9, "{v}");
     for key in ["planning_us", "simplify_us"] {
         assert!(v[key].as_f64().is_some_and(|x| x > 0.0), "{key}: {v}");
     }

@@ -20,12 +20,18 @@
 //! folding towards the forearm is certified by the wrist's joints alone, not by how fast the
 //! whole arm swings.
 //!
-//! The check starts from the two ends and halves every sub-interval where that fails, the
+//! The check starts from the two ends and splits every sub-interval where that fails, the
 //! one whose ends come closest to the scene or the human first, so that a blocked edge is
-//! usually found after a few probes; a sub-interval that would need halving below
-//! [`MIN_STEP_M`] of travel counts as blocked. Which sub-intervals are halved does not depend
-//! on that order, only how soon a failure is found, so the order changes what an edge costs,
-//! never whether it is accepted.
+//! usually found after a few probes; a sub-interval that would need splitting below
+//! [`MIN_STEP_M`] of travel counts as blocked. A sub-interval is split into as many equal
+//! pieces as its travel in the base frame exceeds its ends' clearances to the scene and the
+//! human (`max_s T_s0 / (c_s0(t0) + c_s0(t1))`, rounded up), when that is at most
+//! [`MAX_PIECES`], and halved otherwise (or when only the other levels fail): in free space,
+//! where every probe measures the cap, pieces that long are covered by their ends, where
+//! halving would probe up to twice as often; a larger ratio means an obstacle near an end,
+//! towards which only halving gathers the probes. Which sub-intervals are split, and how,
+//! does not depend on that order, only how soon a failure is found, so the order changes
+//! what an edge costs, never whether it is accepted.
 //! Hence **an edge accepted here is collision-free along its whole length**, however thin the
 //! obstacles, and in free space it costs a handful of probes, however long the edge; near an
 //! obstacle the probes gather where they are needed.
@@ -50,6 +56,14 @@ pub const MIN_STEP_M: f64 = 1e-3;
 /// than the bound says; at 0.6 m the same 8.3 % fewer on the first, and 0.2 % fewer on the
 /// second.
 const MIDDLE_FIRST_M: f64 = 0.6;
+
+/// A sub-interval is split into at most this many equal pieces at once (see the module docs).
+/// Measured on MotionBenchMaker UR5 (the first 15 problems of each family, instructions of
+/// `Planner::plan`) against halving, both with a ratio taken over every level: 4 pieces 6.1 %
+/// fewer, 8 pieces 7.5 %, 16 pieces 7.3 %. Taking it over every level cost 5 %, more than
+/// slot 0 alone (one pass over the spheres, only when a sub-interval fails); as written here,
+/// 3.3 % fewer than halving, in 8 % fewer probes.
+const MAX_PIECES: usize = 8;
 
 /// Clearances are measured up to this, m: more would only let longer free edges certify in one
 /// step, at the cost of measuring more obstacles per probe.
@@ -220,28 +234,33 @@ impl EdgeChecker {
         let (r0, r1) = (usize::from(middle_first), usize::from(middle_first) + 1);
         if free && !middle_first {
             self.push(0.0, 1.0, r0, r1);
-        } else if free && !self.covered(1.0, r0, r1) {
+        } else if free && self.pieces(1.0, r0, r1) > 1 {
             self.push(0.0, 0.5, r0, 0);
             self.push(0.5, 1.0, 0, r1);
         }
-        while let Some(Pending { t0, t1, r0, r1, .. }) = self.queue.pop() {
+        'pending: while let Some(Pending { t0, t1, r0, r1, .. }) = self.queue.pop() {
             let len = t1 - t0;
-            if self.covered(len, r0, r1) {
+            let pieces = self.pieces(len, r0, r1);
+            if pieces == 1 {
                 continue;
             }
             if longest * len < MIN_STEP_M {
                 free = false;
                 break;
             }
-            let tm = 0.5 * (t0 + t1);
-            eval(tm, &mut q);
-            if !self.probe_row(checker, &q, dynamic, cap) {
-                free = false;
-                break;
+            let (mut from_t, mut from_r) = (t0, r0);
+            for i in 1..pieces {
+                let t = t0 + len * i as f64 / pieces as f64;
+                eval(t, &mut q);
+                if !self.probe_row(checker, &q, dynamic, cap) {
+                    free = false;
+                    break 'pending;
+                }
+                let r = self.nearest_m.len() - 1;
+                self.push(from_t, t, from_r, r);
+                (from_t, from_r) = (t, r);
             }
-            let rm = self.nearest_m.len() - 1;
-            self.push(t0, tm, r0, rm);
-            self.push(tm, t1, rm, r1);
+            self.push(from_t, t1, from_r, r1);
         }
         self.scratch = q;
         free
@@ -268,16 +287,18 @@ impl EdgeChecker {
         self.queued += 1;
     }
 
-    /// Whether the clearances of probes `r0` and `r1` cover every sphere's travel over a
-    /// sub-interval of length `len` between them: for each level `k`, its travel by joints
-    /// `k..` against its clearance slot `k`. Joint by joint from the last, one sphere per lane.
-    fn covered(&mut self, len: f64, r0: usize, r1: usize) -> bool {
+    /// Into how many pieces the sub-interval of length `len` between probes `r0` and `r1` is
+    /// split (see the module docs): 1 when their clearances cover every sphere's travel over
+    /// it, for each level `k` its travel by joints `k..` against its clearance slot `k`. Joint
+    /// by joint from the last, one sphere per lane.
+    fn pieces(&mut self, len: f64, r0: usize, r1: usize) -> usize {
         let (n, dof) = (self.spheres, self.dq.len());
         let probe = n * dof;
         let (c0, c1) = (&self.rows[r0 * probe..(r0 + 1) * probe], &self.rows[r1 * probe..(r1 + 1) * probe]);
         let (l0, l1) = (&self.lever_rows[r0 * probe..(r0 + 1) * probe], &self.lever_rows[r1 * probe..(r1 + 1) * probe]);
         let travel = &mut self.travel[..n];
         travel.fill(0.0);
+        let mut covered = 0usize;
         for j in (0..dof).rev() {
             let at = j * n..(j + 1) * n;
             let (rho, drift) = (&self.rho[at.clone()], &self.drift[at.clone()]);
@@ -285,18 +306,21 @@ impl EdgeChecker {
             let dq = self.dq[j];
             // A count of the spheres covered, not a flag, and `min` as a select (the same for
             // these finite values): the loop compiles to SIMD. A NaN covers nothing.
-            let mut covered = 0usize;
             for s in 0..n {
                 let arm = 0.5 * (l0[s] + l1[s] + len * drift[s]);
                 let lever = if arm < rho[s] { arm } else { rho[s] };
                 travel[s] += dq * lever;
                 covered += usize::from(travel[s] * len <= f64::from(c0[s] + c1[s]));
             }
-            if covered < n {
-                return false;
-            }
         }
-        true
+        if covered == n * dof {
+            return 1;
+        }
+        // Pieces by the ratio of slot 0 alone, where most sub-intervals fail (on
+        // MotionBenchMaker UR5, four in five). A NaN is dropped.
+        let (c0, c1) = (&c0[..n], &c1[..n]);
+        let worst = (0..n).map(|s| travel[s] * len / f64::from(c0[s] + c1[s])).fold(0.0, f64::max);
+        if worst <= MAX_PIECES as f64 { (worst.ceil() as usize).max(2) } else { 2 }
     }
 
     /// Whether `a`-`b` passes [`samples_free`](Self::samples_free) at `sampled_m` if given (a
