@@ -121,6 +121,7 @@ impl BodyFrames {
     }
 
     /// Computes the joint frames at `q` (`q.len()` must be the model's dof).
+    #[inline(always)]
     pub fn update(&mut self, q: &[f64]) {
         for (j, step) in self.steps.iter().enumerate() {
             let (rotation, translation_m) = match step.parent {
@@ -157,6 +158,7 @@ impl BodyFrames {
     /// [`point`](Self::point) gives one by one (the terms summed in the order of nalgebra's
     /// matrix-vector product), but a run of points of one body at a time, in loops the
     /// compiler vectorises.
+    #[inline(always)]
     pub fn place(&self, set: &AnchoredSet, out: &mut Points) {
         let [lx, ly, lz] = &set.local_m;
         for (body, run) in &set.runs {
@@ -182,6 +184,7 @@ impl BodyFrames {
     /// speed of the joint, into `out[j * n + i]` (`n` points): its distance to the joint's
     /// axis, 1 for a prismatic joint, 0 for the joints from `moved[i]` on, which do not move
     /// it. Joint by joint, one point per lane.
+    #[inline(always)]
     pub fn levers(&self, points: &Points, moved: &[usize], out: &mut [f64]) {
         let n = moved.len();
         if n == 0 {

@@ -250,9 +250,28 @@ impl CollisionChecker {
     }
 
     /// Whether `q` is collision-free (scene, self and, if `dynamic`, the human). Touching is
-    /// not a collision.
+    /// not a collision. Compiled for AVX2 where the processor has it, as
+    /// [`all_free`](Self::all_free) is: the same bits, twice as wide.
+    #[allow(unsafe_code)]
     pub fn is_free(&mut self, q: &[f64], dynamic: bool) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, checked just above.
+            return unsafe { self.probe_avx2(q, dynamic, 0.0) }.is_ok();
+        }
         self.probe(q, dynamic, 0.0).is_ok()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn probe_avx2(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<(), Hit> {
+        self.probe(q, dynamic, cap_m)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn probe_spheres_avx2(&mut self, q: &[f64], dynamic: bool, cap_m: f64) -> bool {
+        self.probe_spheres_here(q, dynamic, cap_m)
     }
 
     /// What `q` collides with, if anything, named for a person.
@@ -345,7 +364,19 @@ impl CollisionChecker {
     /// may not touch; slot `k > 0` the gap to the spheres moved by exactly the first `k`
     /// joints that `s` may not touch, when more joints move `s` (a pair moved by the same
     /// joints keeps its gap and books none; see `self_collision`). Whether `q` is free.
+    /// Compiled for AVX2 where the processor has it, as [`is_free`](Self::is_free) is.
+    #[allow(unsafe_code)]
     pub fn probe_spheres(&mut self, q: &[f64], dynamic: bool, cap_m: f64) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, checked just above.
+            return unsafe { self.probe_spheres_avx2(q, dynamic, cap_m) };
+        }
+        self.probe_spheres_here(q, dynamic, cap_m)
+    }
+
+    #[inline(always)]
+    fn probe_spheres_here(&mut self, q: &[f64], dynamic: bool, cap_m: f64) -> bool {
         // The slots past the first hold self-collision gaps only, which only the pairs of
         // different levels lower: filled here, not on every probe of `is_free`, which reads
         // no clearances and is by far the most frequent.
@@ -366,6 +397,7 @@ impl CollisionChecker {
         &self.levers
     }
 
+    #[inline(always)]
     fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<(), Hit> {
         self.frames.update(q);
         self.frames.place(&self.anchored, &mut self.centres_m);
@@ -384,6 +416,7 @@ impl CollisionChecker {
 
     /// Whether `hit`, found by an earlier probe, is a collision at the current centres too, by
     /// the same test [`measure`](Self::measure) makes.
+    #[inline(always)]
     fn hits_again(&mut self, hit: Hit, dynamic: bool) -> bool {
         match hit {
             Hit::Scene { sphere, obstacle } => self
@@ -436,6 +469,7 @@ impl CollisionChecker {
 
     /// The clearances of the current centres (see [`probe_spheres`](Self::probe_spheres)), or
     /// the first collision.
+    #[inline(always)]
     fn measure(&mut self, dynamic: bool, cap_m: f32) -> Result<(), Hit> {
         self.scene_clearances(Centres::Probe, cap_m).map_err(|(sphere, obstacle)| Hit::Scene { sphere, obstacle })?;
         if !self.self_pairs.is_empty() {
@@ -577,22 +611,20 @@ pub(crate) mod tests {
         assert!(blocked > 200 && free > 200, "{blocked} blocked, {free} free");
     }
 
-    /// Deciding configurations lanes at a time changes no decision: in MotionBenchMaker UR5
-    /// scenes, with and without human cells, batches of 1 to `LANES` seeded random
-    /// configurations (around the arm's reach, so that about half collide) are all free by
-    /// `all_free` exactly when each is free by `is_free`, by the processor's widest path and
-    /// by the portable one.
-    #[test]
-    fn lanes_decide_as_one_by_one() {
-        use rand::{RngExt, SeedableRng};
+    /// Calls `check` with two copies of a checker in each of the MotionBenchMaker UR5 `scenes`
+    /// (under `problems/`), first without human cells, then with 40 seeded random ones around
+    /// the arm's reach (`dynamic`).
+    fn in_scenes(
+        scenes: &[&str],
+        rng: &mut rand_chacha::ChaCha8Rng,
+        mut check: impl FnMut(&mut CollisionChecker, &mut CollisionChecker, bool, &mut rand_chacha::ChaCha8Rng),
+    ) {
+        use rand::RngExt;
         let (dir, model, allowed) = crate::plan::mbm::bundled();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
-        let (mut blocked, mut free) = (0, 0);
-        for scene in ["bookshelf_small_ur5/scene0001.yaml", "cage_ur5/scene0002.yaml", "table_pick_ur5/scene0003.yaml"]
-        {
+        for scene in scenes {
             let scene = Scene::load(&dir.join("problems").join(scene)).unwrap();
-            let mut lanes = CollisionChecker::new(model.clone(), scene, Some(&allowed));
-            let mut one = lanes.clone();
+            let mut a = CollisionChecker::new(model.clone(), scene, Some(&allowed));
+            let mut b = a.clone();
             let cells: Vec<Point3<f64>> = (0..40)
                 .map(|_| {
                     Point3::new(rng.random_range(-0.8..0.8), rng.random_range(-0.8..0.8), rng.random_range(0.0..1.2))
@@ -601,24 +633,68 @@ pub(crate) mod tests {
             for dynamic in [false, true] {
                 let human =
                     if dynamic { HumanObstacles::from_centres(&cells, 0.05, 0.05) } else { HumanObstacles::empty() };
-                lanes.set_human(human.clone());
-                one.set_human(human);
-                for _ in 0..400 {
-                    let count = rng.random_range(1..=LANES);
-                    // Near one configuration, as along an edge, so that some batches are free.
-                    let centre: Vec<f64> = (0..6).map(|_| rng.random_range(-3.1..3.1)).collect();
-                    let spread = rng.random_range(0.0..0.3);
-                    let qs: Vec<f64> = (0..count)
-                        .flat_map(|_| centre.iter().map(|c| c + rng.random_range(-spread..=spread)).collect::<Vec<_>>())
-                        .collect();
-                    let expected = qs.chunks(6).all(|q| one.is_free(q, dynamic));
-                    assert_eq!(lanes.all_free(&qs, dynamic), expected, "{qs:?}");
-                    assert_eq!(lanes.all_free_here(&qs, dynamic), expected, "{qs:?}");
-                    blocked += usize::from(!expected);
-                    free += usize::from(expected);
-                }
+                a.set_human(human.clone());
+                b.set_human(human);
+                check(&mut a, &mut b, dynamic, rng);
             }
         }
+    }
+
+    /// The probe compiled for AVX2 (where the processor has it) measures as the portable one,
+    /// bit for bit: in MotionBenchMaker UR5 scenes, with and without human cells, seeded
+    /// random configurations give the same decisions, clearance slots and lever arms both
+    /// ways.
+    #[test]
+    fn the_widest_probe_measures_as_the_portable_one() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let (mut blocked, mut free) = (0, 0);
+        let scenes = ["bookshelf_tall_ur5/scene0004.yaml", "cage_ur5/scene0005.yaml"];
+        in_scenes(&scenes, &mut rng, |widest, portable, dynamic, rng| {
+            for _ in 0..500 {
+                let q: Vec<f64> = (0..6).map(|_| rng.random_range(-3.1..3.1)).collect();
+                let cap = if rng.random_bool(0.2) { 0.0 } else { rng.random_range(0.01..0.2) };
+                let expected = portable.probe_spheres_here(&q, dynamic, cap);
+                assert_eq!(widest.probe_spheres(&q, dynamic, cap), expected, "{q:?}");
+                if expected {
+                    assert_eq!(widest.sphere_clearances(), portable.sphere_clearances(), "{q:?}");
+                    assert_eq!(widest.sphere_levers(), portable.sphere_levers(), "{q:?}");
+                }
+                assert_eq!(widest.is_free(&q, dynamic), portable.probe(&q, dynamic, 0.0).is_ok(), "{q:?}");
+                blocked += usize::from(!expected);
+                free += usize::from(expected);
+            }
+        });
+        assert!(blocked > 300 && free > 300, "{blocked} blocked, {free} free");
+    }
+
+    /// Deciding configurations lanes at a time changes no decision: in MotionBenchMaker UR5
+    /// scenes, with and without human cells, batches of 1 to `LANES` seeded random
+    /// configurations (around the arm's reach, so that about half collide) are all free by
+    /// `all_free` exactly when each is free by `is_free`, by the processor's widest path and
+    /// by the portable one.
+    #[test]
+    fn lanes_decide_as_one_by_one() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let (mut blocked, mut free) = (0, 0);
+        let scenes = ["bookshelf_small_ur5/scene0001.yaml", "cage_ur5/scene0002.yaml", "table_pick_ur5/scene0003.yaml"];
+        in_scenes(&scenes, &mut rng, |lanes, one, dynamic, rng| {
+            for _ in 0..400 {
+                let count = rng.random_range(1..=LANES);
+                // Near one configuration, as along an edge, so that some batches are free.
+                let centre: Vec<f64> = (0..6).map(|_| rng.random_range(-3.1..3.1)).collect();
+                let spread = rng.random_range(0.0..0.3);
+                let qs: Vec<f64> = (0..count)
+                    .flat_map(|_| centre.iter().map(|c| c + rng.random_range(-spread..=spread)).collect::<Vec<_>>())
+                    .collect();
+                let expected = qs.chunks(6).all(|q| one.is_free(q, dynamic));
+                assert_eq!(lanes.all_free(&qs, dynamic), expected, "{qs:?}");
+                assert_eq!(lanes.all_free_here(&qs, dynamic), expected, "{qs:?}");
+                blocked += usize::from(!expected);
+                free += usize::from(expected);
+            }
+        });
         assert!(blocked > 600 && free > 600, "{blocked} blocked, {free} free");
     }
 }

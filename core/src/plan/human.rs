@@ -48,6 +48,7 @@ impl Centres {
     }
 
     /// The least [`d2`](Self::d2) over the cells `range`, [`MIN_LANES`] cells at a time.
+    #[inline(always)]
     fn min_d2(&self, range: std::ops::Range<usize>, p: Vector, half: f32) -> f32 {
         let (x, y, z) = (&self.x[range.clone()], &self.y[range.clone()], &self.z[range]);
         let mut lanes = [f32::INFINITY; MIN_LANES];
@@ -243,6 +244,7 @@ impl HumanObstacles {
     /// minus `d_adm`, capped at `cap_m`, or the centre of a cell closer than `d_adm` (the
     /// sphere violates Eq. 1). A cell exactly at `d_adm` is admissible. `centre` is in the base
     /// frame; a cell centre returned is in the map's frame.
+    #[inline(always)]
     pub fn sphere_clearance(&self, centre: Vector, radius_m: f32, cap_m: f32) -> Result<f32, Vector> {
         let centre = self.map_from_base.map_or(centre, |pose| pose.transform_point(centre));
         let reach = radius_m + self.d_adm_m + cap_m;

@@ -36,6 +36,7 @@ pub fn to_parry_point(p: &Point3<f64>) -> Vector {
 }
 
 /// [`to_parry_point`] for many points at once, into a structure of arrays.
+#[inline(always)]
 pub(crate) fn to_parry_points(points: &Points, out: &mut Spheres) {
     for (to, from) in [(&mut out.x, &points.x_m), (&mut out.y, &points.y_m), (&mut out.z, &points.z_m)] {
         for (to, &from) in to.iter_mut().zip(from) {

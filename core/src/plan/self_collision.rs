@@ -156,6 +156,7 @@ impl SelfPairs {
     }
 
     /// The first overlapping pair (see the module docs), if any.
+    #[inline(always)]
     pub fn first_overlap(&mut self, spheres: &Spheres, boxes: &BodyBoxes<'_>) -> Option<(usize, usize)> {
         self.mark_apart(boxes, 0.0);
         for (block, _) in self.blocks.iter().zip(&self.apart).filter(|(_, apart)| !**apart) {
@@ -214,6 +215,7 @@ impl SelfPairs {
     /// of the inner one's level to their gap (see the module docs); or the first overlapping
     /// pair, named as [`first_overlap`](Self::first_overlap) names it. `slots_m` holds one
     /// clearance per sphere for each level but the last, slot after slot, none above `cap_m`.
+    #[inline(always)]
     pub fn lower_clearances(
         &mut self,
         spheres: &Spheres,
