@@ -260,10 +260,17 @@ impl BodyFrames {
             }
             match step.kind {
                 JointKind::Revolute => {
+                    // The angles gathered first, and their sines and cosines in a loop of their
+                    // own: with no index to check and only the polynomial in it, it vectorises,
+                    // which it did not beside the gather and the rotation's scattered stores.
+                    let angle: [f64; LANES] = std::array::from_fn(|l| qs[if l < count { l * dof + j } else { j }]);
+                    let (mut sin, mut cos) = ([0.0; LANES], [0.0; LANES]);
+                    for l in 0..LANES {
+                        (sin[l], cos[l]) = sin_cos(angle[l]);
+                    }
                     let mut a = [[0.0; LANES]; 9];
                     for l in 0..LANES {
-                        let (sin, cos) = sin_cos(qs[if l < count { l * dof + j } else { j }]);
-                        for (a, m) in a.iter_mut().zip(axis_rotation(&step.axis, sin, cos)) {
+                        for (a, m) in a.iter_mut().zip(axis_rotation(&step.axis, sin[l], cos[l])) {
                             a[l] = m;
                         }
                     }
