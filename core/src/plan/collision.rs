@@ -262,12 +262,16 @@ impl CollisionChecker {
         self.probe(q, dynamic, 0.0).is_ok()
     }
 
+    /// [`probe`](Self::probe) compiled for AVX2, the kernels it calls inlined (they are
+    /// `#[inline(always)]` so that they take the wider instructions too).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn probe_avx2(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<(), Hit> {
         self.probe(q, dynamic, cap_m)
     }
 
+    /// [`probe_spheres_here`](Self::probe_spheres_here) compiled for AVX2, as
+    /// [`probe_avx2`](Self::probe_avx2).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn probe_spheres_avx2(&mut self, q: &[f64], dynamic: bool, cap_m: f64) -> bool {
@@ -375,6 +379,7 @@ impl CollisionChecker {
         self.probe_spheres_here(q, dynamic, cap_m)
     }
 
+    /// [`probe_spheres`](Self::probe_spheres) for any processor.
     #[inline(always)]
     fn probe_spheres_here(&mut self, q: &[f64], dynamic: bool, cap_m: f64) -> bool {
         // The slots past the first hold self-collision gaps only, which only the pairs of

@@ -26,7 +26,7 @@
 //! [`MIN_STEP_M`] of travel counts as blocked. A sub-interval is split into as many equal
 //! pieces as its travel in the base frame exceeds its ends' clearances to the scene and the
 //! human (`max_s T_s0 / (c_s0(t0) + c_s0(t1))`, rounded up), when that is at most
-//! [`MAX_PIECES`], and halved otherwise (or when only the other levels fail): in free space,
+//! `MAX_PIECES` (8), and halved otherwise (or when only the other levels fail): in free space,
 //! where every probe measures the cap, pieces that long are covered by their ends, where
 //! halving would probe up to twice as often; a larger ratio means an obstacle near an end,
 //! towards which only halving gathers the probes. Which sub-intervals are split, and how,
@@ -103,7 +103,7 @@ struct Pending {
     r0: usize,
     r1: usize,
     /// The smaller slot-0 clearance (to the scene and the human) of the two ends, m: the
-    /// nearer an obstacle, the likelier the sub-interval holds it or needs halving to
+    /// nearer an obstacle, the likelier the sub-interval holds it or needs splitting to
     /// [`MIN_STEP_M`].
     nearest_m: f32,
     /// Order of queueing, which breaks ties.
