@@ -336,8 +336,8 @@ impl VoxelGrid {
     /// Iterates `(index, cell)` over cells that are not free, in index order.
     pub fn non_free(&self) -> impl Iterator<Item = (usize, Cell)> + '_ {
         // Most of a map is free: 64 free cells are skipped with one vectorised test, as
-        // `safety::distance` scans a map. Runs of 8 cost most of what the planner's human
-        // obstacles (`HumanObstacles::from_grid`, once per map) took in `hrc bench replan`.
+        // `safety::distance` scans a map. The recorder and the simulated camera walk every
+        // map this way.
         const RUN: usize = 64;
         self.cells.chunks(RUN).enumerate().filter(|(_, c)| c.iter().fold(0, |a, b| a | b) & 0b11 != 0).flat_map(
             |(k, c)| c.iter().enumerate().filter(|(_, b)| **b & 0b11 != 0).map(move |(i, &b)| (k * RUN + i, Cell(b))),
