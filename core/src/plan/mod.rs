@@ -58,7 +58,7 @@ pub use alg2::{Alg2Config, Alg2Event, Blocked, MotionOutcome, Phase, TrajectoryP
 pub use collision::{CollisionChecker, Contact};
 pub use error::PlanError;
 pub use human::HumanObstacles;
-pub use motion::{EdgeChecker, MIN_STEP_M};
+pub use motion::{EdgeChecker, EdgeEnd, MIN_STEP_M};
 pub use planner::{Fallback, Planned, Planner, PlannerConfig};
 pub use rrt::{Budget, DynamicDomain, RrtConfig, RrtConnect, RrtOutcome, SAMPLED_M};
 pub use scene::Scene;

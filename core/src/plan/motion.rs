@@ -324,7 +324,8 @@ impl EdgeChecker {
     }
 
     /// Whether `a`-`b` passes [`samples_free`](Self::samples_free) at `sampled_m` if given (a
-    /// cheap check that certifies nothing), else [`is_free`](Self::is_free).
+    /// cheap check that certifies nothing), else [`is_free`](Self::is_free). With sampled
+    /// checks, an end `b` already found free (`end`) is not probed again.
     pub fn passes(
         &mut self,
         checker: &mut CollisionChecker,
@@ -332,9 +333,10 @@ impl EdgeChecker {
         b: &[f64],
         dynamic: bool,
         sampled_m: Option<f64>,
+        end: EdgeEnd,
     ) -> bool {
         match sampled_m {
-            Some(m) => self.samples_free(checker, a, b, dynamic, m),
+            Some(m) => self.sampled(checker, a, b, dynamic, m, end),
             None => self.is_free(checker, a, b, dynamic),
         }
     }
@@ -352,6 +354,20 @@ impl EdgeChecker {
         dynamic: bool,
         resolution_m: f64,
     ) -> bool {
+        self.sampled(checker, a, b, dynamic, resolution_m, EdgeEnd::Unknown)
+    }
+
+    /// [`samples_free`](Self::samples_free), without probing `b` when `end` says it was found
+    /// free already: the same answer, since every other sample is probed as before.
+    fn sampled(
+        &mut self,
+        checker: &mut CollisionChecker,
+        a: &[f64],
+        b: &[f64],
+        dynamic: bool,
+        resolution_m: f64,
+        end: EdgeEnd,
+    ) -> bool {
         let n = ((self.travel_m(a, b) / resolution_m).ceil() as usize).max(1);
         let dof = a.len();
         let mut batch = std::mem::take(&mut self.batch);
@@ -363,6 +379,10 @@ impl EdgeChecker {
         // `Planner::plan`): batches from the first sample on cost 9 % more than this.
         let mut first = true;
         let mut free = coarse_to_fine(n, |i| {
+            if first && end == EdgeEnd::KnownFree {
+                first = false;
+                return true;
+            }
             let at = batch.len();
             batch.resize(at + dof, 0.0);
             lerp_into(&mut batch[at..], a, b, i as f64 / n as f64);
@@ -380,6 +400,16 @@ impl EdgeChecker {
         self.batch = batch;
         free
     }
+}
+
+/// What is known of the end `b` of an edge `a`-`b` before it is checked by sampling.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EdgeEnd {
+    /// Not probed yet.
+    Unknown,
+    /// Found free by the same check (the same scene, human and `dynamic`), e.g. a waypoint
+    /// of the path being shortcut.
+    KnownFree,
 }
 
 /// Visits `n`, then `1..n` coarse to fine, until `visit` returns false; returns whether all
@@ -516,15 +546,21 @@ mod tests {
         scene
     }
 
+    /// A checker of `model` in a [`random_scene`], and a random edge up to 1.5 rad per joint.
+    fn random_edge(model: &RobotModel, rng: &mut rand_chacha::ChaCha8Rng) -> (CollisionChecker, Vec<f64>, Vec<f64>) {
+        let checker = CollisionChecker::new(model.clone(), random_scene(rng), None);
+        let a: Vec<f64> = (0..6).map(|_| rng.random_range(-3.0..3.0)).collect();
+        let b: Vec<f64> = a.iter().map(|x| x + rng.random_range(-1.5..1.5)).collect();
+        (checker, a, b)
+    }
+
     #[test]
     fn accepted_edges_are_free_when_sampled_a_hundred_times_finer() {
         let model = UrModel::Ur10e.model();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let (mut accepted, mut coarse_misses) = (0, 0);
         for _ in 0..400 {
-            let mut checker = CollisionChecker::new(model.clone(), random_scene(&mut rng), None);
-            let a: Vec<f64> = (0..6).map(|_| rng.random_range(-3.0..3.0)).collect();
-            let b: Vec<f64> = a.iter().map(|x| x + rng.random_range(-1.5..1.5)).collect();
+            let (mut checker, a, b) = random_edge(&model, &mut rng);
             if !checker.is_free(&a, false) {
                 continue;
             }
@@ -540,6 +576,29 @@ mod tests {
         }
         assert!(accepted > 50, "{accepted} edges accepted");
         assert!(coarse_misses > 0, "the scenes should defeat plain coarse sampling sometimes");
+    }
+
+    /// Not probing an end known to be free changes no answer of the sampled check: on seeded
+    /// random edges with a free end `b` (in random scenes, at 0.1 m as the planner samples),
+    /// `passes` with [`EdgeEnd::KnownFree`] accepts exactly the edges `samples_free` accepts,
+    /// and both outcomes occur.
+    #[test]
+    fn a_known_free_end_changes_no_sampled_answer() {
+        let model = UrModel::Ur10e.model();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let mut edges = EdgeChecker::new(&model);
+        let (mut accepted, mut refused) = (0, 0);
+        for _ in 0..600 {
+            let (mut checker, a, b) = random_edge(&model, &mut rng);
+            if !checker.is_free(&b, false) {
+                continue;
+            }
+            let expected = edges.samples_free(&mut checker, &a, &b, false, 0.1);
+            assert_eq!(edges.passes(&mut checker, &a, &b, false, Some(0.1), EdgeEnd::KnownFree), expected, "{a:?}");
+            accepted += usize::from(expected);
+            refused += usize::from(!expected);
+        }
+        assert!(accepted > 100 && refused > 30, "{accepted} accepted, {refused} refused");
     }
 
     /// The MotionBenchMaker UR5 with its SRDF and no scene, so that only self-collision can

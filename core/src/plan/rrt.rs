@@ -15,7 +15,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::joint_space::{distance, lerp_into};
-use super::{CollisionChecker, EdgeChecker};
+use super::{CollisionChecker, EdgeChecker, EdgeEnd};
 
 /// The default resolution of the sampled checks ([`RrtConfig::sampled_m`]), m of sphere travel.
 /// On MotionBenchMaker UR5 (`hrc bench planner`, seed 0, 689 valid problems, callgrind
@@ -263,7 +263,7 @@ impl RrtConnect {
         dynamic: bool,
     ) -> RrtOutcome {
         let began = Instant::now();
-        if edges.passes(checker, start, goal, dynamic, config.sampled_m) {
+        if edges.passes(checker, start, goal, dynamic, config.sampled_m, EdgeEnd::Unknown) {
             return RrtOutcome::Solved { path: vec![start.to_vec(), goal.to_vec()], samples: 0 };
         }
         let dof = start.len();
@@ -343,7 +343,7 @@ fn step(
     let d = distance(&base, target);
     let reached = d <= config.range_rad;
     lerp_into(scratch, &base, target, if reached { 1.0 } else { config.range_rad / d });
-    if !edges.passes(checker, &base, scratch, dynamic, config.sampled_m) {
+    if !edges.passes(checker, &base, scratch, dynamic, config.sampled_m, EdgeEnd::Unknown) {
         return Grow::Trapped;
     }
     let i = tree.push(scratch, from);

@@ -13,7 +13,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::joint_space::{distance, lerp};
-use super::{CollisionChecker, EdgeChecker};
+use super::{CollisionChecker, EdgeChecker, EdgeEnd};
 
 /// Rounds of [`shortcut_lazily`]: each refuses the sampled shortcut that certification refused.
 /// On MotionBenchMaker UR5 (689 problems, a sample budget) the problems left to shortcut by
@@ -74,7 +74,8 @@ pub struct ShortcutConfig {
     pub sampled_m: Option<f64>,
 }
 
-/// Shortens `path` (waypoints joined by free edges, certified ones if `certified`): first each
+/// Shortens `path` (free waypoints joined by free edges, certified ones if `certified`; its
+/// waypoints are not probed again when edges to them are sampled): first each
 /// waypoint is joined to the farthest later one it sees directly, then `config.attempts`
 /// random shortcuts between two points anywhere on the path replace what lies between them
 /// when the straight edge passes the check `config.sampled_m` says and is shorter, and a last
@@ -87,7 +88,7 @@ pub fn shortcut(
     edges: &mut EdgeChecker,
     dynamic: bool,
 ) -> Shortcut {
-    Shortening { config, tried: &mut Vec::new(), checker, edges, dynamic }.run(path, certified)
+    Shortening::new(config, &mut Vec::new(), checker, edges, dynamic).run(path, certified)
 }
 
 /// [`shortcut`] by sampled checks (`config.sampled_m`), then [`Shortcut::certify`]: when a
@@ -105,7 +106,7 @@ pub fn shortcut_lazily(
 ) -> Option<Shortcut> {
     let mut tried = Vec::new();
     for _ in 0..LAZY_ROUNDS {
-        let mut short = Shortening { config, tried: &mut tried, checker, edges, dynamic }.run(path, false);
+        let mut short = Shortening::new(config, &mut tried, checker, edges, dynamic).run(path, false);
         let failed = short.certify(checker, edges, dynamic);
         for (w, status) in short.path.windows(2).zip(&short.status) {
             if *status == EdgeStatus::Certified {
@@ -151,9 +152,22 @@ struct Shortening<'a> {
     checker: &'a mut CollisionChecker,
     edges: &'a mut EdgeChecker,
     dynamic: bool,
+    /// The starts of the random shortcuts taken: the only waypoints not known to be free
+    /// (the input's are, and a sampled check that accepts an edge probes its end).
+    unprobed: Vec<Vec<f64>>,
 }
 
-impl Shortening<'_> {
+impl<'a> Shortening<'a> {
+    fn new(
+        config: &'a ShortcutConfig,
+        tried: &'a mut Vec<Tried>,
+        checker: &'a mut CollisionChecker,
+        edges: &'a mut EdgeChecker,
+        dynamic: bool,
+    ) -> Self {
+        Self { config, tried, checker, edges, dynamic, unprobed: Vec::new() }
+    }
+
     fn run(&mut self, path: &[Vec<f64>], certified: bool) -> Shortcut {
         let from_input = if certified { EdgeStatus::Certified } else { EdgeStatus::FromInput };
         let input = Shortcut { path: path.to_vec(), status: vec![from_input; path.len().saturating_sub(1)] };
@@ -180,7 +194,8 @@ impl Shortening<'_> {
             if distance(&a, &b) >= old - 1e-9 {
                 continue;
             }
-            let Some(accepted) = self.passes(&a, &b) else { continue };
+            let Some(accepted) = self.passes(&a, &b, EdgeEnd::Unknown) else { continue };
+            self.unprobed.push(a.clone());
             // path[i]-a lies on edge i and b-path[j + 1] on edge j: they inherit its status.
             let mut next = Vec::with_capacity(path.len());
             next.extend_from_slice(&path[..=i]);
@@ -209,7 +224,10 @@ impl Shortening<'_> {
         while i < path.len() - 1 {
             let (j, edge) = (i + 2..path.len())
                 .rev()
-                .find_map(|j| self.passes(&path[i], &path[j]).map(|edge| (j, edge)))
+                .find_map(|j| {
+                    let end = if self.unprobed.contains(&path[j]) { EdgeEnd::Unknown } else { EdgeEnd::KnownFree };
+                    self.passes(&path[i], &path[j], end).map(|edge| (j, edge))
+                })
                 .unwrap_or((i + 1, status[i]));
             out.path.push(path[j].clone());
             out.status.push(edge);
@@ -219,14 +237,15 @@ impl Shortening<'_> {
     }
 
     /// What is known of the shortcut `a`-`b` if it is accepted, `None` if it is not: what
-    /// `tried` says of it, or else the check `config.sampled_m` says.
-    fn passes(&mut self, a: &[f64], b: &[f64]) -> Option<EdgeStatus> {
+    /// `tried` says of it, or else the check `config.sampled_m` says (which probes `b` unless
+    /// `end` says it is free).
+    fn passes(&mut self, a: &[f64], b: &[f64], end: EdgeEnd) -> Option<EdgeStatus> {
         if let Some(status) = recall(self.tried, a, b) {
             return status;
         }
         let sampled_m = self.config.sampled_m;
         let accepted = if sampled_m.is_some() { EdgeStatus::Sampled } else { EdgeStatus::Certified };
-        let status = self.edges.passes(self.checker, a, b, self.dynamic, sampled_m).then_some(accepted);
+        let status = self.edges.passes(self.checker, a, b, self.dynamic, sampled_m, end).then_some(accepted);
         if sampled_m.is_some() {
             // Not recalled, so not there yet.
             self.tried.push(Tried { a: a.to_vec(), b: b.to_vec(), status });
