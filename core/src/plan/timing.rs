@@ -183,14 +183,23 @@ fn sample_knots(path: &BlendedPath, profile: &topp::Profile, dof: usize) -> Vec<
 /// exact peaks of each quintic piece ([`JointTrajectory::peak_abs_q_dot`],
 /// [`JointTrajectory::peak_abs_q_ddot`]): the time scale that brings it within the limits.
 ///
-/// The speed's peak needs a root search; a piece is spared it when its bound
-/// ([`JointTrajectory::q_dot_bound`]) shows it cannot raise the result.
+/// A peak is found only where a cheap bound ([`JointTrajectory::q_ddot_bound`],
+/// [`JointTrajectory::q_dot_bound`]) shows it could raise the result, so the result is the
+/// same: on a trajectory at the limits in one joint at a time, most pieces are spared both.
 pub fn limit_use(trajectory: &JointTrajectory, velocity: &[f64], acceleration: &[f64]) -> f64 {
     let mut worst: f64 = 0.0;
     for seg in 0..trajectory.segments() {
         for j in 0..velocity.len() {
-            let a_peak = trajectory.peak_abs_q_ddot(seg, j);
-            worst = worst.max((a_peak / acceleration[j]).sqrt());
+            let bound = trajectory.q_ddot_bound(seg, j);
+            // Division by a positive limit and the square root are monotone: a bound that
+            // cannot raise `worst` means a peak below it cannot either.
+            let a_peak = if (bound / acceleration[j]).sqrt() <= worst {
+                bound
+            } else {
+                let peak = trajectory.peak_abs_q_ddot(seg, j);
+                worst = worst.max((peak / acceleration[j]).sqrt());
+                peak
+            };
             if trajectory.q_dot_bound(seg, j, a_peak) > worst * velocity[j] {
                 worst = worst.max(trajectory.peak_abs_q_dot(seg, j) / velocity[j]);
             }
@@ -246,6 +255,34 @@ pub fn time_parametrize(model: &RobotModel, path: &[Vec<f64>]) -> Option<JointTr
 mod tests {
     use super::*;
     use crate::robot::UrModel;
+
+    /// Sparing pieces by their bounds changes nothing: on seeded random trajectories (random
+    /// knots 2 ms apart, as the blended timing writes them, in three joints of different
+    /// limits), `limit_use` is bit for bit the largest use found from every piece's exact
+    /// peaks.
+    #[test]
+    fn limit_use_is_that_of_every_exact_peak() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+        let (velocity, acceleration) = ([2.0, 3.0, 1.0], [10.0, 4.0, 20.0]);
+        for case in 0..200 {
+            let knots: Vec<Knot> = (0..rng.random_range(2..300))
+                .map(|k| {
+                    let mut draw = |scale: f64| (0..3).map(|_| rng.random_range(-scale..scale)).collect::<Vec<f64>>();
+                    Knot { t_s: f64::from(k) / KNOT_RATE_HZ, q: draw(1.0), q_dot: draw(2.0), q_ddot: draw(15.0) }
+                })
+                .collect();
+            let trajectory = JointTrajectory::new(&knots).unwrap();
+            let exact = (0..trajectory.segments())
+                .flat_map(|seg| (0..3).map(move |j| (seg, j)))
+                .map(|(seg, j)| {
+                    let a = (trajectory.peak_abs_q_ddot(seg, j) / acceleration[j]).sqrt();
+                    a.max(trajectory.peak_abs_q_dot(seg, j) / velocity[j])
+                })
+                .fold(0.0, f64::max);
+            assert_eq!(limit_use(&trajectory, &velocity, &acceleration).to_bits(), exact.to_bits(), "case {case}");
+        }
+    }
 
     #[test]
     fn limits_hold_and_the_path_is_followed() {

@@ -137,6 +137,16 @@ impl JointTrajectory {
             .fold(q_ddot_at(c, 0.0).abs().max(q_ddot_at(c, h).abs()), |peak, tau| peak.max(q_ddot_at(c, tau).abs()))
     }
 
+    /// A bound on `|q_ddot_j|` over segment `seg` that needs no roots: the cubic's
+    /// coefficients' magnitudes summed at the segment's duration `h`, `|2 c2| + |6 c3| h +
+    /// |12 c4| h^2 + |20 c5| h^3`, raised by `1e-12` of itself so that it stays at or above
+    /// [`peak_abs_q_ddot`](Self::peak_abs_q_ddot) through the rounding of both.
+    pub fn q_ddot_bound(&self, seg: usize, j: usize) -> f64 {
+        let (c, h) = self.piece(seg, j);
+        let sum = (2.0 * c[2]).abs() + h * ((6.0 * c[3]).abs() + h * ((12.0 * c[4]).abs() + h * (20.0 * c[5]).abs()));
+        sum * (1.0 + 1e-12)
+    }
+
     /// The largest `|q_dot_j|` over segment `seg`, exactly: `q_dot` is a quartic there, whose
     /// extremes are at the segment's ends or where `q_ddot` (a cubic) vanishes. The cubic is
     /// monotone between the roots of its derivative, so each of its roots in the segment lies
@@ -360,7 +370,7 @@ mod tests {
     /// Seeded random segments (knots with random position, speed and acceleration, and some
     /// with a zero speed or acceleration at an end): the exact peaks of `|q_dot|` and
     /// `|q_ddot|` are never below the largest of 20 001 samples and exceed it by no more than
-    /// the curvature between two samples allows; the speed's cheap bound is above its peak.
+    /// the curvature between two samples allows; the cheap bounds are at or above the peaks.
     #[test]
     fn exact_peaks_bound_every_sample_and_are_reached() {
         use rand::{RngExt, SeedableRng};
@@ -389,6 +399,7 @@ mod tests {
             }
             let (v_peak, a_peak) = (t.peak_abs_q_dot(0, 0), t.peak_abs_q_ddot(0, 0));
             assert!(t.q_dot_bound(0, 0, a_peak) >= v_peak * (1.0 - 1e-12), "case {case}: the bound");
+            assert!(t.q_ddot_bound(0, 0) >= a_peak, "case {case}: the acceleration's bound");
             let dt = h / f64::from(n);
             // Between samples dt apart, a smooth function peaks at most |f''| dt^2 / 8 above
             // them; |q_dot''| is |q_dddot| and |q_ddot'| bounds the change of a.
