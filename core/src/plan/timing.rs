@@ -158,14 +158,12 @@ fn sample_knots(path: &BlendedPath, profile: &topp::Profile, dof: usize) -> Vec<
         .chain(times.windows(2).map(|w| 0.5 * (w[0] + w[1])))
         .chain(std::iter::once(duration))
         .collect();
-    let bound_q_dot: Vec<Vec<f64>> = bounds
-        .iter()
-        .map(|&t_s| {
-            let mut q_dot = vec![0.0; dof];
-            eval(t_s, &mut [], &mut q_dot);
-            q_dot
-        })
-        .collect();
+    // In one buffer: a vector per bound cost an allocation per knot.
+    let mut bound_q_dot = vec![0.0; bounds.len() * dof];
+    for (&t_s, q_dot) in bounds.iter().zip(bound_q_dot.chunks_exact_mut(dof.max(1))) {
+        eval(t_s, &mut [], q_dot);
+    }
+    let bound = |k: usize| &bound_q_dot[k * dof..(k + 1) * dof];
     times
         .iter()
         .enumerate()
@@ -173,7 +171,7 @@ fn sample_knots(path: &BlendedPath, profile: &topp::Profile, dof: usize) -> Vec<
             let (mut q, mut q_dot) = (vec![0.0; dof], vec![0.0; dof]);
             eval(t_s, &mut q, &mut q_dot);
             let span = bounds[k + 1] - bounds[k];
-            let q_ddot = bound_q_dot[k].iter().zip(&bound_q_dot[k + 1]).map(|(a, b)| (b - a) / span).collect();
+            let q_ddot = bound(k).iter().zip(bound(k + 1)).map(|(a, b)| (b - a) / span).collect();
             Knot { t_s, q, q_dot, q_ddot }
         })
         .collect()
