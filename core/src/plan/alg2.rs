@@ -232,7 +232,7 @@ impl TrajectoryPlanner {
         if let Some(path) = planned.path {
             me.knots = me.timed_knots(&path, 0.0, false);
             me.phase = Phase::Executing;
-            me.rebuild();
+            me.rebuild(0);
         }
         Ok(me)
     }
@@ -385,12 +385,13 @@ impl TrajectoryPlanner {
         // already; its acceleration replaces the rest's (a blended motion leaves with one: a
         // zero there would make its first quintic overshoot the limits to catch up).
         let mut more = self.timed_knots(&path, t_s, true).into_iter();
+        let changed = self.knots.len().saturating_sub(1);
         if let (Some(first), Some(last)) = (more.next(), self.knots.last_mut()) {
             last.q_dot = first.q_dot;
             last.q_ddot = first.q_ddot;
         }
         self.knots.extend(more);
-        self.rebuild();
+        self.rebuild(changed);
         Ok(())
     }
 
@@ -438,6 +439,7 @@ impl TrajectoryPlanner {
             }
         }
         self.knots.retain(|k| k.t_s < s_a);
+        let changed = self.knots.len();
         if delta > 1e-9 {
             // Sparse knots first; denser ones while the certified check rejects the curve
             // they make (the quintics between them leave a curved old trajectory slightly).
@@ -465,7 +467,8 @@ impl TrajectoryPlanner {
             self.knots.push(Knot { q_dot: zero.clone(), q_ddot: zero, ..from });
         }
         self.stats.late_brakes += usize::from(late);
-        self.rebuild();
+        self.trajectory = Some(old);
+        self.rebuild(changed);
         if let Some(new) = &self.trajectory {
             let (mut q, mut v, mut a) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
             new.eval(junction_s, &mut q, &mut v, &mut a);
@@ -548,7 +551,15 @@ impl TrajectoryPlanner {
         knots
     }
 
-    fn rebuild(&mut self) {
+    /// The trajectory through the knots again, after a change to those from index `changed`
+    /// on: the pieces before knot `changed - 1` are kept ([`JointTrajectory::splice`]).
+    fn rebuild(&mut self, changed: usize) {
+        if let (Some(first), Some(trajectory)) = (changed.checked_sub(1), self.trajectory.as_mut())
+            && self.knots.len() >= 2
+            && trajectory.splice(first, &self.knots[first..]).is_ok()
+        {
+            return;
+        }
         self.trajectory = match self.knots.len() {
             0 => None,
             1 => {

@@ -42,31 +42,34 @@ impl JointTrajectory {
             return Err(TrajectoryError::TooFewKnots(knots.len()));
         }
         let dof = knots[0].q.len();
-        for (index, k) in knots.iter().enumerate() {
-            for v in [&k.q, &k.q_dot, &k.q_ddot] {
-                if v.len() != dof {
-                    return Err(TrajectoryError::Width { index, expected: dof, actual: v.len() });
-                }
-                if v.iter().any(|x| !x.is_finite()) {
-                    return Err(TrajectoryError::NotFinite { index });
-                }
-            }
-            if !k.t_s.is_finite() || (index > 0 && k.t_s <= knots[index - 1].t_s) {
-                return Err(TrajectoryError::Time { index, t_s: k.t_s });
-            }
-        }
+        check(knots, 0, dof)?;
         let mut coefs = Vec::with_capacity((knots.len() - 1) * dof);
-        for w in knots.windows(2) {
-            let h = w[1].t_s - w[0].t_s;
-            for j in 0..dof {
-                coefs.push(quintic(
-                    h,
-                    [w[0].q[j], w[0].q_dot[j], w[0].q_ddot[j]],
-                    [w[1].q[j], w[1].q_dot[j], w[1].q_ddot[j]],
-                ));
-            }
-        }
+        push_pieces(&mut coefs, knots, dof);
         Ok(Self { times_s: knots.iter().map(|k| k.t_s).collect(), dof, coefs, cursor: std::cell::Cell::new(0) })
+    }
+
+    /// Continues the trajectory from its knot `first` through `knots`, whose first is that
+    /// knot as it was given (the same time, and the values its pieces were built from), in
+    /// place of the knots after it. The pieces before knot `first` are kept, and each piece
+    /// depends only on its two knots, so the result is, bit for bit, [`new`](Self::new) on
+    /// the whole knot list, at the cost of the new pieces only (Alg. 2 appends a replan or a
+    /// brake to a trajectory of thousands of knots). On an error the trajectory is unchanged.
+    pub fn splice(&mut self, first: usize, knots: &[Knot]) -> Result<(), TrajectoryError> {
+        if knots.len() < 2 {
+            return Err(TrajectoryError::TooFewKnots(knots.len()));
+        }
+        if self.times_s.get(first) != Some(&knots[0].t_s) {
+            return Err(TrajectoryError::Time { index: first, t_s: knots[0].t_s });
+        }
+        check(knots, first, self.dof)?;
+        self.times_s.truncate(first);
+        self.times_s.extend(knots.iter().map(|k| k.t_s));
+        self.coefs.truncate(first * self.dof);
+        push_pieces(&mut self.coefs, knots, self.dof);
+        // A fresh trajectory's cursor: at a knot's time either piece holds `t`, and the
+        // cursor picks which, so the state is that of `new` too.
+        self.cursor.set(0);
+        Ok(())
     }
 
     /// A rest-to-rest move from `from` to `to` in `duration_s`: a knot at each end at rest and
@@ -214,6 +217,40 @@ impl JointTrajectory {
             if let Some(o) = q_ddot.get_mut(j) {
                 *o = q_ddot_at(c, tau);
             }
+        }
+    }
+}
+
+/// Refuses knots of another width than `dof`, values that are not finite, and times that do
+/// not increase; `offset` is the index of `knots[0]` in the caller's list.
+fn check(knots: &[Knot], offset: usize, dof: usize) -> Result<(), TrajectoryError> {
+    for (i, k) in knots.iter().enumerate() {
+        let index = offset + i;
+        for v in [&k.q, &k.q_dot, &k.q_ddot] {
+            if v.len() != dof {
+                return Err(TrajectoryError::Width { index, expected: dof, actual: v.len() });
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(TrajectoryError::NotFinite { index });
+            }
+        }
+        if !k.t_s.is_finite() || (i > 0 && k.t_s <= knots[i - 1].t_s) {
+            return Err(TrajectoryError::Time { index, t_s: k.t_s });
+        }
+    }
+    Ok(())
+}
+
+/// The quintic pieces between consecutive `knots`, joint by joint, appended to `coefs`.
+fn push_pieces(coefs: &mut Vec<[f64; 6]>, knots: &[Knot], dof: usize) {
+    for w in knots.windows(2) {
+        let h = w[1].t_s - w[0].t_s;
+        for j in 0..dof {
+            coefs.push(quintic(
+                h,
+                [w[0].q[j], w[0].q_dot[j], w[0].q_ddot[j]],
+                [w[1].q[j], w[1].q_dot[j], w[1].q_ddot[j]],
+            ));
         }
     }
 }
@@ -438,6 +475,42 @@ mod tests {
                 assert!((a.0[j] - b.0[j]).abs() < 1e-9 && (a.1[j] - b.1[j]).abs() < 1e-9, "{t}");
                 assert!((a.2[j] - b.2[j]).abs() < 1e-7, "{t}: {} vs {}", a.2[j], b.2[j]);
             }
+        }
+    }
+
+    /// Seeded random knot lists, continued from a random knot by random knots: the spliced
+    /// trajectory equals, bit for bit, the one built from the whole list, whatever the old
+    /// one's cursor; a splice that does not start at the trajectory's knot changes nothing.
+    #[test]
+    fn splicing_is_building_the_whole_list() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(29);
+        for case in 0..500 {
+            // Knots after `t_s`, random steps apart.
+            let knots = |t_s: f64, n: usize, rng: &mut rand_chacha::ChaCha8Rng| -> Vec<Knot> {
+                let mut t_s = t_s;
+                (0..n)
+                    .map(|_| {
+                        t_s += rng.random_range(1e-3..0.5);
+                        let mut draw = || (0..3).map(|_| rng.random_range(-2.0..2.0)).collect::<Vec<f64>>();
+                        Knot { t_s, q: draw(), q_dot: draw(), q_ddot: draw() }
+                    })
+                    .collect()
+            };
+            let old = knots(0.0, rng.random_range(2..40), &mut rng);
+            let mut spliced = JointTrajectory::new(&old).unwrap();
+            spliced.eval(rng.random_range(0.0..spliced.end_s()), &mut [], &mut [], &mut []);
+            let first = rng.random_range(0..old.len());
+            let mut tail = vec![old[first].clone()];
+            tail.extend(knots(old[first].t_s, rng.random_range(1..40), &mut rng));
+            let unchanged = spliced.clone();
+            let mut moved = tail.clone();
+            moved[0].t_s += 1e-3;
+            assert!(spliced.splice(first, &moved).is_err(), "case {case}");
+            assert_eq!(spliced, unchanged, "case {case}");
+            spliced.splice(first, &tail).unwrap();
+            let whole: Vec<Knot> = old[..first].iter().chain(&tail).cloned().collect();
+            assert_eq!(spliced, JointTrajectory::new(&whole).unwrap(), "case {case}");
         }
     }
 
