@@ -205,19 +205,50 @@ impl Boxes {
 
 impl SphereSoa<'_> {
     /// The bounding box of the spheres, each grown by `margin_m` (base frame, m).
+    ///
+    /// Over [`BOUNDS_WIDTH`] running bounds at once, joined at the end: one running bound
+    /// made each sphere wait for the last one's comparison, and did not vectorise. A box is
+    /// the same whatever the order of its spheres (its ends are among their values; a zero
+    /// may come out of the other sign, which no comparison tells apart).
     #[inline(always)]
     pub fn bounds(&self, margin_m: f32) -> ([f32; 3], [f32; 3]) {
+        const W: usize = BOUNDS_WIDTH;
         let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
         for (k, c) in [self.x, self.y, self.z].into_iter().enumerate() {
-            for (&c, &r) in c.iter().zip(self.radius_m) {
+            let (mut lo_w, mut hi_w) = ([f32::INFINITY; W], [f32::NEG_INFINITY; W]);
+            let mut widen = |l: usize, c: f32, r: f32| {
                 let r = r + margin_m;
-                lo[k] = if c - r < lo[k] { c - r } else { lo[k] };
-                hi[k] = if c + r > hi[k] { c + r } else { hi[k] };
+                lo_w[l] = if c - r < lo_w[l] { c - r } else { lo_w[l] };
+                hi_w[l] = if c + r > hi_w[l] { c + r } else { hi_w[l] };
+            };
+            let (cs, rs) = (c.chunks_exact(W), self.radius_m.chunks_exact(W));
+            let (c_rest, r_rest) = (cs.remainder(), rs.remainder());
+            for (c, r) in cs.zip(rs) {
+                for l in 0..W {
+                    widen(l, c[l], r[l]);
+                }
             }
+            for (&c, &r) in c_rest.iter().zip(r_rest) {
+                widen(0, c, r);
+            }
+            lo[k] = halve(lo_w, |a, b| if b < a { b } else { a });
+            hi[k] = halve(hi_w, |a, b| if b > a { b } else { a });
         }
         (lo, hi)
     }
 }
+
+/// The one of `x` that `pick` keeps, by halves (a pairwise fold, which vectorises).
+#[inline(always)]
+fn halve(x: [f32; BOUNDS_WIDTH], pick: impl Fn(f32, f32) -> f32) -> f32 {
+    let x: [f32; 4] = std::array::from_fn(|l| pick(x[l], x[l + 4]));
+    let x: [f32; 2] = std::array::from_fn(|l| pick(x[l], x[l + 2]));
+    pick(x[0], x[1])
+}
+
+/// Running bounds that [`SphereSoa::bounds`] keeps at once: one AVX2 register of `f32`, and
+/// the lanes of a lanes-probe body (its spheres are whole multiples of 8).
+const BOUNDS_WIDTH: usize = 8;
 
 /// How far `c` lies outside `[lo, hi]` (negative inside), as `glam`'s `(lo - c).max(c - hi)`.
 #[inline(always)]
@@ -255,6 +286,28 @@ mod tests {
             scene.push(format!("o{k}"), primitive, &pose);
         }
         scene
+    }
+
+    /// Seeded random spheres, 0 to 70 of them: the box is that of one running bound per axis,
+    /// sphere after sphere.
+    #[test]
+    fn bounds_are_those_of_one_sphere_after_another() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(31);
+        for case in 0..2000 {
+            let n = rng.random_range(0..70);
+            let mut draw = |lo: f32, hi: f32| (0..n).map(|_| rng.random_range(lo..hi)).collect::<Vec<f32>>();
+            let (x, y, z, r) = (draw(-2.0, 2.0), draw(-2.0, 2.0), draw(-2.0, 2.0), draw(0.0, 0.2));
+            let margin_m = [0.0, 0.05][case % 2];
+            let soa = SphereSoa { x: &x, y: &y, z: &z, radius_m: &r };
+            let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+            for (k, c) in [&x, &y, &z].into_iter().enumerate() {
+                for (&c, &r) in c.iter().zip(&r) {
+                    lo[k] = lo[k].min(c - (r + margin_m));
+                    hi[k] = hi[k].max(c + (r + margin_m));
+                }
+            }
+            assert_eq!(soa.bounds(margin_m), (lo, hi), "case {case}: {n} spheres");
+        }
     }
 
     /// Ruckig-style: many seeded random cases. Centres anywhere near the obstacles, and radii
