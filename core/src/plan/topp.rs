@@ -136,8 +136,16 @@ pub fn parametrize(path: &BlendedPath, velocity: &[f64], acceleration: &[f64], d
     // The grid: each piece's own uniform subdivision; junctions are shared points, where the
     // limits of both pieces apply. Per grid point: the largest `x` and the acceleration rows
     // (`rows[starts[i]..starts[i + 1]]`).
-    let mut s = vec![0.0];
-    let (mut xmax, mut rows, mut starts) = (vec![f64::INFINITY], Vec::new(), vec![0]);
+    let intervals = |len: f64| ((len / ds).ceil() as usize).max(2);
+    // Sized up front: grown push by push, the rows were copied over and over.
+    let points = 1 + path.pieces.iter().map(|p| intervals(p.length())).sum::<usize>();
+    let mut s = Vec::with_capacity(points);
+    let mut xmax = Vec::with_capacity(points);
+    let mut starts = Vec::with_capacity(points + 1);
+    let mut rows = Vec::with_capacity((points + path.pieces.len()) * dof);
+    s.push(0.0);
+    xmax.push(f64::INFINITY);
+    starts.push(0);
     let mut limits_at = |k: usize, local: f64, xmax: &mut f64, rows: &mut Vec<Row>| {
         path.pieces[k].eval(local, &mut [], &mut d1, &mut d2);
         for j in 0..dof {
@@ -154,7 +162,7 @@ pub fn parametrize(path: &BlendedPath, velocity: &[f64], acceleration: &[f64], d
     let mut offset = 0.0;
     for (k, piece) in path.pieces.iter().enumerate() {
         let len = piece.length();
-        let n = ((len / ds).ceil() as usize).max(2);
+        let n = intervals(len);
         for i in 1..=n {
             let local = len * i as f64 / n as f64;
             s.push(offset + local);

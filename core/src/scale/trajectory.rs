@@ -65,6 +65,7 @@ impl JointTrajectory {
         self.times_s.truncate(first);
         self.times_s.extend(knots.iter().map(|k| k.t_s));
         self.coefs.truncate(first * self.dof);
+        self.coefs.reserve((knots.len() - 1) * self.dof);
         push_pieces(&mut self.coefs, knots, self.dof);
         // A fresh trajectory's cursor: at a knot's time either piece holds `t`, and the
         // cursor picks which, so the state is that of `new` too.
