@@ -235,6 +235,32 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     assert!(stderr(&o).contains("no family \"kitchen\"") && stderr(&o).contains("table_pick"), "{}", stderr(&o));
 }
 
+/// `--repeat N` plans each problem N times and keeps its fastest times: every figure but the
+/// wall times is that of one run, none of the seeded plans differs, and N = 0 is a usage error.
+#[test]
+fn bench_planner_repeats_change_only_the_times() {
+    let first = ["bench", "planner", "--family", "table_pick", "--first", "2", "--json"];
+    let without_times = |mut v: serde_json::Value| {
+        let strip = |o: &mut serde_json::Value| {
+            for key in ["planning_us", "simplify_us", "total_us", "repeat"] {
+                o.as_object_mut().map(|o| o.remove(key));
+            }
+        };
+        v["families"].as_array_mut().into_iter().flatten().for_each(strip);
+        strip(&mut v);
+        v
+    };
+    let once = json(&run(&first));
+    let thrice = json(&run(&[&first[..], &["--repeat", "3"]].concat()));
+    assert_eq!((once["repeat"].clone(), thrice["repeat"].clone()), (1.into(), 3.into()));
+    assert_eq!(thrice["repeat_mismatches"], 0, "{thrice}");
+    assert!(thrice["total_us"]["median"].as_f64().is_some_and(|t| t > 0.0), "{thrice}");
+    assert_eq!(without_times(once), without_times(thrice));
+    let o = run(&[&first[..], &["--repeat", "0"]].concat());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--repeat"), "{}", stderr(&o));
+}
+
 /// `--balance` and `--dynamic-domain` reach the planner and the JSON: off, the first problem
 /// of cage is solved by another path than with the defaults; a malformed domain and a negative
 /// `--sampled-m` are usage errors.

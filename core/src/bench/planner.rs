@@ -51,6 +51,10 @@ pub struct FamilyBench {
     /// Solved paths that blended timing could not time (none that move); their blended
     /// duration counts as 0 in `duration_s_total`.
     pub untimed: usize,
+    /// Valid problems whose repeated runs (`repeat` of [`planner_mbm`]) did not all give the
+    /// first run's path: only the time limit can make a seeded plan differ. Their times are
+    /// those of the runs that agreed.
+    pub repeat_mismatches: usize,
 }
 
 /// Durations of the same paths timed three ways, s.
@@ -90,6 +94,7 @@ struct Tally {
     invalid_trajectories: usize,
     sharp_corners: usize,
     untimed: usize,
+    repeat_mismatches: usize,
 }
 
 impl Tally {
@@ -112,6 +117,7 @@ impl Tally {
             invalid_trajectories: self.invalid_trajectories,
             sharp_corners: self.sharp_corners,
             untimed: self.untimed,
+            repeat_mismatches: self.repeat_mismatches,
         }
     }
 }
@@ -120,13 +126,18 @@ impl Tally {
 /// seed for all, counts the problems valid by `vamp`'s rules too, and re-checks every solved
 /// path by plain sampling, configurations at most `recheck_m` of sphere travel apart. Each solved path is timed rest-to-rest and blended, the
 /// blended trajectory re-checked the same way, and compared with the time-optimal duration
-/// along its path. `progress` is called after each family.
+/// along its path. Each problem is planned `repeat` times (at least once), each from the same
+/// state, and its wall times are those of the fastest run (the seeded plan is the same every
+/// time, so the other figures are the first run's): on a machine that other work shares, a
+/// single run's time measures that work as much as the planner. `progress` is called after
+/// each family.
 pub fn planner_mbm(
     problems: Vec<Problem>,
     checker: CollisionChecker,
     mut vamp: mbm::VampRules,
     config: PlannerConfig,
     recheck_m: f64,
+    repeat: usize,
     mut progress: impl FnMut(&FamilyBench),
 ) -> PlannerBench {
     let mut planner = Planner::new(checker, config);
@@ -143,14 +154,30 @@ pub fn planner_mbm(
         }
         let Some((_, tally)) = current.as_mut() else { continue };
         let vamp_valid = vamp.is_valid(&p);
-        planner.checker.set_scene(p.scene);
         for t in [&mut *tally, &mut all] {
             t.problems += 1;
             t.valid_vamp_rules += usize::from(vamp_valid);
         }
+        let mut runs = (0..repeat.max(1)).map(|_| {
+            // The scene set afresh forgets what the last run left (the last hit).
+            planner.checker.set_scene(p.scene.clone());
+            planner.plan(&p.start, &p.goal, false)
+        });
         // An invalid problem is an error of the query, which the benchmark counts, not fails on.
-        let Ok(planned) = planner.plan(&p.start, &p.goal, false) else { continue };
+        let Some(Ok(mut planned)) = runs.next() else { continue };
+        let mut mismatch = false;
+        for again in runs {
+            match again {
+                Ok(a) if a.path == planned.path && a.fallback == planned.fallback => {
+                    if a.planning_us + a.simplify_us < planned.planning_us + planned.simplify_us {
+                        (planned.planning_us, planned.simplify_us) = (a.planning_us, a.simplify_us);
+                    }
+                }
+                _ => mismatch = true,
+            }
+        }
         for t in [&mut *tally, &mut all] {
+            t.repeat_mismatches += usize::from(mismatch);
             t.valid += 1;
             t.planning_us.push(planned.planning_us);
             t.total_us.push(planned.planning_us + planned.simplify_us);

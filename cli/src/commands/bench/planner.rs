@@ -68,6 +68,12 @@ pub struct Args {
     /// Dynamic-domain sampling: RADIUS,ALPHA,MIN_RADIUS (rad, relative, rad), or off.
     #[arg(long, default_value_t = DomainArg(RrtConfig::default().dynamic_domain), value_name = "R,ALPHA,MIN|off", value_parser = dynamic_domain)]
     dynamic_domain: DomainArg,
+    /// Plan each problem N times and report its fastest wall times: the seeded plan is the
+    /// same every time (repeat_mismatches counts any that is not, which only the time limit
+    /// can cause), so the other figures do not change. On a machine shared with other work,
+    /// 3 or more make the times that of the planner rather than of the other work.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
     #[arg(long)]
     json: bool,
 }
@@ -122,6 +128,7 @@ fn family_json(f: &FamilyBench) -> serde_json::Value {
         "invalid_trajectories": f.invalid_trajectories,
         "sharp_corners": f.sharp_corners,
         "untimed": f.untimed,
+        "repeat_mismatches": f.repeat_mismatches,
     })
 }
 
@@ -163,7 +170,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         ..PlannerConfig::default()
     };
     eprintln!("hrc: bench planner: {} problems", problems.len());
-    let r = bench::planner_mbm(problems, checker, vamp, config, args.recheck_m, |f| {
+    let r = bench::planner_mbm(problems, checker, vamp, config, args.recheck_m, args.repeat as usize, |f| {
         eprintln!(
             "hrc: bench planner: {}: {}/{} valid solved ({} valid by VAMP's rules), median {:.0} us",
             f.family, f.solved, f.valid, f.valid_vamp_rules, f.planning_us.median
@@ -177,6 +184,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             o.insert("time_limit_s".into(), json!(args.time_limit_s));
             o.insert("recheck_m".into(), json!(args.recheck_m));
             o.insert("seed".into(), json!(args.seed));
+            o.insert("repeat".into(), json!(args.repeat));
             o.insert("sampled_m".into(), json!(args.sampled_m));
             o.insert("balance".into(), json!(args.balance));
             o.insert("dynamic_domain".into(), json!(args.dynamic_domain.0));
@@ -214,6 +222,16 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
                 f.planning_us.max,
                 f.simplify_us.median,
                 f.total_us.median
+            )?;
+        }
+        if args.repeat > 1 {
+            writeln!(out, "times: the fastest of {} runs of each problem", args.repeat)?;
+        }
+        if r.all.repeat_mismatches > 0 {
+            writeln!(
+                out,
+                "{} problems gave another path in a repeated run (the time limit bound); their times are those of the runs that agreed",
+                r.all.repeat_mismatches
             )?;
         }
     }
