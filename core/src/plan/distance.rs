@@ -247,7 +247,8 @@ fn halve(x: [f32; BOUNDS_WIDTH], pick: impl Fn(f32, f32) -> f32) -> f32 {
 }
 
 /// Running bounds that [`SphereSoa::bounds`] keeps at once: one AVX2 register of `f32`, and
-/// the lanes of a lanes-probe body (its spheres are whole multiples of 8).
+/// as many as the lanes of `all_free`, whose bodies hold a whole multiple of them (a sphere
+/// per lane), so that those take no remainder.
 const BOUNDS_WIDTH: usize = 8;
 
 /// How far `c` lies outside `[lo, hi]` (negative inside), as `glam`'s `(lo - c).max(c - hi)`.
