@@ -38,14 +38,12 @@ pub struct JointTrajectory {
 
 impl JointTrajectory {
     pub fn new(knots: &[Knot]) -> Result<Self, TrajectoryError> {
-        if knots.len() < 2 {
-            return Err(TrajectoryError::TooFewKnots(knots.len()));
-        }
-        let dof = knots[0].q.len();
-        check(knots, 0, dof)?;
-        let mut coefs = Vec::with_capacity((knots.len() - 1) * dof);
-        push_pieces(&mut coefs, knots, dof);
-        Ok(Self { times_s: knots.iter().map(|k| k.t_s).collect(), dof, coefs, cursor: std::cell::Cell::new(0) })
+        let first = knots.first().ok_or(TrajectoryError::TooFewKnots(0))?;
+        // The trajectory of the first knot alone, continued through all of them.
+        let mut trajectory =
+            Self { times_s: vec![first.t_s], dof: first.q.len(), coefs: Vec::new(), cursor: std::cell::Cell::new(0) };
+        trajectory.splice(0, knots)?;
+        Ok(trajectory)
     }
 
     /// Continues the trajectory from its knot `first` through `knots`, whose first is that
@@ -58,10 +56,10 @@ impl JointTrajectory {
         if knots.len() < 2 {
             return Err(TrajectoryError::TooFewKnots(knots.len()));
         }
+        check(knots, first, self.dof)?;
         if self.times_s.get(first) != Some(&knots[0].t_s) {
             return Err(TrajectoryError::Time { index: first, t_s: knots[0].t_s });
         }
-        check(knots, first, self.dof)?;
         self.times_s.truncate(first);
         self.times_s.extend(knots.iter().map(|k| k.t_s));
         self.coefs.truncate(first * self.dof);
