@@ -402,6 +402,12 @@ impl CollisionChecker {
         &self.levers
     }
 
+    /// The sphere centres of the last probe, base frame, m (the `f64` values the clearances
+    /// were measured from, before their rounding to `f32`).
+    pub(crate) fn sphere_centres_m(&self) -> &Points {
+        &self.centres_m
+    }
+
     #[inline(always)]
     fn probe(&mut self, q: &[f64], dynamic: bool, cap_m: f32) -> Result<(), Hit> {
         self.frames.update(q);

@@ -20,6 +20,17 @@
 //! folding towards the forearm is certified by the wrist's joints alone, not by how fast the
 //! whole arm swings.
 //!
+//! On a straight edge a second bound covers slot 0 too, which is tighter where the joints'
+//! motions partly cancel and on short sub-intervals. For joints `i <= j` that move sphere `s`,
+//! the second derivative of its centre `p` in `q_i`, `q_j` is `a_i x (a_j x (p - o_j))` (axes
+//! `a`, origins `o`, base frame; by the Jacobi identity) when both are revolute, at most the
+//! lever arm `D_sj`; a cross product of unit axes when `j` is prismatic; 0 when `i` is. So
+//! along the edge `|p''| <= A_s = sum_j |dq_j| L_sj (|dq_j| + 2 sum_{i<j} |dq_i|)` per unit of
+//! `t` squared, and over the sub-interval the centre strays at most `e = l^2 A_s / 8` from the
+//! chord between its two ends, of length `d`. A point of the sweep at a fraction `u` of the
+//! sub-interval is then within `u d + e` of the first end and `(1 - u) d + e` of the second, so
+//! `d + 2 e <= c_s0(t0) + c_s0(t1)` covers it.
+//!
 //! The check starts from the two ends and splits every sub-interval where that fails, the
 //! one whose ends come closest to the scene or the human first, so that a blocked edge is
 //! usually found after a few probes; a sub-interval that would need splitting below
@@ -78,6 +89,14 @@ pub struct EdgeChecker {
     spheres: usize,
     /// Per joint and sphere for the current edge, as `rho`: `R_sj` of the module docs.
     drift: Vec<f64>,
+    /// Whether the current edge is straight in joint space, so that its spheres' chords bound
+    /// their sweeps (see [`pieces`](Self::pieces)); a curve's own second derivative would
+    /// add to theirs.
+    straight: bool,
+    /// Per sphere for the current straight edge, `A_s / 4` of the module docs with `L_sj`
+    /// read as `rho_sj`, which holds over every sub-interval: the widening `2 e` of its chord
+    /// is `l^2` times this.
+    bend: Vec<f64>,
     /// Per sphere, a buffer for sums over the joints.
     travel: Vec<f64>,
     dq: Vec<f64>,
@@ -88,6 +107,9 @@ pub struct EdgeChecker {
     rows: Vec<f32>,
     /// Lever arms of the probed configurations, one row of joints x spheres per probe.
     lever_rows: Vec<f64>,
+    /// Sphere centres of the probed configurations, base frame, m: per probe, the x of every
+    /// sphere, then the y, then the z.
+    centre_rows: Vec<f64>,
     /// Per probe, its smallest slot-0 clearance (to the scene and the human).
     nearest_m: Vec<f32>,
     queue: BinaryHeap<Pending>,
@@ -139,12 +161,15 @@ impl EdgeChecker {
             rho: (0..dof).flat_map(|j| by_sphere.iter().map(move |r| r[j])).collect(),
             spheres,
             drift: vec![0.0; spheres * dof],
+            straight: false,
+            bend: vec![0.0; spheres],
             travel: vec![0.0; spheres],
             dq: vec![0.0; dof],
             scratch: vec![0.0; dof],
             batch: Vec::with_capacity(LANES * dof),
             rows: Vec::new(),
             lever_rows: Vec::new(),
+            centre_rows: Vec::new(),
             nearest_m: Vec::new(),
             queue: BinaryHeap::new(),
             queued: 0,
@@ -172,6 +197,8 @@ impl EdgeChecker {
         for ((d, x), y) in self.dq.iter_mut().zip(a).zip(b) {
             *d = (y - x).abs();
         }
+        bends(&self.rho, &self.dq, &mut self.bend);
+        self.straight = true;
         self.certify(checker, dynamic, |t, q| lerp_into(q, a, b, t))
     }
 
@@ -189,6 +216,7 @@ impl EdgeChecker {
         eval: impl FnMut(f64, &mut [f64]),
     ) -> bool {
         self.dq.copy_from_slice(speed);
+        self.straight = false;
         self.certify(checker, dynamic, eval)
     }
 
@@ -214,6 +242,7 @@ impl EdgeChecker {
         debug_assert_eq!(n, checker.sphere_count());
         self.rows.clear();
         self.lever_rows.clear();
+        self.centre_rows.clear();
         self.nearest_m.clear();
         self.queue.clear();
         self.queued = 0;
@@ -278,6 +307,10 @@ impl EdgeChecker {
         let nearest = clearances[..checker.sphere_count()].iter().map(|c| c.to_bits() as i32).min().unwrap_or(0);
         self.nearest_m.push(f32::from_bits(nearest as u32));
         self.lever_rows.extend_from_slice(checker.sphere_levers());
+        let (centres, n) = (checker.sphere_centres_m(), checker.sphere_count());
+        for axis in [&centres.x_m, &centres.y_m, &centres.z_m] {
+            self.centre_rows.extend_from_slice(&axis[..n]);
+        }
         free
     }
 
@@ -316,10 +349,27 @@ impl EdgeChecker {
         if covered == n * dof {
             return 1;
         }
-        // Pieces by the ratio of slot 0 alone, where most sub-intervals fail (on
-        // MotionBenchMaker UR5, four in five). A NaN is dropped.
+        // Slot 0, where most sub-intervals fail (on MotionBenchMaker UR5, four in five): on a
+        // straight edge, the chord widened by the bend may cover what the travel does not.
+        // Pieces by the ratio of the tighter sweep to the clearances. A NaN is dropped.
         let (c0, c1) = (&c0[..n], &c1[..n]);
-        let worst = (0..n).map(|s| travel[s] * len / f64::from(c0[s] + c1[s])).fold(0.0, f64::max);
+        let (p0, p1) = (&self.centre_rows[r0 * 3 * n..][..3 * n], &self.centre_rows[r1 * 3 * n..][..3 * n]);
+        let (mut rescued, mut worst) = (0usize, 0.0f64);
+        for s in 0..n {
+            let (along, clearance) = (travel[s] * len, f64::from(c0[s] + c1[s]));
+            let sweep = if self.straight {
+                let (dx, dy, dz) = (p1[s] - p0[s], p1[n + s] - p0[n + s], p1[2 * n + s] - p0[2 * n + s]);
+                let chord = (dx * dx + dy * dy + dz * dz).sqrt() + len * len * self.bend[s];
+                if chord < along { chord } else { along }
+            } else {
+                along
+            };
+            rescued += usize::from(sweep <= clearance && along > clearance);
+            worst = worst.max(sweep / clearance);
+        }
+        if covered + rescued == n * dof {
+            return 1;
+        }
         if worst <= MAX_PIECES as f64 { (worst.ceil() as usize).max(2) } else { 2 }
     }
 
@@ -433,6 +483,23 @@ fn coarse_to_fine(n: usize, mut visit: impl FnMut(usize) -> bool) -> bool {
     true
 }
 
+/// Per sphere `s`, into `out[s]`, `A_s / 4` of the module docs for joint steps `dq`, with
+/// `rho` (`[j * spheres + s]`) for the lever arms `L_sj`: once per edge. The lever arms of
+/// each sub-interval would be tighter, but the bend matters only on short sub-intervals,
+/// where its square makes it small either way: on MotionBenchMaker UR5 (bookshelf_small, the
+/// first 50) they saved 1.2 % of the probes and cost 2.2 % more instructions in all.
+fn bends(rho: &[f64], dq: &[f64], out: &mut [f64]) {
+    let n = out.len();
+    out.fill(0.0);
+    let mut before = 0.0;
+    for (j, dq) in dq.iter().enumerate() {
+        for (bend, rho) in out.iter_mut().zip(&rho[j * n..(j + 1) * n]) {
+            *bend += 0.25 * dq * rho * (dq + 2.0 * before);
+        }
+        before += dq;
+    }
+}
+
 /// `rho_sj` of the module docs, for every sphere (in [`RobotModel::spheres`] order) and joint.
 fn travel_bounds(model: &RobotModel) -> Vec<Vec<f64>> {
     let dof = model.dof();
@@ -479,18 +546,25 @@ mod tests {
     use super::*;
     use crate::robot::{Kinematics, UrModel};
 
+    /// The UR10e and UR3e (DH) and the MotionBenchMaker UR5 (URDF, fixed links, a gripper).
+    fn three_robots() -> [RobotModel; 3] {
+        [UrModel::Ur10e.model(), UrModel::Ur3e.model(), crate::plan::mbm::bundled().1]
+    }
+
+    /// Per sphere of `model`, its link and its centre in the link's frame.
+    fn sphere_centres(model: &RobotModel) -> Vec<(usize, nalgebra::Point3<f64>)> {
+        model.spheres().map(|(l, s)| (l, s.centre_m)).collect()
+    }
+
     /// The bounds the certified check rests on, on random edges of three robots: a sphere's
     /// path length is at most its travel bound `sum_j |dq_j| rho_sj`, and in the frame of a
     /// link that the first `k` joints move, at most the same sum over the joints `k..` alone
     /// (what self-collision gaps are booked by).
     #[test]
     fn the_travel_bounds_hold_on_random_edges() {
-        let (_, mbm_ur5, _) = crate::plan::mbm::bundled();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        for model in [UrModel::Ur10e.model(), UrModel::Ur3e.model(), mbm_ur5] {
-            let edges = EdgeChecker::new(&model);
-            let mut k = Kinematics::new(&model);
-            let spheres: Vec<(usize, nalgebra::Point3<f64>)> = model.spheres().map(|(l, s)| (l, s.centre_m)).collect();
+        for model in three_robots() {
+            let (edges, mut k, spheres) = (EdgeChecker::new(&model), Kinematics::new(&model), sphere_centres(&model));
             // Per link, every sphere centre in that link's frame, at one configuration.
             let seen = |k: &mut Kinematics, q: &[f64]| -> Vec<Vec<nalgebra::Point3<f64>>> {
                 k.update(&model, q);
@@ -531,6 +605,52 @@ mod tests {
                 }
             }
             assert!(relative > 1000, "{}: {relative}", model.name);
+        }
+    }
+
+    /// The second bound of slot 0, on random straight edges of three robots and random
+    /// sub-intervals of them: a sphere's centre strays from the chord between its ends by at
+    /// most `l^2 A_s / 8`, sampled finely; and the chord widened by twice that is often the
+    /// tighter bound (else it would cover nothing the travel does not).
+    #[test]
+    fn centres_stray_from_their_chords_at_most_by_their_bends() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0xbe);
+        for model in three_robots() {
+            let (edges, mut k, spheres) = (EdgeChecker::new(&model), Kinematics::new(&model), sphere_centres(&model));
+            let mut centres = |q: &[f64]| -> Vec<nalgebra::Point3<f64>> {
+                k.update(&model, q);
+                spheres.iter().map(|(l, c)| k.pose(*l) * c).collect()
+            };
+            let (mut tighter, mut sub_intervals) = (0, 0);
+            let mut bend = vec![0.0; spheres.len()];
+            for _ in 0..100 {
+                let a: Vec<f64> = (0..model.dof()).map(|_| rng.random_range(-3.0..3.0)).collect();
+                let step = rng.random_range(0.05..2.0);
+                let b: Vec<f64> = a.iter().map(|x| x + rng.random_range(-step..step)).collect();
+                let dq: Vec<f64> = a.iter().zip(&b).map(|(x, y)| (y - x).abs()).collect();
+                bends(&edges.rho, &dq, &mut bend);
+                let at = |t: f64| -> Vec<f64> { a.iter().zip(&b).map(|(x, y)| x + t * (y - x)).collect() };
+                for _ in 0..4 {
+                    let l = rng.random_range(0.001..1.0f64);
+                    let t0 = rng.random_range(0.0..1.0 - l);
+                    let (p0, p1) = (centres(&at(t0)), centres(&at(t0 + l)));
+                    let mut stray = vec![0.0f64; spheres.len()];
+                    for i in 1..64 {
+                        let u = i as f64 / 64.0;
+                        for (s, p) in centres(&at(t0 + u * l)).iter().enumerate() {
+                            stray[s] = stray[s].max((p - (p0[s] + u * (p1[s] - p0[s]))).norm());
+                        }
+                    }
+                    for s in 0..spheres.len() {
+                        let e = 0.5 * l * l * bend[s];
+                        assert!(stray[s] <= e + 1e-12, "{}: sphere {s} strays {} > {e}", model.name, stray[s]);
+                        let chord = (p1[s] - p0[s]).norm() + 2.0 * e;
+                        tighter += usize::from(chord < l * edges.sphere_travel_m(s, &a, &b));
+                        sub_intervals += 1;
+                    }
+                }
+            }
+            assert!(tighter * 5 > sub_intervals, "{}: tighter in {tighter} of {sub_intervals}", model.name);
         }
     }
 
