@@ -300,14 +300,14 @@ impl BodyFrames {
         }
     }
 
-    /// Where the points of `set` are in each lane of `frames`, base frame, into `out`, point
-    /// `i` of lane `l` at `[i * LANES + l]`: [`place`](Self::place) for every lane, and the
-    /// rounding to `f32` of `to_parry_points`, bit for bit.
+    /// Where the points `only` of `set` are in each lane of `frames`, base frame, into `out`,
+    /// point `i` of lane `l` at `[i * LANES + l]`: [`place`](Self::place) for every lane, and
+    /// the rounding to `f32` of `to_parry_points`, bit for bit.
     #[inline(always)]
-    pub fn place_lanes(&self, set: &AnchoredSet, frames: &LaneFrames, out: &mut Spheres) {
+    pub fn place_lanes(&self, set: &AnchoredSet, frames: &LaneFrames, only: Range<usize>, out: &mut Spheres) {
         let [lx, ly, lz] = &set.local_m;
         for (body, run) in &set.runs {
-            for i in run.clone() {
+            for i in run.start.max(only.start)..run.end.min(only.end) {
                 let (px, py, pz) = (lx[i], ly[i], lz[i]);
                 for (k, axis) in [&mut out.x, &mut out.y, &mut out.z].into_iter().enumerate() {
                     let to: &mut [f32; LANES] = (&mut axis[i * LANES..][..LANES]).try_into().expect("whole lanes");
@@ -449,7 +449,10 @@ mod tests {
                     })
                     .collect();
                 frames.update_lanes(&qs, &mut lanes);
-                frames.place_lanes(&set, &lanes, &mut out);
+                // In two parts, which place as one.
+                let cut = rng.random_range(0..=n);
+                frames.place_lanes(&set, &lanes, cut..n, &mut out);
+                frames.place_lanes(&set, &lanes, 0..cut, &mut out);
                 for lane in 0..LANES {
                     let from = if lane < count { lane } else { 0 };
                     frames.update(&qs[from * model.dof()..][..model.dof()]);

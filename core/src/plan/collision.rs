@@ -86,7 +86,8 @@ pub struct CollisionChecker {
     levers: Vec<f64>,
     always_in_contact: Vec<(String, String)>,
     /// The sphere centres of the configurations of the last [`all_free`](Self::all_free),
-    /// sphere by sphere, [`LANES`] configurations each (`[s * LANES + lane]`), radii repeated.
+    /// sphere by sphere, [`LANES`] configurations each (`[s * LANES + lane]`), radii repeated;
+    /// when the scene refused them, only those of the bodies tested by then.
     lanes: Spheres,
     /// The joint frames of those configurations.
     lane_frames: LaneFrames,
@@ -329,22 +330,39 @@ impl CollisionChecker {
     /// [`all_free`](Self::all_free) for any processor.
     #[inline(always)]
     fn all_free_here(&mut self, qs: &[f64], dynamic: bool) -> bool {
-        let (dof, n) = (self.model.dof(), self.spheres.len());
+        let dof = self.model.dof();
         let count = qs.len() / dof.max(1);
         assert!((1..=LANES).contains(&count) && qs.len() == count * dof, "1 to {LANES} configurations");
         self.frames.update_lanes(qs, &mut self.lane_frames);
-        self.frames.place_lanes(&self.anchored, &self.lane_frames, &mut self.lanes);
-        if self.scene_clearances(Centres::Lanes, 0.0).is_err() {
-            return false;
+        // Each body placed just before its scene test, the last of the chain first: a batch
+        // that hits the scene is refused without placing the bodies not tested yet, and the
+        // links far along the chain, which sweep the most space, hit the most.
+        for b in (0..self.bodies.len()).rev() {
+            self.frames.place_lanes(&self.anchored, &self.lane_frames, self.bodies[b].clone(), &mut self.lanes);
+            if self.body_clearances(b, Centres::Lanes, 0.0).is_err() {
+                return false;
+            }
         }
         let boxes = BodyBoxes { boxes: &self.body_boxes, grown_m: 0.0 };
         if !self.self_pairs.is_empty() && self.self_pairs.any_overlap_in_lanes(&self.lanes, &boxes) {
             return false;
         }
-        !(dynamic
-            && !self.human.is_empty()
-            && (0..n * LANES)
-                .any(|i| self.human.sphere_clearance(self.lanes.centre(i), self.lanes.radius_m[i], 0.0).is_err()))
+        if dynamic && !self.human.is_empty() {
+            // Body by body, by the boxes of their spheres found for the scene: most stand far
+            // from the human, and each of their spheres would be found so one by one.
+            for (own, &(lo, hi)) in self.bodies.iter().zip(&self.body_boxes) {
+                if self.human.keeps_box_away(lo, hi) {
+                    continue;
+                }
+                // A loop, not `any`: a closure would not take the caller's AVX2.
+                for i in own.start * LANES..own.end * LANES {
+                    if self.human.sphere_clearance(self.lanes.centre(i), self.lanes.radius_m[i], 0.0).is_err() {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
     }
 
     /// The clearance slots of the last probe that found no collision (see
@@ -455,27 +473,34 @@ impl CollisionChecker {
     /// those centres, obstacle).
     #[inline(always)]
     fn scene_clearances(&mut self, centres: Centres, cap_m: f32) -> Result<(), (usize, usize)> {
+        // A loop, not `try_for_each`: a closure would not take the caller's AVX2.
+        for b in 0..self.bodies.len() {
+            self.body_clearances(b, centres, cap_m)?;
+        }
+        Ok(())
+    }
+
+    /// [`scene_clearances`](Self::scene_clearances) of body `b` alone.
+    #[inline(always)]
+    fn body_clearances(&mut self, b: usize, centres: Centres, cap_m: f32) -> Result<(), (usize, usize)> {
         let (per, spheres, scratch, out) = match centres {
             Centres::Probe => (1, &self.soa, &mut self.scratch, &mut self.clearances),
             Centres::Lanes => (LANES, &self.lanes, &mut self.lane_scratch, &mut self.lane_clearances),
         };
-        for (own, bounds) in self.bodies.iter().zip(&mut self.body_boxes) {
-            let own = own.start * per..own.end * per;
-            *bounds = spheres.view(own.clone()).bounds(cap_m);
-            let (lo, hi) = *bounds;
-            self.candidates.clear();
-            self.scene.overlapping(lo, hi, &mut self.candidates);
-            self.scene
-                .clearances(
-                    spheres.view(own.clone()),
-                    cap_m,
-                    &self.candidates,
-                    &mut scratch[own.clone()],
-                    &mut out[own.clone()],
-                )
-                .map_err(|(i, obstacle)| (own.start + i, obstacle))?;
-        }
-        Ok(())
+        let own = self.bodies[b].start * per..self.bodies[b].end * per;
+        let (lo, hi) = spheres.view(own.clone()).bounds(cap_m);
+        self.body_boxes[b] = (lo, hi);
+        self.candidates.clear();
+        self.scene.overlapping(lo, hi, &mut self.candidates);
+        self.scene
+            .clearances(
+                spheres.view(own.clone()),
+                cap_m,
+                &self.candidates,
+                &mut scratch[own.clone()],
+                &mut out[own.clone()],
+            )
+            .map_err(|(i, obstacle)| (own.start + i, obstacle))
     }
 
     /// The clearances of the current centres (see [`probe_spheres`](Self::probe_spheres)), or
@@ -624,7 +649,8 @@ pub(crate) mod tests {
 
     /// Calls `check` with two copies of a checker in each of the MotionBenchMaker UR5 `scenes`
     /// (under `problems/`), first without human cells, then with 40 seeded random ones around
-    /// the arm's reach (`dynamic`).
+    /// the arm's reach (`dynamic`), then with 40 in a cluster of 0.4 m seen from a shifted and
+    /// turned base (as a person beside the arm, whom most links keep away from).
     fn in_scenes(
         scenes: &[&str],
         rng: &mut rand_chacha::ChaCha8Rng,
@@ -641,9 +667,18 @@ pub(crate) mod tests {
                     Point3::new(rng.random_range(-0.8..0.8), rng.random_range(-0.8..0.8), rng.random_range(0.0..1.2))
                 })
                 .collect();
-            for dynamic in [false, true] {
-                let human =
-                    if dynamic { HumanObstacles::from_centres(&cells, 0.05, 0.05) } else { HumanObstacles::empty() };
+            let at = Point3::new(rng.random_range(-0.8..0.8), rng.random_range(-0.8..0.8), rng.random_range(0.3..1.0));
+            let cluster: Vec<Point3<f64>> =
+                (0..40).map(|_| at + nalgebra::Vector3::from_fn(|_, _| rng.random_range(-0.2..0.2))).collect();
+            let base_in_map = Isometry3::new(
+                nalgebra::Vector3::new(0.3, -0.2, 0.1),
+                nalgebra::Vector3::new(0.0, 0.0, rng.random_range(-3.0..3.0)),
+            );
+            for (dynamic, human) in [
+                (false, HumanObstacles::empty()),
+                (true, HumanObstacles::from_centres(&cells, 0.05, 0.05)),
+                (true, HumanObstacles::from_centres(&cluster, 0.05, 0.1).seen_from(&base_in_map)),
+            ] {
                 a.set_human(human.clone());
                 b.set_human(human);
                 check(&mut a, &mut b, dynamic, rng);

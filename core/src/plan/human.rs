@@ -79,6 +79,10 @@ fn cube_d2(c: [f32; 3], p: Vector, half: f32) -> f32 {
     dx * dx + dy * dy + dz * dz
 }
 
+/// The margin of [`HumanObstacles::keeps_box_away`], m: far above the rounding of `f32`
+/// coordinates of a few metres (about 1e-7 m), far below what a sphere moves between probes.
+const BOX_MARGIN_M: f32 = 1e-4;
+
 /// Cells per pass of [`Centres::min_d2`]: two SSE vectors of `f32`.
 const MIN_LANES: usize = 8;
 
@@ -238,6 +242,28 @@ impl HumanObstacles {
     /// The cells measured: from a grid, those on the surface of the human side.
     pub fn cell_count(&self) -> usize {
         self.centres.x.len()
+    }
+
+    /// Whether every sphere inside the box `lo`-`hi` (base frame, m) keeps more than `d_adm`
+    /// from every cell, by a margin, [`BOX_MARGIN_M`], that no rounding of the centres or of the
+    /// box reaches: then [`sphere_clearance`](Self::sphere_clearance) with no cap finds each
+    /// of them free at its first test, and a caller may skip them. (A ball inside the box is
+    /// farther from the cells' bounding box than the box is, by its radius.)
+    #[inline(always)]
+    pub fn keeps_box_away(&self, lo: [f32; 3], hi: [f32; 3]) -> bool {
+        let (mut lo, mut hi) = (Vector::from(lo), Vector::from(hi));
+        if let Some(pose) = self.map_from_base {
+            let corners = (0..8).map(|k: u32| {
+                let pick = |bit: u32, a: f32, b: f32| if k & bit == 0 { a } else { b };
+                pose.transform_point(Vector::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z)))
+            });
+            (lo, hi) = corners.fold((Vector::splat(f32::INFINITY), Vector::splat(f32::NEG_INFINITY)), |(l, h), c| {
+                (l.min(c), h.max(c))
+            });
+        }
+        let d = (self.mins - hi).max(lo - self.maxs).max(Vector::ZERO);
+        let keep = self.d_adm_m + BOX_MARGIN_M;
+        self.is_empty() || d.length_squared() >= keep * keep
     }
 
     /// The clearance of a sphere: the distance from its surface to the nearest cell cube
@@ -424,5 +450,52 @@ mod tests {
             let b = in_map.sphere_clearance(to_parry_point(&p_map), 0.05, 2.0).unwrap();
             assert!((a - b).abs() < 1e-5, "{a} vs {b}");
         }
+    }
+
+    /// A box that [`HumanObstacles::keeps_box_away`] passes holds no sphere that comes within
+    /// `d_adm` of a cell, whether the map's frame is the base's or not: seeded random
+    /// clusters of cells, boxes and spheres inside them, spheres as big as the box allows;
+    /// both answers occur, and a box passed holds only spheres the first test finds far.
+    #[test]
+    fn a_box_kept_away_holds_no_sphere_near_a_cell() {
+        use nalgebra::{Translation3, UnitQuaternion};
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0xb0c);
+        let (mut kept, mut near) = (0, 0);
+        for case in 0..300 {
+            let at = Point3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..1.5));
+            let cells: Vec<Point3<f64>> = (0..20)
+                .map(|_| {
+                    at + Vector3::new(
+                        rng.random_range(-0.2..0.2),
+                        rng.random_range(-0.2..0.2),
+                        rng.random_range(-0.2..0.2),
+                    )
+                })
+                .collect();
+            let mut human = HumanObstacles::from_centres(&cells, 0.05, rng.random_range(0.0..0.3));
+            if case % 2 == 1 {
+                let axis = nalgebra::Unit::new_normalize(Vector3::new(rng.random_range(-1.0..1.0), 0.3, 1.0));
+                human = human.seen_from(&Isometry3::from_parts(
+                    Translation3::new(0.2, -0.1, 0.05),
+                    UnitQuaternion::from_axis_angle(&axis, rng.random_range(-3.0..3.0)),
+                ));
+            }
+            let lo: [f32; 3] = std::array::from_fn(|k| at[k] as f32 + rng.random_range(-1.0..0.5f32));
+            let hi = lo.map(|l| l + rng.random_range(0.01..0.6f32));
+            if !human.keeps_box_away(lo, hi) {
+                near += 1;
+                continue;
+            }
+            kept += 1;
+            for _ in 0..20 {
+                let c: [f32; 3] = std::array::from_fn(|k| rng.random_range(lo[k]..=hi[k]));
+                let room = (0..3).map(|k| (c[k] - lo[k]).min(hi[k] - c[k])).fold(f32::INFINITY, f32::min);
+                let radius_m = room * rng.random_range(0.0..=1.0f32);
+                let clearance = human.sphere_clearance(Vector::from(c), radius_m, 0.0);
+                assert_eq!(clearance, Ok(0.0), "case {case}: {c:?} r {radius_m}");
+            }
+        }
+        assert!(kept > 50 && near > 50, "{kept} kept away, {near} near");
     }
 }
