@@ -521,12 +521,19 @@ impl CollisionChecker {
             }
         }
         if dynamic && !self.human.is_empty() {
-            for (i, s) in self.spheres.iter().enumerate() {
-                let c = self
-                    .human
-                    .sphere_clearance(self.soa.centre(i), s.radius_m, self.clearances[i])
-                    .map_err(|cell| Hit::Human { sphere: i, cell })?;
-                self.clearances[i] = self.clearances[i].min(c);
+            // As in `all_free`, body by body: a body kept away by its box, grown by the cap,
+            // holds spheres whose clearances the human leaves as they are.
+            for (own, &(lo, hi)) in self.bodies.iter().zip(&self.body_boxes) {
+                if self.human.keeps_box_away(lo, hi) {
+                    continue;
+                }
+                for i in own.clone() {
+                    let c = self
+                        .human
+                        .sphere_clearance(self.soa.centre(i), self.spheres[i].radius_m, self.clearances[i])
+                        .map_err(|cell| Hit::Human { sphere: i, cell })?;
+                    self.clearances[i] = self.clearances[i].min(c);
+                }
             }
         }
         Ok(())

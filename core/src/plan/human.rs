@@ -246,9 +246,11 @@ impl HumanObstacles {
 
     /// Whether every sphere inside the box `lo`-`hi` (base frame, m) keeps more than `d_adm`
     /// from every cell, by a margin, [`BOX_MARGIN_M`], that no rounding of the centres or of the
-    /// box reaches: then [`sphere_clearance`](Self::sphere_clearance) with no cap finds each
-    /// of them free at its first test, and a caller may skip them. (A ball inside the box is
-    /// farther from the cells' bounding box than the box is, by its radius.)
+    /// box reaches: then [`sphere_clearance`](Self::sphere_clearance) finds each of them far
+    /// at its first test and returns the cap, for a cap up to the margin by which the sphere
+    /// lies inside the box (a box of spheres grown by the cap), and a caller may skip them.
+    /// (A ball inside the box is farther from the cells' bounding box than the box is, by its
+    /// radius.)
     #[inline(always)]
     pub fn keeps_box_away(&self, lo: [f32; 3], hi: [f32; 3]) -> bool {
         let (mut lo, mut hi) = (Vector::from(lo), Vector::from(hi));
@@ -454,8 +456,9 @@ mod tests {
 
     /// A box that [`HumanObstacles::keeps_box_away`] passes holds no sphere that comes within
     /// `d_adm` of a cell, whether the map's frame is the base's or not: seeded random
-    /// clusters of cells, boxes and spheres inside them, spheres as big as the box allows;
-    /// both answers occur, and a box passed holds only spheres the first test finds far.
+    /// clusters of cells, boxes and spheres inside them, spheres and caps as big as the box
+    /// allows; both answers occur, and every sphere of a box passed has the cap as its
+    /// clearance.
     #[test]
     fn a_box_kept_away_holds_no_sphere_near_a_cell() {
         use nalgebra::{Translation3, UnitQuaternion};
@@ -492,8 +495,9 @@ mod tests {
                 let c: [f32; 3] = std::array::from_fn(|k| rng.random_range(lo[k]..=hi[k]));
                 let room = (0..3).map(|k| (c[k] - lo[k]).min(hi[k] - c[k])).fold(f32::INFINITY, f32::min);
                 let radius_m = room * rng.random_range(0.0..=1.0f32);
-                let clearance = human.sphere_clearance(Vector::from(c), radius_m, 0.0);
-                assert_eq!(clearance, Ok(0.0), "case {case}: {c:?} r {radius_m}");
+                let cap_m = (room - radius_m) * rng.random_range(0.0..=1.0f32);
+                let clearance = human.sphere_clearance(Vector::from(c), radius_m, cap_m);
+                assert_eq!(clearance, Ok(cap_m), "case {case}: {c:?} r {radius_m} cap {cap_m}");
             }
         }
         assert!(kept > 50 && near > 50, "{kept} kept away, {near} near");
