@@ -79,6 +79,13 @@ fn cube_d2(c: [f32; 3], p: Vector, half: f32) -> f32 {
     dx * dx + dy * dy + dz * dz
 }
 
+/// The squared distance between the boxes `mins`-`maxs` and `lo`-`hi` (0 when they meet); a
+/// point is the box `lo = hi`.
+#[inline(always)]
+fn gap2(mins: Vector, maxs: Vector, lo: Vector, hi: Vector) -> f32 {
+    (mins - hi).max(lo - maxs).max(Vector::ZERO).length_squared()
+}
+
 /// The margin of [`HumanObstacles::keeps_box_away`], m: far above the rounding of `f32`
 /// coordinates of a few metres (about 1e-7 m), far below what a sphere moves between probes.
 const BOX_MARGIN_M: f32 = 1e-4;
@@ -263,9 +270,8 @@ impl HumanObstacles {
                 (l.min(c), h.max(c))
             });
         }
-        let d = (self.mins - hi).max(lo - self.maxs).max(Vector::ZERO);
         let keep = self.d_adm_m + BOX_MARGIN_M;
-        self.is_empty() || d.length_squared() >= keep * keep
+        self.is_empty() || gap2(self.mins, self.maxs, lo, hi) >= keep * keep
     }
 
     /// The clearance of a sphere: the distance from its surface to the nearest cell cube
@@ -276,10 +282,7 @@ impl HumanObstacles {
     pub fn sphere_clearance(&self, centre: Vector, radius_m: f32, cap_m: f32) -> Result<f32, Vector> {
         let centre = self.map_from_base.map_or(centre, |pose| pose.transform_point(centre));
         let reach = radius_m + self.d_adm_m + cap_m;
-        let far = |mins: Vector, maxs: Vector| {
-            let d = (mins - centre).max(centre - maxs).max(Vector::ZERO);
-            d.length_squared() >= reach * reach
-        };
+        let far = |mins: Vector, maxs: Vector| gap2(mins, maxs, centre, centre) >= reach * reach;
         if self.is_empty() || far(self.mins, self.maxs) {
             return Ok(cap_m);
         }
