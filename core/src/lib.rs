@@ -16,6 +16,7 @@
 //!   synthetic sessions.
 //! - [`bench`](mod@bench): the seeded workloads behind `hrc bench`.
 //! - [`check`]: datasets with expected figures (`expect.toml`), compared with their replays.
+//! - [`limits`]: the documented range of every number a user gives.
 //! - [`sim`]: the simulated cell `hrc record` runs the loop in: an operator, depth cameras.
 //!
 //! The library never prints and never exits the process; time is always an argument, so that a
@@ -29,6 +30,7 @@
 pub mod bag;
 pub mod bench;
 pub mod check;
+pub mod limits;
 pub mod plan;
 pub mod replay;
 pub mod robot;
