@@ -15,6 +15,25 @@ impl std::fmt::Display for UsageError {
 
 impl std::error::Error for UsageError {}
 
+/// An output path that is not hrc's to write is the user's to change: a usage error.
+pub fn refused(e: hrc_core::output::Refused) -> anyhow::Error {
+    UsageError(e.to_string()).into()
+}
+
+/// On SIGINT, SIGTERM or SIGHUP, removes every temporary output (a half-written run directory
+/// or log) and exits with 128 + the signal's number, as a shell reports a process it stopped.
+/// Without a handler (one that cannot be installed), the signal kills the process as before.
+pub fn on_signals_remove_temps() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else { return };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            hrc_core::output::remove_temps();
+            std::process::exit(128 + signal);
+        }
+    });
+}
+
 /// What a command that finished reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Outcome {

@@ -1,7 +1,8 @@
 //! The `hrc` binary: argument parsing and printing over `hrc-core`.
 //!
 //! Exit codes: 0 success, 1 error (or, for `hrc check`, a failed check), 2 usage error, 3
-//! finished but with data gaps.
+//! finished but with data gaps; 128 + the signal's number (130 Ctrl-C, 143 SIGTERM, 129
+//! SIGHUP) when stopped by one, after its temporary outputs were removed.
 
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
@@ -48,6 +49,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    exit::on_signals_remove_temps();
     let result = match cli.command {
         Command::Ssm(args) => commands::ssm::run(&args),
         Command::Info(args) => commands::info::run(&args),

@@ -17,6 +17,7 @@
 //! - [`bench`](mod@bench): the seeded workloads behind `hrc bench`.
 //! - [`check`]: datasets with expected figures (`expect.toml`), compared with their replays.
 //! - [`limits`]: the documented range of every number a user gives.
+//! - [`output`]: files and directories written whole or not at all, never over data hrc did not write.
 //! - [`sim`]: the simulated cell `hrc record` runs the loop in: an operator, depth cameras.
 //!
 //! The library never prints and never exits the process; time is always an argument, so that a
@@ -31,6 +32,7 @@ pub mod bag;
 pub mod bench;
 pub mod check;
 pub mod limits;
+pub mod output;
 pub mod plan;
 pub mod replay;
 pub mod robot;

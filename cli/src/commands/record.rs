@@ -1,7 +1,8 @@
 //! `hrc record`: a session recorded in the simulated cell of a scenario.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
+use hrc_core::output::check_log;
 use hrc_core::replay::NullRecorder;
 use hrc_core::sim::{Scenario, record};
 
@@ -9,7 +10,7 @@ use super::print_json;
 use super::progress::Progress;
 use super::replay::classify;
 use super::schedule::backend;
-use crate::exit::Outcome;
+use crate::exit::{Outcome, refused};
 
 /// Record a session in the simulated cell of a scenario.
 ///
@@ -31,9 +32,16 @@ use crate::exit::Outcome;
 pub struct Args {
     /// The scenario file (scenario.toml).
     scenario: PathBuf,
-    /// The log to write; default session.mcap beside the scenario.
+    /// The log to write; default session.mcap beside the scenario. Written under a temporary
+    /// name (.BAG.mcap.PID.tmp) and moved into place when complete: an error, Ctrl-C or SIGTERM
+    /// leaves the old BAG as it was and no temporary. An existing BAG that is not an MCAP log is
+    /// refused (see --force).
     #[arg(short = 'o', long = "out", value_name = "BAG.mcap")]
     out: Option<PathBuf>,
+    /// Replace BAG even when it is not an MCAP log. A BAG that is one of the inputs (the
+    /// scenario, its cell, job or events file) or a directory is refused all the same.
+    #[arg(long)]
+    force: bool,
     /// MILP backend: microlp (always built in), highs, cbc (cargo features).
     #[arg(long, default_value = "microlp", value_parser = ["microlp", "highs", "cbc"])]
     solver: String,
@@ -46,6 +54,9 @@ pub struct Args {
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let scenario = Scenario::load(&args.scenario).map_err(classify)?;
     let bag = args.out.clone().unwrap_or_else(|| args.scenario.with_file_name("session.mcap"));
+    let mut inputs: Vec<&Path> = vec![&args.scenario, &scenario.cell, &scenario.job];
+    inputs.extend(scenario.events.as_deref());
+    check_log(&bag, &inputs, args.force).map_err(refused)?;
     let backend = backend(&args.solver)?;
     eprintln!("hrc: recording {} into {}", args.scenario.display(), bag.display());
     let mut null = NullRecorder;

@@ -5,6 +5,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use hrc_core::output::{OutputDir, RUN_DIR};
 use hrc_core::replay::summary::{GanttLine, TimelineRow};
 use hrc_core::replay::{
     AfterLog, BagRecorder, LoadedSession, Override, ReplayConfig, ReplayError, ReplayOutput, SessionFiles, Summary,
@@ -15,7 +16,7 @@ use hrc_reports::{Format, SETTINGS_FILE, write_dir_atomically};
 use super::print_json;
 use super::progress::Progress;
 use super::schedule::backend;
-use crate::exit::{Outcome, UsageError};
+use crate::exit::{Outcome, UsageError, refused};
 
 /// Replay a logged session through the safety, scheduling and execution layers.
 ///
@@ -29,8 +30,10 @@ use crate::exit::{Outcome, UsageError};
 /// with --cell and --job). The run directory (-o, default runs/<session name>/) holds
 /// summary.json, timings.json, timeline.csv, events.jsonl, gantt.csv, settings.json (the
 /// cell's settings after --set, for hrc report) and replay.mcap; with --scheduler both,
-/// levels/ and baseline/ and compare.json. --report adds the hrc report of the run(s) in
-/// DIR/report/.
+/// levels/ and baseline/ and compare.json; and .hrc-output, which marks it as a directory hrc
+/// wrote. It is written under a temporary name (.DIR.PID.tmp) and moved into place when
+/// complete: an error, Ctrl-C or SIGTERM leaves the old DIR as it was and no temporary. --report
+/// adds the hrc report of the run(s) in DIR/report/.
 ///
 /// Examples:
 ///
@@ -60,9 +63,16 @@ pub struct Args {
     /// MILP backend: microlp (always built in), highs, cbc (cargo features).
     #[arg(long, default_value = "microlp", value_parser = ["microlp", "highs", "cbc"])]
     solver: String,
-    /// The run directory; default runs/<session name>/ under the current directory.
+    /// The run directory; default runs/<session name>/ under the current directory. An
+    /// existing DIR is replaced only when hrc wrote it (it holds .hrc-output) or it is empty;
+    /// a file, or a directory with other files, is refused (see --force).
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Replace DIR even when it is a file or a directory hrc did not write (one of an older
+    /// hrc, or anyone's): everything in it is deleted. A DIR that is or holds one of the inputs
+    /// (the session directory, log, cell, job or events file) is refused all the same.
+    #[arg(long)]
+    force: bool,
     /// Override a cell-file value by its key path, e.g. --set safety.a_max_mps2=5
     /// --set plan.horizon_steps=10 --set plan.timing=blended (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = Override::parse)]
@@ -112,6 +122,9 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let files = SessionFiles::resolve(&args.session, args.cell.as_deref(), args.job.as_deref(), args.events.as_deref())
         .map_err(classify)?;
     let out_dir = args.out.clone().unwrap_or_else(|| Path::new("runs").join(&files.name));
+    let mut inputs: Vec<&Path> = vec![&args.session, &files.bag, &files.cell, &files.job];
+    inputs.extend(files.events.as_deref());
+    let out = OutputDir::check(&out_dir, RUN_DIR, &inputs, args.force).map_err(refused)?;
     let session = LoadedSession::load(files, &args.set).map_err(classify)?;
     let kinds: Vec<SchedulerKind> = match args.scheduler {
         Which::Levels => vec![SchedulerKind::Levels],
@@ -120,7 +133,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     };
     let after_log = if args.after_log == After::Empty { AfterLog::Empty } else { AfterLog::Stop };
     let backend = backend(&args.solver)?;
-    let outputs = write_dir_atomically(&out_dir, |dir| -> anyhow::Result<Vec<ReplayOutput>> {
+    let outputs = write_dir_atomically(&out, |dir| -> anyhow::Result<Vec<ReplayOutput>> {
         let mut outputs = Vec::new();
         for &kind in &kinds {
             let run_dir = if kinds.len() > 1 { dir.join(kind.name()) } else { dir.to_path_buf() };
@@ -149,7 +162,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     .with_context(|| format!("writing the run directory {}", out_dir.display()))?;
     eprintln!("hrc: wrote {}", out_dir.display());
     if args.report {
-        super::report::write(std::slice::from_ref(&out_dir), &out_dir.join("report"), &Format::ALL, false)?;
+        super::report::write(std::slice::from_ref(&out_dir), &out_dir.join("report"), &Format::ALL, false, false)?;
     }
     if args.json {
         if outputs.len() > 1 {

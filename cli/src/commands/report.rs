@@ -2,10 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use hrc_reports::{Format, Report, ReportError};
+use hrc_core::output::{OutputDir, REPORT_DIR};
+use hrc_reports::{Format, Report, ReportError, write_dir_atomically};
 
 use super::print_json;
-use crate::exit::{Outcome, UsageError};
+use crate::exit::{Outcome, UsageError, refused};
 
 /// Compare runs of `hrc replay`: tables (CSV, Parquet), the paper's figures for them (PNG,
 /// SVG) and one self-contained HTML page.
@@ -14,8 +15,9 @@ use crate::exit::{Outcome, UsageError};
 /// gantt.csv, and settings.json from hrc replay) or a directory of hrc replay --scheduler both
 /// (its levels/ and baseline/). Writes report.html, comparison.csv/.parquet (one row per run),
 /// tasks.csv/.parquet (nominal against executed per task) and figures/*.png/.svg (Fig. 4, 13,
-/// 16, distance and alpha, and with several runs makespan and solve time side by side). The
-/// files written are listed on stdout.
+/// 16, distance and alpha, and with several runs makespan and solve time side by side), and
+/// .hrc-output, which marks it as a directory hrc wrote. The files written are listed on
+/// stdout. OUT_DIR is written whole under a temporary name and moved into place when complete.
 ///
 /// Examples:
 ///
@@ -26,9 +28,15 @@ use crate::exit::{Outcome, UsageError};
 pub struct Args {
     #[arg(value_name = "RUN_DIR", required = true)]
     runs: Vec<PathBuf>,
-    /// Where to write; default RUN_DIR/report with one RUN_DIR, report/ with several.
+    /// Where to write; default RUN_DIR/report with one RUN_DIR, report/ with several. An
+    /// existing OUT_DIR is replaced only when hrc wrote it (it holds .hrc-output) or it is
+    /// empty; a file, or a directory with other files, is refused (see --force).
     #[arg(short = 'o', long = "out", value_name = "OUT_DIR")]
     out: Option<PathBuf>,
+    /// Replace OUT_DIR even when it is a file or a directory hrc did not write: everything in
+    /// it is deleted. An OUT_DIR that is or holds one of the RUN_DIRs is refused all the same.
+    #[arg(long)]
+    force: bool,
     /// What to write, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "html,csv,parquet,png,svg", value_parser = parse_format)]
     formats: Vec<Format>,
@@ -52,7 +60,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         [one] => one.join("report"),
         _ => PathBuf::from("report"),
     });
-    let (report, files) = write(&args.runs, &out, &args.formats, args.allow_mixed)?;
+    let (report, files) = write(&args.runs, &out, &args.formats, args.allow_mixed, args.force)?;
     if args.json {
         print_json(&serde_json::json!({
             "out": out.display().to_string(),
@@ -67,15 +75,23 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     Ok(Outcome::Complete)
 }
 
-/// Reads the runs and writes the report into `out`; `hrc replay --report` calls it too.
+/// Reads the runs and writes the report into `out` (replaced whole: see [`OutputDir`]);
+/// `hrc replay --report` calls it too.
 pub fn write(
     runs: &[PathBuf],
     out: &Path,
     formats: &[Format],
     allow_mixed: bool,
+    force: bool,
 ) -> anyhow::Result<(Report, Vec<PathBuf>)> {
+    let inputs: Vec<&Path> = runs.iter().map(PathBuf::as_path).collect();
+    let target = OutputDir::check(out, REPORT_DIR, &inputs, force).map_err(refused)?;
     let report = Report::load(runs, allow_mixed).map_err(classify)?;
-    let files = report.write(out, formats, env!("CARGO_PKG_VERSION"))?;
+    let files = write_dir_atomically(&target, |tmp| -> Result<Vec<PathBuf>, ReportError> {
+        let files = report.write(tmp, formats, env!("CARGO_PKG_VERSION"))?;
+        // Where each file will be once the directory is in place.
+        Ok(files.iter().map(|f| out.join(f.strip_prefix(tmp).unwrap_or(f))).collect())
+    })?;
     eprintln!("hrc: wrote the report of {} run(s) to {}", report.runs.len(), out.display());
     Ok((report, files))
 }

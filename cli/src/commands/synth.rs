@@ -2,11 +2,12 @@
 
 use std::path::PathBuf;
 
+use hrc_core::output::check_log;
 use hrc_core::replay::synth::{SynthConfig, write_session};
 
 use super::robot::load_model;
 use super::{positive, print_json};
-use crate::exit::Outcome;
+use crate::exit::{Outcome, refused};
 use serde_json::json;
 
 /// Write a synthetic session with known geometry.
@@ -22,7 +23,12 @@ use serde_json::json;
 ///   hrc synth joints.mcap --duration-s 600 --map-rate-hz 1 --grid 10,10,10
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// The log to write, under a temporary name moved into place when complete. An existing
+    /// file that is not an MCAP log is refused (see --force).
     out: PathBuf,
+    /// Replace OUT even when it is not an MCAP log (a directory is refused all the same).
+    #[arg(long)]
+    force: bool,
     #[arg(long, default_value = "ur10e")]
     robot: String,
     #[arg(long, default_value_t = 20.0, value_parser = positive)]
@@ -57,6 +63,7 @@ fn parse_grid(s: &str) -> Result<[u32; 3], String> {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
+    check_log(&args.out, &[], args.force).map_err(refused)?;
     let model = load_model(&args.robot, None)?;
     let res = 0.05;
     let config = SynthConfig {

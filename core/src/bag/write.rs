@@ -1,6 +1,6 @@
 //! Writing logs: MCAP with the ROS 2 profile, chunked and zstd-compressed, with summary and
 //! indexes, schemas carrying their full `ros2msg` definitions, written to a temporary file
-//! that is renamed over the target only when complete.
+//! ([`crate::output::TempFile`]) that is renamed over the target only when complete.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -11,15 +11,16 @@ use mcap::records::MessageHeader;
 
 use super::BagError;
 use super::msg::{RosMessage, definition};
+use crate::output::TempFile;
 
 /// A log being written. Call [`BagWriter::finish`]; a writer dropped unfinished leaves no
-/// file behind.
+/// file behind (nor does a signal, through the registry of temporaries).
 pub struct BagWriter {
     path: PathBuf,
-    tmp: PathBuf,
     writer: Option<mcap::Writer<BufWriter<File>>>,
     channels: HashMap<String, u16>,
     sequence: HashMap<u16, u32>,
+    tmp: Option<TempFile>,
 }
 
 impl std::fmt::Debug for BagWriter {
@@ -43,9 +44,8 @@ impl Default for WriteSettings {
 
 impl BagWriter {
     pub fn create(path: &Path, settings: WriteSettings) -> Result<Self, BagError> {
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out.mcap".into());
-        let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-        let file = File::create(&tmp).map_err(|source| BagError::Io { path: path.display().to_string(), source })?;
+        let (tmp, file) =
+            TempFile::create(path).map_err(|source| BagError::Io { path: path.display().to_string(), source })?;
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("hrc ", env!("CARGO_PKG_VERSION")))
@@ -55,10 +55,10 @@ impl BagWriter {
             .map_err(|source| BagError::Write { path: path.display().to_string(), source })?;
         Ok(Self {
             path: path.to_path_buf(),
-            tmp,
             writer: Some(writer),
             channels: HashMap::new(),
             sequence: HashMap::new(),
+            tmp: Some(tmp),
         })
     }
 
@@ -111,15 +111,8 @@ impl BagWriter {
         let buf = w.into_inner();
         let file = buf.into_inner().map_err(|e| self.io(e.into_error()))?;
         file.sync_all().map_err(|e| self.io(e))?;
-        std::fs::rename(&self.tmp, &self.path).map_err(|e| self.io(e))?;
+        let tmp = self.tmp.take().ok_or_else(|| BagError::Finished { path: self.path() })?;
+        tmp.persist().map_err(|e| self.io(e))?;
         Ok(self.path.clone())
-    }
-}
-
-impl Drop for BagWriter {
-    fn drop(&mut self) {
-        if self.writer.is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
     }
 }

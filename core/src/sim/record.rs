@@ -41,10 +41,11 @@ pub fn record(
     scenario.check_job(&job)?;
     let mut world = SimulatedWorld::new(scenario, &cell);
     let name = bag.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "session.mcap".into());
-    let tmp = bag.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let every = (1e9 / scenario.record_rate_hz / TICK_NS as f64).round().max(1.0) as u64;
     let names = cell.model.joint_names().map(str::to_owned).collect();
-    let mut recorder = BagRecorder::session(&tmp, names, every)?;
+    // The recorder writes its temporary beside `bag` and moves it into place when the run
+    // finishes it, as the run's last step: an error before leaves neither.
+    let mut recorder = BagRecorder::session(bag, names, every)?;
     let config = ReplayConfig {
         scheduler: scenario.scheduler,
         backend,
@@ -53,18 +54,7 @@ pub fn record(
         profile_layers: false,
     };
     let inputs = ReplayInputs { cell: &cell, job: &job, events: &events, logged: &[], bag_name: &name };
-    let out = run(&mut world, inputs, &config, &mut Tee(&mut recorder, tap)).and_then(|out| {
-        std::fs::rename(&tmp, bag)
-            .map_err(|source| ReplayError::Write { file: bag.display().to_string(), source })
-            .map(|()| out)
-    });
-    let out = match out {
-        Ok(out) => out,
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(e);
-        }
-    };
+    let out = run(&mut world, inputs, &config, &mut Tee(&mut recorder, tap))?;
     let wall_s = began.elapsed().as_secs_f64();
     let simulated_s = out.summary.session.replayed_s;
     let report = RecordReport {
