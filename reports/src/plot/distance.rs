@@ -4,6 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::axis::Fit;
 use super::series::{max_or, time_span_s, timeline};
 use super::{palette, time_panel};
 use crate::Run;
@@ -19,13 +20,15 @@ pub fn draw<DB: DrawingBackend>(
 
     let caption = format!("{}: distance to the human and scaling", run.label);
     let mut chart = time_panel(&top, Some(caption), (t0, t1), 0.0..max_or(&distance, 0.5) * 1.05, "distance [m]")?;
+    let fit = Fit::of(&chart);
     for s in &distance {
-        chart.draw_series(LineSeries::new(s.iter().copied(), palette(0)))?;
+        chart.draw_series(LineSeries::new(s.iter().map(|&p| fit.point(p)), palette(0)))?;
     }
 
     let mut chart = time_panel(&bottom, None, (t0, t1), 0.0..1.05, "alpha")?;
+    let fit = Fit::of(&chart);
     for s in &alpha {
-        chart.draw_series(LineSeries::new(s.iter().copied(), palette(1)))?;
+        chart.draw_series(LineSeries::new(s.iter().map(|&p| fit.point(p)), palette(1)))?;
     }
     Ok(())
 }

@@ -5,6 +5,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::axis::{Fit, span};
 use super::palette;
 use super::series::{floats, texts};
 use crate::Run;
@@ -25,7 +26,7 @@ pub fn draw<DB: DrawingBackend>(
         .margin(8)
         .x_label_area_size(30)
         .y_label_area_size(120)
-        .build_cartesian_2d(0.0..t1 * 1.02, 0.0..LANES.len() as f64)?;
+        .build_cartesian_2d(span(0.0, t1 * 1.02), 0.0..LANES.len() as f64)?;
     chart
         .configure_mesh()
         .disable_y_mesh()
@@ -40,6 +41,7 @@ pub fn draw<DB: DrawingBackend>(
         })
         .x_desc("t [s]")
         .draw()?;
+    let fit = Fit::of(&chart);
     for i in 0..g.height() {
         let (Some(p), Some(a), Some(t), Some(s), Some(e)) = (&plan[i], &actor[i], &task[i], start[i], end[i]) else {
             continue;
@@ -50,15 +52,16 @@ pub fn draw<DB: DrawingBackend>(
             Some("failed") => RED,
             _ => palette(if a == "robot" { 0 } else { 1 }),
         };
+        let corners = [fit.point((s, y - 0.85)), fit.point((e, y - 0.15))];
         chart.draw_series([
-            Rectangle::new([(s, y - 0.85), (e, y - 0.15)], colour.mix(0.55).filled()),
-            Rectangle::new([(s, y - 0.85), (e, y - 0.15)], BLACK.mix(0.6)),
+            Rectangle::new(corners, colour.mix(0.55).filled()),
+            Rectangle::new(corners, BLACK.mix(0.6)),
         ])?;
-        chart.draw_series([Text::new(t.clone(), (s + 0.01 * t1, y - 0.35), ("sans-serif", 12))])?;
+        chart.draw_series([Text::new(t.clone(), fit.point((s + 0.01 * t1, y - 0.35)), ("sans-serif", 12))])?;
     }
     for r in &run.summary.reschedules {
         chart.draw_series(DashedLineSeries::new(
-            [(r.at_s, 0.0), (r.at_s, LANES.len() as f64)],
+            [(r.at_s, 0.0), (r.at_s, LANES.len() as f64)].map(|p| fit.point(p)),
             6,
             4,
             BLACK.stroke_width(2),

@@ -4,6 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::axis::{Fit, span};
 use super::{Chart, legend, palette};
 use crate::Run;
 
@@ -19,7 +20,8 @@ pub fn draw<DB: DrawingBackend>(
         .fold(1.0, f64::max)
         * 1.1;
     let mut chart = run_panel(&left, "makespan", runs, top_s, "s")?;
-    let bars = |x: f64, w: f64, v: f64| Rectangle::new([(x, 0.0), (x + w, v)], palette(0).filled());
+    let fit = Fit::of(&chart);
+    let bars = |x: f64, w: f64, v: f64| Rectangle::new([(x, 0.0), fit.point((x + w, v))], palette(0).filled());
     chart
         .draw_series(
             runs.iter().enumerate().filter_map(|(i, r)| r.summary.makespan_s.map(|m| bars(i as f64 + 0.15, 0.35, m))),
@@ -29,7 +31,8 @@ pub fn draw<DB: DrawingBackend>(
     let nominal = palette(1);
     chart
         .draw_series(runs.iter().enumerate().map(|(i, r)| {
-            Rectangle::new([(i as f64 + 0.5, 0.0), (i as f64 + 0.85, r.summary.nominal_makespan_s)], nominal.filled())
+            let top = fit.point((i as f64 + 0.85, r.summary.nominal_makespan_s));
+            Rectangle::new([(i as f64 + 0.5, 0.0), top], nominal.filled())
         }))?
         .label("nominal")
         .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], nominal.filled()));
@@ -37,13 +40,14 @@ pub fn draw<DB: DrawingBackend>(
 
     let top_ms = runs.iter().flat_map(|r| r.reschedule_solves_ms()).copied().fold(0.01, f64::max) * 1.2;
     let mut chart = run_panel(&right, "reschedule solve time (wall clock)", runs, top_ms, "ms")?;
+    let fit = Fit::of(&chart);
     for (i, r) in runs.iter().enumerate() {
         let Some(mean) = r.reschedule_solve_mean_ms() else { continue };
         let max = r.reschedule_solves_ms().iter().copied().fold(0.0, f64::max);
         let x = i as f64;
         chart.draw_series([
-            Rectangle::new([(x + 0.25, 0.0), (x + 0.75, mean)], palette(i).filled()),
-            Rectangle::new([(x + 0.2, max), (x + 0.8, max)], BLACK.stroke_width(2)),
+            Rectangle::new([(x + 0.25, 0.0), fit.point((x + 0.75, mean))], palette(i).filled()),
+            Rectangle::new([fit.point((x + 0.2, max)), fit.point((x + 0.8, max))], BLACK.stroke_width(2)),
         ])?;
     }
     Ok(())
@@ -65,7 +69,7 @@ fn run_panel<'a, DB: DrawingBackend>(
         .margin(8)
         .x_label_area_size(30)
         .y_label_area_size(50)
-        .build_cartesian_2d(0.0..runs.len() as f64, 0.0..top)?;
+        .build_cartesian_2d(span(0.0, runs.len() as f64), span(0.0, top))?;
     chart
         .configure_mesh()
         .disable_x_mesh()

@@ -5,6 +5,7 @@ use hrc_core::safety::SsmParams;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::axis::{Fit, span};
 use super::{legend, palette};
 
 /// The paper's figure spans 0 to 3 m.
@@ -30,12 +31,13 @@ pub fn draw<DB: DrawingBackend>(
         .margin(8)
         .x_label_area_size(30)
         .y_label_area_size(55)
-        .build_cartesian_2d(0.0..SEPARATION_M, 0.0..top)?;
+        .build_cartesian_2d(0.0..SEPARATION_M, span(0.0, top))?;
     chart.configure_mesh().x_desc("separation [m]").y_desc("v_max [m/s]").draw()?;
+    let fit = Fit::of(&chart);
     for (i, (name, points)) in curves.into_iter().enumerate() {
         let colour = palette(i);
         chart
-            .draw_series(LineSeries::new(points, colour.stroke_width(2)))?
+            .draw_series(LineSeries::new(points.into_iter().map(|p| fit.point(p)), colour.stroke_width(2)))?
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
     }
