@@ -1,4 +1,9 @@
-//! One run directory of `hrc replay` (`replay.md`), read into frames.
+//! One run directory of `hrc replay` (`replay.md`), read into frames, every value it uses
+//! checked ([`checks`]): a damaged or edited file is an input error naming the file and where
+//! in it, never a figure of NaN.
+
+mod checks;
+mod csv_file;
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -74,10 +79,16 @@ impl Run {
                 return Err(ReportError::NotARun { dir: dir.to_path_buf(), missing: file });
             }
         }
-        let summary: Summary = parse_json(&dir.join("summary.json"))?;
-        let timings: TimingsFile = parse_json(&dir.join("timings.json"))?;
+        let summary = read_json(&dir.join("summary.json"), checks::summary)?;
+        let timings =
+            read_json(&dir.join("timings.json"), |t: &TimingsFile| checks::reschedules_ms(&t.reschedules_ms))?;
         let settings_path = dir.join(SETTINGS_FILE);
-        let settings = if settings_path.is_file() { Some(parse_json(&settings_path)?) } else { None };
+        let settings = if settings_path.is_file() {
+            // Its SSM parameters are checked where they are read, `Run::ssm`.
+            Some(read_json(&settings_path, |_: &serde_json::Value| Ok(()))?)
+        } else {
+            None
+        };
         let mut inputs = Vec::new();
         for name in RUN_FILES.iter().chain(settings.as_ref().map(|_| &SETTINGS_FILE)) {
             inputs.push(InputFile::read(&dir.join(name))?);
@@ -87,9 +98,9 @@ impl Run {
             dir: dir.to_path_buf(),
             summary,
             reschedules_ms: timings.reschedules_ms,
-            timeline: read_csv(&dir.join("timeline.csv"), timeline_schema())?,
+            timeline: read_csv(&dir.join("timeline.csv"), &checks::TIMELINE)?,
             events: read_events(&dir.join("events.jsonl"))?,
-            gantt: read_csv(&dir.join("gantt.csv"), gantt_schema())?,
+            gantt: read_csv(&dir.join("gantt.csv"), &checks::GANTT)?,
             settings,
             inputs,
         })
@@ -106,14 +117,14 @@ impl Run {
         (!s.is_empty()).then(|| s.iter().sum::<f64>() / s.len() as f64)
     }
 
-    /// The SSM parameters the run's safety layer used (Sec. V-A2), from `settings.json`.
+    /// The SSM parameters the run's safety layer used (Sec. V-A2), from `settings.json`, each
+    /// in the range `cell.toml` allows.
     pub fn ssm(&self) -> Result<Option<SsmParams>, ReportError> {
         let Some(safety) = self.settings.as_ref().and_then(|s| s.get("safety")) else { return Ok(None) };
-        let section = SafetySection::deserialize(safety).map_err(|e| ReportError::Invalid {
-            file: self.dir.join(SETTINGS_FILE),
-            message: format!("safety: {e}"),
-        })?;
-        Ok(Some(section.ssm()))
+        let file = self.dir.join(SETTINGS_FILE);
+        let ssm = SafetySection::deserialize(safety).map_err(|e| invalid(&file, format!("safety: {e}")))?.ssm();
+        checks::ssm(&ssm).map_err(|e| invalid(&file, e))?;
+        Ok(Some(ssm))
     }
 }
 
@@ -130,57 +141,39 @@ impl InputFile {
     }
 }
 
-fn parse_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ReportError> {
-    let text = fs::read_to_string(path)?;
-    serde_json::from_str(&text).map_err(|e| ReportError::Invalid { file: path.to_path_buf(), message: e.to_string() })
+/// A run file's text; a file that cannot be read, or whose bytes are not UTF-8, is named.
+fn read_text(path: &Path) -> Result<String, ReportError> {
+    let bytes = fs::read(path).map_err(|e| invalid(path, e.to_string()))?;
+    String::from_utf8(bytes).map_err(|e| invalid(path, format!("not UTF-8 text: {e}")))
 }
 
-/// The columns of `timeline.csv`; empty fields (no human seen) read as null.
-fn timeline_schema() -> Schema {
-    let f = DataType::Float64;
-    Schema::from_iter([
-        ("t_s".into(), f.clone()),
-        ("task".into(), DataType::String),
-        ("s".into(), f.clone()),
-        ("alpha".into(), f.clone()),
-        ("v_max_mps".into(), f.clone()),
-        ("v_rh_mps".into(), f.clone()),
-        ("margin_mps".into(), f.clone()),
-        ("distance_m".into(), f),
-        ("stop".into(), DataType::Boolean),
-    ])
+fn invalid(path: &Path, message: String) -> ReportError {
+    ReportError::Invalid { file: path.to_path_buf(), message }
 }
 
-fn gantt_schema() -> Schema {
-    Schema::from_iter([
-        ("plan".into(), DataType::String),
-        ("task".into(), DataType::String),
-        ("actor".into(), DataType::String),
-        ("level".into(), DataType::Int64),
-        ("start_s".into(), DataType::Float64),
-        ("end_s".into(), DataType::Float64),
-        ("outcome".into(), DataType::String),
-    ])
+/// A JSON file of the run directory, parsed, then checked by `check`.
+fn read_json<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    check: impl FnOnce(&T) -> Result<(), String>,
+) -> Result<T, ReportError> {
+    let value = serde_json::from_str(&read_text(path)?).map_err(|e| invalid(path, e.to_string()))?;
+    check(&value).map_err(|e| invalid(path, e))?;
+    Ok(value)
 }
 
-/// A CSV file with a fixed schema: inferring it from the first rows would type a column that
-/// starts empty (no human yet) as text.
-fn read_csv(path: &Path, schema: Schema) -> Result<DataFrame, ReportError> {
-    let invalid = |e: PolarsError| ReportError::Invalid { file: path.to_path_buf(), message: e.to_string() };
-    CsvReadOptions::default()
-        .with_has_header(true)
-        .with_schema(Some(Arc::new(schema)))
-        .try_into_reader_with_file_path(Some(path.to_path_buf()))
-        .and_then(|r| r.finish())
-        .map_err(invalid)
+/// A CSV file of the run directory with its fixed columns ([`csv_file`]): inferring them from
+/// the first rows would type a column that starts empty (no human yet) as text.
+fn read_csv(path: &Path, columns: &[csv_file::Column]) -> Result<DataFrame, ReportError> {
+    csv_file::parse(&read_text(path)?, columns).map_err(|e| invalid(path, e))
 }
 
 fn read_events(path: &Path) -> Result<DataFrame, ReportError> {
-    let text = fs::read_to_string(path)?;
+    let text = read_text(path)?;
     let (mut t_s, mut kind, mut task) = (Vec::new(), Vec::new(), Vec::new());
     for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let e: EventLine = serde_json::from_str(line)
-            .map_err(|e| ReportError::Invalid { file: path.to_path_buf(), message: format!("line {}: {e}", i + 1) })?;
+        let at = |e: String| invalid(path, format!("line {}: {e}", i + 1));
+        let e: EventLine = serde_json::from_str(line).map_err(|e| at(e.to_string()))?;
+        checks::event_time(e.t_s).map_err(at)?;
         t_s.push(e.t_s);
         kind.push(e.kind);
         task.push(e.task);

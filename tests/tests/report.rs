@@ -324,6 +324,124 @@ fn bad_input_names_the_directory_and_the_file() {
     assert_eq!(out.status.code(), Some(2), "a usage error: {}", stderr(&out));
 }
 
+/// A copy of the demo's levels run with `file` edited, reported into an `-o` directory that
+/// does not exist yet: the report must refuse it as bad input (exit 2, no panic) in words that
+/// start with the file's path and go on with `expected`, and write nothing.
+fn refused(name: &str, file: &str, edit: impl FnOnce(String) -> String, expected: &str) {
+    let tmp = temp_dir(&format!("report-{name}"));
+    let damaged = tmp.join("run");
+    copy_run(&demo_run().join("levels"), &damaged);
+    let path = damaged.join(file);
+    std::fs::write(&path, edit(std::fs::read_to_string(&path).unwrap())).unwrap();
+    let out_dir = tmp.join("out");
+    let out = run(&["report", damaged.to_str().unwrap(), "-o", out_dir.to_str().unwrap()]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{name}: a usage error, not a panic (101):\n{err}");
+    assert!(!err.contains("panicked"), "{name}: {err}");
+    let message = format!("{}: {expected}", path.display());
+    assert!(err.contains(&message), "{name}: expected\n{message}\nin\n{err}");
+    assert!(!out_dir.exists(), "{name}: the report directory was made");
+}
+
+/// `summary.json` with `key` set to `value`.
+fn with_summary(key: &str, value: Value) -> impl FnOnce(String) -> String {
+    let key = key.to_owned();
+    move |text| {
+        let mut s: Value = serde_json::from_str(&text).unwrap();
+        s[key.as_str()] = value;
+        serde_json::to_string_pretty(&s).unwrap()
+    }
+}
+
+/// The timeline with line `n` (1-based, the header is line 1) changed by `edit`.
+fn with_timeline_line(n: usize, edit: impl Fn(&str) -> String) -> impl FnOnce(String) -> String {
+    move |text| {
+        let lines: Vec<String> =
+            text.lines().enumerate().map(|(i, l)| if i + 1 == n { edit(l) } else { l.to_owned() }).collect();
+        lines.join("\n") + "\n"
+    }
+}
+
+/// Issue 36: one NaN in the timeline's clock made plotters panic (exit 101) after the tables
+/// were written, leaving a report directory without its page.
+#[test]
+fn a_nan_time_is_refused_with_its_line() {
+    let nan_time = |l: &str| format!("NaN{}", &l[l.find(',').unwrap()..]);
+    let expected = "line 2, column t_s: expected a value in [0, 86400] s, got NaN";
+    refused("nan-time", "timeline.csv", with_timeline_line(2, nan_time), expected);
+    // Further down, line numbers count from the header.
+    let expected = "line 10, column t_s: expected a value in [0, 86400] s, got NaN";
+    refused("nan-time-10", "timeline.csv", with_timeline_line(10, nan_time), expected);
+}
+
+/// Issue 36: a makespan no replay writes (negative, 1e308) and a schema of another version
+/// were reported as if they were figures.
+#[test]
+fn summary_values_out_of_range_are_refused() {
+    let makespan = "makespan_s: expected a value in [0, 86400] s, got";
+    refused(
+        "negative-makespan",
+        "summary.json",
+        with_summary("makespan_s", (-5.0).into()),
+        &format!("{makespan} -5.0"),
+    );
+    refused("huge-makespan", "summary.json", with_summary("makespan_s", 1e308.into()), &format!("{makespan} 1e308"));
+    let schema = r#"schema: expected "hrc.replay/1" (the run directories this hrc writes), got "hrc.replay/99""#;
+    refused("schema", "summary.json", with_summary("schema", "hrc.replay/99".into()), schema);
+}
+
+/// Issue 36: a timeline with another header, or cut in the middle of its last row, was read as
+/// far as it went.
+#[test]
+fn a_foreign_or_cut_timeline_is_refused() {
+    let header = hrc_core::replay::summary::TimelineRow::HEADER.join(",");
+    let foreign = |_: &str| "time,task,s,alpha,v_max,v_rh,margin,distance,stop".to_owned();
+    let expected =
+        format!("line 1: expected the header {header}, got time,task,s,alpha,v_max,v_rh,margin,distance,stop");
+    refused("foreign-header", "timeline.csv", with_timeline_line(1, foreign), &expected);
+
+    let lines = std::fs::read_to_string(demo_run().join("levels/timeline.csv")).unwrap().lines().count();
+    let cut = |text: String| {
+        let last = text.trim_end().rfind('\n').unwrap() + 1;
+        text[..last + (text.len() - last) / 2].to_owned()
+    };
+    let expected = format!("line {lines}: the last record has no line break: the file is cut short");
+    refused("cut-timeline", "timeline.csv", cut, &expected);
+
+    let short = |l: &str| l[..l.rfind(',').unwrap()].to_owned();
+    let expected = format!("line 7: expected 9 fields ({header}), got 8");
+    refused("short-row", "timeline.csv", with_timeline_line(7, short), &expected);
+}
+
+/// The other files read back are checked alike: a Gantt row of an unknown actor, an event at
+/// an infinite time, a solve time below zero, an SSM setting out of the cell's range.
+#[test]
+fn the_other_run_files_are_checked() {
+    let gantt = std::fs::read_to_string(demo_run().join("levels/gantt.csv")).unwrap();
+    let line = gantt.lines().position(|l| l.contains(",robot,")).unwrap() + 1;
+    let robot_to_arm = |text: String| text.replacen(",robot,", ",arm,", 1);
+    let expected = format!("line {line}, column actor: expected one of human, robot, got \"arm\"");
+    refused("gantt-actor", "gantt.csv", robot_to_arm, &expected);
+
+    let late = |text: String| text.replacen("{\"t_s\":", "{\"t_s\":1e300,\"x\":", 1);
+    refused("event-time", "events.jsonl", late, "line 1: t_s: expected a value in [0, 86400] s, got 1e300");
+
+    let negative = |text: String| {
+        let mut t: Value = serde_json::from_str(&text).unwrap();
+        t["reschedules_ms"][0] = (-1.0).into();
+        t.to_string()
+    };
+    refused("solve-time", "timings.json", negative, "reschedules_ms.0: expected a value in [0, 86400000] ms, got -1.0");
+
+    let fast_human = |text: String| {
+        let mut s: Value = serde_json::from_str(&text).unwrap();
+        s["safety"]["v_human_mps"] = 1e308.into();
+        s.to_string()
+    };
+    let expected = "safety.v_human_mps: expected a value in [0, 10] m/s, got 1e308";
+    refused("ssm", hrc_reports::SETTINGS_FILE, fast_human, expected);
+}
+
 fn copy_run(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
     for name in hrc_reports::RUN_FILES.iter().chain([&hrc_reports::SETTINGS_FILE]) {
