@@ -22,6 +22,10 @@ pub enum ReportError {
     Frame(#[from] polars::error::PolarsError),
     #[error("drawing {figure}: {message}")]
     Plot { figure: &'static str, message: String },
+    /// A file of the report that could not be written (or its directory made); the cause
+    /// follows as the error's source.
+    #[error("writing {}", .path.display())]
+    Write { path: PathBuf, source: io::Error },
     #[error(transparent)]
     Io(#[from] io::Error),
 }

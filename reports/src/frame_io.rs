@@ -1,26 +1,21 @@
-//! Tables written as CSV (for people and spreadsheets) and Parquet (typed, for dataframes),
-//! each atomically; and as JSON records for `--json`.
-
-use std::io;
-use std::path::Path;
+//! Tables as CSV (for people and spreadsheets) and Parquet (typed, for dataframes), made in
+//! memory for the report to write; and as JSON records for `--json`.
 
 use polars::prelude::*;
 
-use crate::write_atomically;
-
 /// CSV with a header; floats at full precision (they read back equal), nulls as empty fields.
-pub fn write_csv(df: &DataFrame, path: &Path) -> io::Result<()> {
-    let mut df = df.clone();
-    write_atomically(path, |w| CsvWriter::new(w).include_header(true).finish(&mut df).map_err(io::Error::other))
+pub fn csv_bytes(df: &DataFrame) -> PolarsResult<Vec<u8>> {
+    let mut out = Vec::new();
+    CsvWriter::new(&mut out).include_header(true).finish(&mut df.clone())?;
+    Ok(out)
 }
 
 /// Parquet, compressed with the default codec, in one thread so the bytes do not depend on
 /// the machine.
-pub fn write_parquet(df: &DataFrame, path: &Path) -> io::Result<()> {
-    let mut df = df.clone();
-    write_atomically(path, |w| {
-        ParquetWriter::new(w).set_parallel(false).finish(&mut df).map(drop).map_err(io::Error::other)
-    })
+pub fn parquet_bytes(df: &DataFrame) -> PolarsResult<Vec<u8>> {
+    let mut out = Vec::new();
+    ParquetWriter::new(&mut out).set_parallel(false).finish(&mut df.clone())?;
+    Ok(out)
 }
 
 /// The rows as JSON objects keyed by column; nulls and non-finite floats become `null`.

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use hrc_core::safety::SsmParams;
 use polars::prelude::DataFrame;
 
-use crate::frame_io::{write_csv, write_parquet};
+use crate::frame_io::{csv_bytes, parquet_bytes};
 use crate::html::Page;
 use crate::plot::{self, Figure};
 use crate::run::SETTINGS_FILE;
@@ -108,38 +108,45 @@ impl Report {
 
     /// Writes `report.html`, `comparison.{csv,parquet}`, `tasks.{csv,parquet}` and
     /// `figures/<name>.{png,svg}` into `out`, each file atomically, as `formats` asks. Returns
-    /// the files written, in that order.
+    /// the files written, in that order. Every file is made before the first is written, so
+    /// that a table or a figure that cannot be made leaves `out` as it was.
     pub fn write(&self, out: &Path, formats: &[Format], version: &str) -> Result<Vec<PathBuf>, ReportError> {
-        std::fs::create_dir_all(out)?;
-        let wants = |f: Format| formats.contains(&f);
+        let files = self.render(formats, version)?;
         let mut written = Vec::new();
+        for (name, bytes) in files {
+            let path = out.join(name);
+            let dir = path.parent().unwrap_or(out);
+            std::fs::create_dir_all(dir).map_err(|source| ReportError::Write { path: dir.to_path_buf(), source })?;
+            write_atomically(&path, |w| w.write_all(&bytes))
+                .map_err(|source| ReportError::Write { path: path.clone(), source })?;
+            written.push(path);
+        }
+        Ok(written)
+    }
+
+    /// The files of [`Report::write`], each its path under the output directory and its bytes.
+    fn render(&self, formats: &[Format], version: &str) -> Result<Vec<(PathBuf, Vec<u8>)>, ReportError> {
+        let wants = |f: Format| formats.contains(&f);
+        let mut files = Vec::new();
         for (name, df) in [("comparison", &self.comparison), ("tasks", &self.tasks)] {
             if wants(Format::Csv) {
-                written.push(out.join(format!("{name}.csv")));
-                write_csv(df, written.last().expect("just pushed"))?;
+                files.push((PathBuf::from(format!("{name}.csv")), csv_bytes(df)?));
             }
             if wants(Format::Parquet) {
-                written.push(out.join(format!("{name}.parquet")));
-                write_parquet(df, written.last().expect("just pushed"))?;
+                files.push((PathBuf::from(format!("{name}.parquet")), parquet_bytes(df)?));
             }
         }
         let figures = self.figures();
-        let figure_dir = out.join("figures");
-        if wants(Format::Png) || wants(Format::Svg) {
-            std::fs::create_dir_all(&figure_dir)?;
-        }
         let mut svgs = Vec::new();
         for figure in &figures {
+            let path = |ext: &str| Path::new("figures").join(format!("{}.{ext}", figure.name()));
             if wants(Format::Png) {
-                let bytes = plot::png(figure)?;
-                written.push(figure_dir.join(format!("{}.png", figure.name())));
-                write_atomically(written.last().expect("just pushed"), |w| w.write_all(&bytes))?;
+                files.push((path("png"), plot::png(figure)?));
             }
             if wants(Format::Svg) || wants(Format::Html) {
                 let svg = plot::svg(figure)?;
                 if wants(Format::Svg) {
-                    written.push(figure_dir.join(format!("{}.svg", figure.name())));
-                    write_atomically(written.last().expect("just pushed"), |w| w.write_all(svg.as_bytes()))?;
+                    files.push((path("svg"), svg.clone().into_bytes()));
                 }
                 svgs.push((figure.caption(), svg));
             }
@@ -159,11 +166,9 @@ impl Report {
                 runs: &self.runs,
                 notes,
             };
-            let html = page.render();
-            written.push(out.join("report.html"));
-            write_atomically(written.last().expect("just pushed"), |w| w.write_all(html.as_bytes()))?;
+            files.push((PathBuf::from("report.html"), page.render().into_bytes()));
         }
-        Ok(written)
+        Ok(files)
     }
 }
 

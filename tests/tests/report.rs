@@ -442,6 +442,18 @@ fn the_other_run_files_are_checked() {
     refused("ssm", hrc_reports::SETTINGS_FILE, fast_human, expected);
 }
 
+/// Issue 36: `-o` an existing file failed with "File exists (os error 17)", naming no path.
+#[test]
+fn an_output_that_is_a_file_is_named() {
+    let tmp = temp_dir("report-out-file");
+    let file = tmp.join("notes.txt");
+    std::fs::write(&file, "mine").unwrap();
+    let out = run(&["report", demo_run().join("levels").to_str().unwrap(), "-o", file.to_str().unwrap()]);
+    assert!(!out.status.success() && out.status.code() != Some(101), "{}", stderr(&out));
+    assert!(stderr(&out).contains(&file.display().to_string()), "the path is named: {}", stderr(&out));
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine", "the file is kept");
+}
+
 fn copy_run(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
     for name in hrc_reports::RUN_FILES.iter().chain([&hrc_reports::SETTINGS_FILE]) {
