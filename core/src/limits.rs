@@ -23,7 +23,8 @@ pub struct Limit {
 
 /// A value outside its [`Limit`]: what was given and what was expected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("expected {limit}, got {value}")]
+// `{:?}` prints 1e308 as `1e308`, where `{}` writes all 309 digits.
+#[error("expected {limit}, got {value:?}")]
 pub struct OutOfRange {
     pub value: f64,
     pub limit: Limit,
@@ -135,9 +136,10 @@ mod tests {
         }
         assert_eq!(
             DECELERATION_MPS2.check(0.0).unwrap_err().to_string(),
-            "expected a value in (0, 100] m/s^2, got 0"
+            "expected a value in (0, 100] m/s^2, got 0.0"
         );
         assert_eq!(TIME_S.check(f64::NAN).unwrap_err().to_string(), "expected a value in [0, 86400] s, got NaN");
+        assert!(TIME_S.check(1e308).unwrap_err().to_string().ends_with("got 1e308"));
         assert_eq!(RAYS.check_count(MAX_RAYS + 1).unwrap_err().value, (MAX_RAYS + 1) as f64);
         assert!(TIME_S.check_all(&[1.0, 1e12]).is_err() && TIME_S.check_all(&[1.0, 2.0]).is_ok());
     }
