@@ -1,5 +1,7 @@
 use thiserror::Error;
 
+use crate::limits::OutOfRange;
+
 /// Everything that can be wrong with the safety layer's inputs.
 ///
 /// Each variant names the field and what was expected, so that a caller can print it as it is
@@ -18,9 +20,9 @@ pub enum SafetyError {
     /// Resolution or origin not usable.
     #[error("{field}: expected {expected}, got {value}")]
     Geometry { field: &'static str, expected: &'static str, value: f64 },
-    /// A parameter outside its domain.
-    #[error("{field}: expected {expected}, got {value}")]
-    Parameter { field: &'static str, expected: &'static str, value: f64 },
+    /// A parameter outside its documented range (`crate::limits`).
+    #[error("{field}: {range}")]
+    OutOfRange { field: &'static str, range: OutOfRange },
     /// Maps to fuse differ in geometry or frame.
     #[error("map {index}: {field} differs from map 0 ({detail}); only maps over the same grid can be fused")]
     FusionMismatch { index: usize, field: &'static str, detail: String },

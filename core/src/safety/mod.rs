@@ -11,7 +11,8 @@
 //!    `v_max` (Eq. 15).
 //! 4. [`ForbiddenZone`]: an intrusion requests a safety-rated monitored stop (Sec. V-A3).
 //! 5. [`SafetyState`]: what the execution layer receives (`hrc_msgs/msg/SafetyState`); the
-//!    watchdog turns a stale, missing or malformed map into a stop.
+//!    watchdog turns a stale, missing or malformed map into a stop, and a NaN or an overflow
+//!    anywhere on the way (the robot's geometry, the closest pair, Eq. 15) is a stop too.
 
 mod distance;
 mod error;

@@ -4,8 +4,10 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    DistanceQuery, ForbiddenZone, HumanSide, Proximity, RobotSide, SafetyError, SsmParams, VoxelGrid, find_intrusion,
+    Capsule, ClosestPair, DistanceQuery, ForbiddenZone, HumanSide, Proximity, RobotSide, SafetyError, SsmParams,
+    VoxelGrid, find_intrusion,
 };
+use crate::limits::MAP_AGE_S;
 
 /// How the safety layer turns maps into states.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -15,7 +17,7 @@ pub struct SafetyConfig {
     pub human_side: HumanSide,
     pub zones: Vec<ForbiddenZone>,
     /// The watchdog: a state older than this is a stop. Default 0.2 s, three missed maps at
-    /// 15 Hz, the paper's map rate.
+    /// 15 Hz, the paper's map rate; at most [`MAP_AGE_S`], so that the watchdog is one.
     pub max_map_age_ns: i64,
 }
 
@@ -36,13 +38,9 @@ impl SafetyConfig {
         for z in &self.zones {
             z.validate()?;
         }
-        if self.max_map_age_ns <= 0 {
-            return Err(SafetyError::Parameter {
-                field: "max_map_age_ns",
-                expected: "a positive age",
-                value: self.max_map_age_ns as f64,
-            });
-        }
+        // In seconds, the unit of the documented range; every age it allows converts exactly.
+        let age_s = self.max_map_age_ns as f64 / 1e9;
+        MAP_AGE_S.check(age_s).map_err(|range| SafetyError::OutOfRange { field: "max_map_age_s", range })?;
         Ok(())
     }
 }
@@ -61,6 +59,10 @@ pub enum StopCause {
     ForbiddenZone { zone: String },
     /// Human cells are present but no robot to measure from: the distance is unknown.
     RobotNotSeen,
+    /// A number the bound depends on is NaN or infinite where it must be finite: the robot's
+    /// geometry (placed by a NaN pose), or the closest pair computed from a map whose
+    /// coordinates overflow. The distance is unknown; the text says which number.
+    NotFinite { what: String },
 }
 
 /// What the execution layer receives (`hrc_msgs/msg/SafetyState`, plus the cause of a stop).
@@ -94,6 +96,32 @@ impl SafetyState {
             human_cells: 0,
         }
     }
+}
+
+fn not_finite(stamp_ns: i64, what: String) -> SafetyState {
+    SafetyState::stop(stamp_ns, StopCause::NotFinite { what })
+}
+
+/// The first capsule of the robot's geometry with a coordinate or a radius that is not finite.
+fn not_finite_robot(robot: RobotSide<'_>) -> Option<String> {
+    let RobotSide::Geometry(capsules) = robot else { return None };
+    let finite = |c: &Capsule| c.a_m.iter().chain(c.b_m.iter()).chain([&c.radius_m]).all(|v| v.is_finite());
+    let k = capsules.iter().position(|c| !finite(c))?;
+    Some(format!("robot geometry: capsule {k} is {:?}", capsules[k]))
+}
+
+/// Which number of a closest pair is not finite, if one is: a distance, a direction or a
+/// point that overflowed (or a NaN the query passed on) bounds nothing.
+fn not_finite_pair(p: &ClosestPair) -> Option<String> {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    let parts = [
+        ("distance", p.distance_m.is_finite()),
+        ("n_rh", finite(p.n_rh.as_slice())),
+        ("human point", finite(p.human_m.coords.as_slice())),
+        ("robot point", finite(p.robot_m.coords.as_slice())),
+    ];
+    let (what, _) = parts.iter().find(|(_, ok)| !ok)?;
+    Some(format!("closest pair: the {what} is not finite ({p:?})"))
 }
 
 /// The safety layer as a state machine over maps: feed it maps with [`observe`], ask it for
@@ -158,6 +186,8 @@ impl SafetyMonitor {
         let stamp_ns = map.stamp_ns();
         let state = if let Some(hit) = find_intrusion(map, &c.zones, c.human_side) {
             SafetyState::stop(stamp_ns, StopCause::ForbiddenZone { zone: c.zones[hit.zone].name.clone() })
+        } else if let Some(what) = not_finite_robot(robot) {
+            not_finite(stamp_ns, what)
         } else {
             match self.query.closest(map, c.human_side, robot) {
                 Proximity::NoHuman => SafetyState {
@@ -172,14 +202,17 @@ impl SafetyMonitor {
                 Proximity::NoRobot { human_cells } => {
                     SafetyState { human_cells, ..SafetyState::stop(stamp_ns, StopCause::RobotNotSeen) }
                 }
-                Proximity::Pair(p) => SafetyState {
-                    stamp_ns,
-                    v_max_mps: c.ssm.v_max_mps(p.distance_m),
-                    n_rh: p.n_rh,
-                    distance_m: p.distance_m,
-                    stop: false,
-                    cause: None,
-                    human_cells: p.human_cells,
+                Proximity::Pair(p) => match not_finite_pair(&p) {
+                    Some(what) => SafetyState { human_cells: p.human_cells, ..not_finite(stamp_ns, what) },
+                    None => SafetyState {
+                        stamp_ns,
+                        v_max_mps: c.ssm.v_max_mps(p.distance_m),
+                        n_rh: p.n_rh,
+                        distance_m: p.distance_m,
+                        stop: false,
+                        cause: None,
+                        human_cells: p.human_cells,
+                    },
                 },
             }
         };
@@ -282,7 +315,74 @@ mod tests {
 
     #[test]
     fn bad_config_is_refused() {
-        let c = SafetyConfig { max_map_age_ns: 0, ..SafetyConfig::default() };
-        assert!(SafetyMonitor::new(c).is_err());
+        for age_ns in [0, -1, i64::MIN, 10_000_000_001, i64::MAX] {
+            let c = SafetyConfig { max_map_age_ns: age_ns, ..SafetyConfig::default() };
+            assert!(SafetyMonitor::new(c).is_err(), "{age_ns} ns");
+        }
+        let e = SafetyConfig { max_map_age_ns: i64::MAX, ..SafetyConfig::default() }.validate().unwrap_err();
+        assert_eq!(e.to_string(), "max_map_age_s: expected a value in (0, 10] s, got 9223372036.854776");
+        assert!(SafetyMonitor::new(SafetyConfig { max_map_age_ns: 10_000_000_000, ..SafetyConfig::default() }).is_ok());
+        let ssm = SsmParams { v_human_mps: f64::NAN, ..SsmParams::default() };
+        assert!(SafetyMonitor::new(SafetyConfig { ssm, ..SafetyConfig::default() }).is_err());
+    }
+
+    fn not_finite_stop(s: &SafetyState) -> bool {
+        s.stop && s.v_max_mps == 0.0 && matches!(s.cause, Some(StopCause::NotFinite { .. }))
+    }
+
+    /// The robot's geometry with a NaN or an infinity (a base pose of NaN), or so far out that
+    /// the distance overflows: a stop, never the "no bound" of an infinite distance.
+    #[test]
+    fn nan_and_overflow_in_the_robot_geometry_stop() {
+        let mut m = SafetyMonitor::new(SafetyConfig::default()).unwrap();
+        let map = map(0, Some(20));
+        let good = Capsule::sphere(Point3::new(0.05, 0.05, 0.05), 0.06);
+        let s = m.observe(&map, RobotSide::Geometry(&[good]));
+        assert!(!s.stop && s.v_max_mps.is_finite());
+        for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -f64::MAX] {
+            let placed = [good, Capsule::sphere(Point3::new(v, 0.05, 0.05), 0.06)];
+            let radius = [good, Capsule::sphere(Point3::new(0.05, 0.05, 0.05), v.abs())];
+            let segment = [Capsule::new(Point3::new(0.05, 0.05, 0.05), Point3::new(0.05, v, 0.05), 0.06)];
+            for (robot, what) in [(&placed[..], "placed"), (&radius, "radius"), (&segment, "segment")] {
+                let s = m.observe(&map, RobotSide::Geometry(robot));
+                // A finite sphere far away beside a good one bounds nothing: the good one is
+                // the closest. Everything else holds a number that is not finite or overflows.
+                let far_beside = v.is_finite() && what == "placed";
+                assert_eq!(not_finite_stop(&s), !far_beside, "{what} {v}: {s:?}");
+                assert_eq!(m.state_at(0).stop, s.stop);
+            }
+        }
+        let alone = [Capsule::sphere(Point3::new(1e308, 0.0, 0.0), 0.06)];
+        assert!(not_finite_stop(&m.observe(&map, RobotSide::Geometry(&alone))));
+    }
+
+    /// A map whose coordinates overflow (finite origin and resolution near the largest float)
+    /// gives a distance that is not finite: a stop. A NaN in a map's geometry never makes a
+    /// map (the caller reports it malformed, a stop too).
+    #[test]
+    fn nan_and_overflow_in_the_map_geometry_stop() {
+        let huge = GridGeometry { origin_m: Point3::new(-1e308, 0.0, 0.0), resolution_m: 1e308, size: [40, 4, 4] };
+        let mut far = VoxelGrid::filled(0, "cell", huge, Cell::FREE).unwrap();
+        far.set([0, 0, 0], Cell::new(CellState::Occupied, Label::Robot));
+        far.set([20, 0, 0], Cell::new(CellState::Occupied, Label::Human));
+        let mut m = SafetyMonitor::new(SafetyConfig::default()).unwrap();
+        assert!(not_finite_stop(&m.observe(&far, RobotSide::Cells)));
+        let sphere = [Capsule::sphere(Point3::origin(), 0.06)];
+        assert!(not_finite_stop(&m.observe(&far, RobotSide::Geometry(&sphere))));
+        for bad in [f64::NAN, f64::INFINITY] {
+            let g = GridGeometry { origin_m: Point3::new(bad, 0.0, 0.0), ..huge };
+            assert!(VoxelGrid::filled(0, "cell", g, Cell::FREE).is_err());
+            let g = GridGeometry { resolution_m: bad, ..huge };
+            assert!(VoxelGrid::filled(0, "cell", g, Cell::FREE).is_err());
+        }
+    }
+
+    /// Stamps and clocks at the ends of `i64`: the age saturates, the watchdog still stops.
+    #[test]
+    fn the_watchdog_survives_extreme_stamps() {
+        let mut m = SafetyMonitor::new(SafetyConfig::default()).unwrap();
+        m.observe(&map(i64::MIN, None), RobotSide::Cells);
+        let s = m.state_at(i64::MAX);
+        assert!(s.stop && s.cause == Some(StopCause::StaleMap { age_ns: i64::MAX }));
     }
 }

@@ -3,6 +3,14 @@
 use serde::{Deserialize, Serialize};
 
 use super::SafetyError;
+use crate::limits::{DECELERATION_MPS2, HUMAN_SPEED_MPS, REACTION_S, SAFETY_DISTANCE_M};
+
+/// Where the terms of Eq. 15 as written, `sqrt(R)` and `a_max T_r + v_h`, exceed this (m/s),
+/// their difference is computed in the form without the subtraction: each carries a rounding
+/// error of an ulp, which the subtraction keeps while the bound itself shrinks towards 0
+/// (with `v_h = 1e154` the difference of two equal-looking terms is an ulp, 1e138 m/s). Below
+/// it that error is under 1e-9 m/s, and the formula as written keeps the bits it always had.
+const DIRECT_FORM_MPS: f64 = 1e6;
 
 /// The parameters of the protective separation distance.
 ///
@@ -34,28 +42,21 @@ impl Default for SsmParams {
 }
 
 impl SsmParams {
-    /// Checks every parameter: finite and non-negative, and a braking deceleration above zero
-    /// (a robot that cannot brake has no safe speed, and Eq. 12 divides by it).
+    /// Checks every parameter against its range ([`crate::limits`]): finite, non-negative, a
+    /// braking deceleration above zero (a robot that cannot brake has no safe speed, and
+    /// Eq. 12 divides by it), and small enough that the squares of Eq. 15 stay exact to far
+    /// below a mm/s.
     pub fn validate(&self) -> Result<(), SafetyError> {
         let fields = [
-            ("v_human_mps", self.v_human_mps),
-            ("a_max_mps2", self.a_max_mps2),
-            ("t_reaction_s", self.t_reaction_s),
-            ("c_m", self.c_m),
-            ("z_d_m", self.z_d_m),
-            ("z_r_m", self.z_r_m),
+            ("v_human_mps", self.v_human_mps, HUMAN_SPEED_MPS),
+            ("a_max_mps2", self.a_max_mps2, DECELERATION_MPS2),
+            ("t_reaction_s", self.t_reaction_s, REACTION_S),
+            ("c_m", self.c_m, SAFETY_DISTANCE_M),
+            ("z_d_m", self.z_d_m, SAFETY_DISTANCE_M),
+            ("z_r_m", self.z_r_m, SAFETY_DISTANCE_M),
         ];
-        for (field, value) in fields {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(SafetyError::Parameter { field, expected: "a finite value >= 0", value });
-            }
-        }
-        if self.a_max_mps2 <= 0.0 {
-            return Err(SafetyError::Parameter {
-                field: "a_max_mps2",
-                expected: "a deceleration > 0",
-                value: self.a_max_mps2,
-            });
+        for (field, value, limit) in fields {
+            limit.check(value).map_err(|range| SafetyError::OutOfRange { field, range })?;
         }
         Ok(())
     }
@@ -82,8 +83,9 @@ impl SsmParams {
     ///
     /// Clamped at 0: where the root is imaginary or below `a_max T_r + v_h` the robot must
     /// stand still, which covers every separation up to `S_p(0) = v_h T_r + C + Z_d + Z_r`,
-    /// the intrusion distance included. An infinite
-    /// separation (no human) gives an infinite bound; NaN gives 0 (fail safe).
+    /// the intrusion distance included. An infinite separation (no human) gives an infinite
+    /// bound; anything else gives a finite one: NaN, and an overflow of the arithmetic (a
+    /// separation or a parameter near the largest float), give 0 (fail safe).
     pub fn v_max_mps(&self, separation_m: f64) -> f64 {
         if separation_m == f64::INFINITY {
             return f64::INFINITY;
@@ -91,9 +93,16 @@ impl SsmParams {
         let (v_h, a, t_r) = (self.v_human_mps, self.a_max_mps2, self.t_reaction_s);
         let k = self.intrusion_m() - separation_m;
         let radicand = v_h * v_h + (a * t_r) * (a * t_r) - 2.0 * a * k;
-        let v = radicand.sqrt() - a * t_r - v_h;
-        // `v > 0` is false for NaN (negative radicand or NaN input), so those stop too.
-        if v > 0.0 { v } else { 0.0 }
+        let (root, offset) = (radicand.sqrt(), a * t_r + v_h);
+        let v = if root.max(offset) <= DIRECT_FORM_MPS {
+            root - a * t_r - v_h
+        } else {
+            // `R - (a T_r + v_h)^2 = 2 a (S - S_p(0))`: the same root without the cancellation.
+            2.0 * a * (separation_m - self.protective_separation_distance_m(0.0)) / (root + offset)
+        };
+        // `v > 0` is false for NaN (negative radicand, NaN input, inf - inf, inf / inf), and an
+        // overflow that leaves an infinity is no bound either: those stop too.
+        if v > 0.0 && v.is_finite() { v } else { 0.0 }
     }
 }
 
@@ -142,12 +151,61 @@ mod tests {
     #[test]
     fn bad_parameters_are_named() {
         let mut p = SsmParams { t_reaction_s: -1.0, ..SsmParams::default() };
-        assert!(matches!(p.validate(), Err(SafetyError::Parameter { field: "t_reaction_s", .. })));
+        assert!(matches!(p.validate(), Err(SafetyError::OutOfRange { field: "t_reaction_s", .. })));
         p = SsmParams { c_m: f64::NAN, ..SsmParams::default() };
-        assert!(matches!(p.validate(), Err(SafetyError::Parameter { field: "c_m", .. })));
+        assert!(matches!(p.validate(), Err(SafetyError::OutOfRange { field: "c_m", .. })));
         p = SsmParams { a_max_mps2: 0.0, ..SsmParams::default() };
-        assert!(matches!(p.validate(), Err(SafetyError::Parameter { field: "a_max_mps2", .. })));
+        assert!(matches!(p.validate(), Err(SafetyError::OutOfRange { field: "a_max_mps2", .. })));
+        p = SsmParams { v_human_mps: 1e308, ..SsmParams::default() };
+        let expected = format!("v_human_mps: expected a value in [0, 10] m/s, got {}", 1e308);
+        assert_eq!(p.validate().unwrap_err().to_string(), expected);
         assert!(SsmParams::default().validate().is_ok());
+    }
+
+    /// Each parameter and the separation NaN, or so large that a square or a product
+    /// overflows: the bound is 0 (a stop), never NaN or infinite. `validate` refuses such
+    /// parameters; Eq. 15 fails safe without it.
+    #[test]
+    fn nan_and_overflow_in_any_input_stop() {
+        let setters: [fn(&mut SsmParams, f64); 6] = [
+            |p, v| p.v_human_mps = v,
+            |p, v| p.a_max_mps2 = v,
+            |p, v| p.t_reaction_s = v,
+            |p, v| p.c_m = v,
+            |p, v| p.z_d_m = v,
+            |p, v| p.z_r_m = v,
+        ];
+        for (k, set) in setters.iter().enumerate() {
+            for v in [f64::NAN, 1e308, f64::MAX] {
+                let mut p = SsmParams::default();
+                set(&mut p, v);
+                for d in [0.0, 1.0, 2.0, 10.0] {
+                    assert_eq!(p.v_max_mps(d), 0.0, "parameter {k} = {v}, d = {d}");
+                }
+            }
+        }
+        let p = SsmParams::default();
+        for d in [f64::NAN, f64::NEG_INFINITY, -1e308, 1e308, f64::MAX] {
+            assert_eq!(p.v_max_mps(d), 0.0, "d = {d}");
+        }
+        // A finite separation far beyond overflow of nothing: a finite bound.
+        assert!(p.v_max_mps(1e300).is_finite() && p.v_max_mps(1e300) > 1e150);
+    }
+
+    /// Where the terms of Eq. 15 are huge the subtraction would keep their rounding error (an
+    /// ulp of 1e154 is 1e138 m/s): the bound is still the one whose separation distance is
+    /// the measured one, and tiny where it must be.
+    #[test]
+    fn huge_terms_give_the_exact_bound() {
+        let tiny = SsmParams { v_human_mps: 1e154, t_reaction_s: 0.0, ..SsmParams::default() };
+        // 2 a (d - C) / (sqrt(v_h^2 + ...) + v_h) = 15 * 0.7 / 2e154.
+        let v = tiny.v_max_mps(2.0);
+        assert!((v / 5.25e-154 - 1.0).abs() < 1e-12, "{v}");
+        let fast = SsmParams { v_human_mps: 1e7, t_reaction_s: 0.0, ..SsmParams::default() };
+        for d in [1e7, 3e7, 1e9] {
+            let v = fast.v_max_mps(d);
+            assert!(((fast.protective_separation_distance_m(v) - d) / d).abs() < 1e-12, "d = {d}: {v}");
+        }
     }
 
     fn params() -> impl Strategy<Value = SsmParams> {
