@@ -36,9 +36,10 @@ pub enum Eq17Solver {
 /// What `receiveSSM()` yields (Alg. 3, line 4), from the safety layer's state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetyInput {
-    /// m/s; infinite for no bound; NaN is taken as 0.
+    /// m/s; infinite for no bound; NaN is taken as a stop.
     pub v_max_mps: f64,
-    /// Unit vector from robot to human, in the robot's base frame (zero when there is none).
+    /// Unit vector from robot to human, in the robot's base frame (zero when there is none;
+    /// one that is not finite is taken as a stop).
     /// The safety layer gives it in the cell frame: the replay rotates it into the base frame
     /// (`replay::CellFrame`), the one place frames are converted.
     pub n_rh: Vector3<f64>,
@@ -324,18 +325,24 @@ impl Scaler {
     pub fn tick(&mut self, safety: &SafetyInput, q: &[f64], q_dot: &[f64]) -> TickReport {
         let t = self.config.period_s;
         let n = self.model.dof();
+        // A bound or a direction that is not a number is no bound: a stop, as the safety
+        // layer's own (the hardest brake the arm follows along its path), not a zero command.
+        let direction_known = safety.n_rh.iter().all(|v| v.is_finite());
+        let stop = safety.stop || safety.v_max_mps.is_nan() || !direction_known;
         // Line 5: filter; NaN fails safe to 0, "no bound" is the finite stand-in.
-        let raw = if safety.v_max_mps.is_nan() { 0.0 } else { safety.v_max_mps.min(self.config.v_unlimited_mps) };
+        let raw =
+            if safety.v_max_mps.is_nan() { 0.0 } else { safety.v_max_mps.max(0.0).min(self.config.v_unlimited_mps) };
         let v_max = self.filter.apply_min(raw);
         let s_dot = self.path.s_dot_nominal(self.s);
         self.path.eval(self.s, &mut self.q_ref, &mut self.dq_ds);
         // The modified Jacobians at the measured configuration, one n_RH for all points.
         self.kin.update(&self.model, q);
-        self.rows.update(&self.model, &self.kin, &safety.n_rh);
+        let n_rh = if direction_known { safety.n_rh } else { Vector3::zeros() };
+        self.rows.update(&self.model, &self.kin, &n_rh);
         let p = &mut self.problem;
         p.hard.clear();
         p.accel.clear();
-        p.delta_s = if safety.stop { 0.0 } else { 1.0 };
+        p.delta_s = if stop { 0.0 } else { 1.0 };
         let v_rh = self.rows.speed_mps(q_dot);
         let mut c_max = f64::NEG_INFINITY;
         for i in 0..self.rows.len() {
@@ -424,19 +431,24 @@ mod tests {
         }
     }
 
+    /// A UR10e's scaler at the start of a 2 s move, and the move's state halfway (`s = 1`).
+    fn halfway() -> (RobotModel, Scaler, [f64; 6], [f64; 6]) {
+        let m = UrModel::Ur10e.model();
+        let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
+        let q1 = [1.0, -1.0, 0.5, -1.3, -1.2, 0.5];
+        let base = Scaler::new(&m, path(&q0, &q1, 2.0), ScalerConfig::default(), Eq17Solver::Fast);
+        let (mut q_mid, mut v_mid) = ([0.0; 6], [0.0; 6]);
+        base.path().eval(1.0, &mut q_mid, &mut v_mid);
+        (m, base, q_mid, v_mid)
+    }
+
     /// A stop mid-path, the arm moving as planned: the command is the hardest brake the arm
     /// can follow (one joint's speed falls by a tick of its acceleration limit, no joint's by
     /// more), along the path; at rest, a stop commands zero. And alpha never falls as `v_max`
     /// rises.
     #[test]
     fn a_stop_brakes_as_hard_as_the_arm_can_and_alpha_is_monotone_in_v_max() {
-        let m = UrModel::Ur10e.model();
-        let q0 = [0.0, -1.5, 1.2, -1.0, -1.5, 0.0];
-        let q1 = [1.0, -1.0, 0.5, -1.3, -1.2, 0.5];
-        let base = Scaler::new(&m, path(&q0, &q1, 2.0), ScalerConfig::default(), Eq17Solver::Fast);
-        let mut q_mid = [0.0; 6];
-        let mut v_mid = [0.0; 6];
-        base.path().eval(1.0, &mut q_mid, &mut v_mid);
+        let (m, base, q_mid, v_mid) = halfway();
         let mut stopped = base.clone();
         stopped.s = 1.0;
         let stop = SafetyInput { stop: true, ..free() };
@@ -468,6 +480,36 @@ mod tests {
             }
             last = r.alpha;
         }
+    }
+
+    /// A bound or a direction that is not a number, mid-path at speed: the tick is the
+    /// stop's, the hardest brake the arm can follow along the path, whatever else the input
+    /// says; at rest it holds the arm.
+    #[test]
+    fn a_nan_bound_or_direction_is_a_stop() {
+        let (_, mut base, q_mid, v_mid) = halfway();
+        base.s = 1.0;
+        let tick = |safety: SafetyInput, q_dot: &[f64]| {
+            let mut sc = base.clone();
+            let r = sc.tick(&safety, &q_mid, q_dot);
+            (r.alpha, r.accel_relaxed, sc.q_dot_cmd().to_vec())
+        };
+        let stop = SafetyInput { stop: true, ..free() };
+        let n = Vector3::x();
+        for q_dot in [&v_mid[..], &[0.0; 6]] {
+            let expected = tick(stop, q_dot);
+            for bad in [
+                SafetyInput { v_max_mps: f64::NAN, ..free() },
+                SafetyInput { v_max_mps: f64::NAN, n_rh: n, stop: false },
+                SafetyInput { v_max_mps: 1.0, n_rh: Vector3::new(f64::NAN, 0.0, 0.0), stop: false },
+                SafetyInput { v_max_mps: f64::INFINITY, n_rh: Vector3::new(0.0, f64::INFINITY, 0.0), stop: false },
+                SafetyInput { v_max_mps: 1.0, n_rh: n * f64::NEG_INFINITY, stop: false },
+            ] {
+                assert_eq!(tick(bad, q_dot), expected, "{bad:?}");
+            }
+        }
+        assert_eq!(tick(stop, &[0.0; 6]).0, 0.0);
+        assert!(tick(stop, &v_mid).1, "at speed the stop brakes");
     }
 
     fn knot(t_s: f64, q: Vec<f64>, q_dot: Vec<f64>) -> crate::scale::Knot {
