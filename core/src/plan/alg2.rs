@@ -93,6 +93,12 @@ const BRAKE_KNOT_S: f64 = 0.01;
 /// sixteenth of [`BRAKE_KNOT_S`], finer than a blended trajectory's own knots.
 const MIN_BRAKE_KNOT_S: f64 = BRAKE_KNOT_S / 16.0;
 
+/// The most pieces a brake is stored in: memory and the brake's certification stay bounded
+/// whatever `delta` is (a `plan.step_s` of 1e308 once asked for an unbounded count). A brake
+/// as long as a whole horizon of the bundled sessions (1 s at [`MIN_BRAKE_KNOT_S`]) takes
+/// 3,200; a brake needing more is stored sparser.
+const MAX_BRAKE_PIECES: usize = 1 << 16;
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Alg2Config {
     /// `h_P`: steps of the trajectory checked ahead of the current configuration.
@@ -524,10 +530,12 @@ impl TrajectoryPlanner {
     }
 
     /// The brake of the module docs from `from` (the old trajectory's state at `s_a`) over
-    /// `2 delta`, as knots about `spacing_s` apart from `from` on.
+    /// `2 delta`, as knots about `spacing_s` apart from `from` on, and at most
+    /// [`MAX_BRAKE_PIECES`] of them (sparser on a brake that long).
     fn brake_knots(&self, old: &JointTrajectory, from: &Knot, delta: f64, spacing_s: f64) -> Vec<Knot> {
         let (s_a, dof) = (from.t_s, from.q.len());
-        let pieces = ((2.0 * delta / spacing_s).ceil() as usize).max(2);
+        // The cast saturates (an infinite count is usize::MAX) and takes NaN to 0.
+        let pieces = ((2.0 * delta / spacing_s).ceil() as usize).clamp(2, MAX_BRAKE_PIECES);
         let (mut qo, mut vo, mut ao) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
         let mut knots = vec![from.clone()];
         for i in 1..=pieces {
@@ -782,6 +790,26 @@ mod tests {
             message.starts_with("the goal configuration: joint ") && message.contains(": 9 is outside"),
             "{message}"
         );
+    }
+
+    /// A brake however long (the largest `plan.step_s` a cell allows, and far beyond it) is
+    /// stored in a bounded number of knots; a replan with the largest step still runs.
+    #[test]
+    fn a_brake_of_any_length_has_a_bounded_number_of_knots() {
+        let config = Alg2Config { step_s: 1.0, horizon_steps: 10_000, ..Alg2Config::default() };
+        let mut alg = TrajectoryPlanner::start(planner(Scene::default(), 20_000), config, &START, &GOAL).unwrap();
+        let old = alg.trajectory().unwrap().clone();
+        let [q, q_dot, q_ddot] = eval(&old, 0.5);
+        let from = Knot { t_s: 0.5, q, q_dot, q_ddot };
+        for delta in [0.25, 1e4, 1e308, f64::INFINITY, f64::NAN] {
+            for spacing_s in [BRAKE_KNOT_S, MIN_BRAKE_KNOT_S] {
+                let knots = alg.brake_knots(&old, &from, delta, spacing_s);
+                assert!((3..=MAX_BRAKE_PIECES + 1).contains(&knots.len()), "{delta}: {}", knots.len());
+            }
+        }
+        let mid = eval(&old, 1.0)[0].clone();
+        let e = alg.on_map(0.0, 0.9, 1.0, human_at(tool_at(&mid), 0.15));
+        assert!(matches!(e, Alg2Event::Replanned { .. } | Alg2Event::TmpFail { .. }), "{e:?}");
     }
 
     #[test]
