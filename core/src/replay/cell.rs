@@ -12,11 +12,12 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use super::ReplayError;
+use crate::limits::{ANGLE_RAD, LATENCY_S, LENGTH_M, Limit, MAP_AGE_S, POSITION_M, SAFETY_DISTANCE_M, TIME_S};
 use crate::plan::{
     AllowedPairs, Budget, CollisionChecker, Planner, PlannerConfig, RrtConfig, SAMPLED_M, Scene, Timing,
 };
 use crate::robot::{self, RobotModel, UrdfOptions};
-use crate::safety::{ForbiddenZone, HumanSide, SafetyConfig, SsmParams};
+use crate::safety::{ForbiddenZone, HumanSide, SafetyConfig, SafetyError, SsmParams};
 use crate::schedule::{Actor, Job};
 
 /// A pose in the cell frame: position (m) and roll, pitch, yaw (rad, applied about the fixed
@@ -175,6 +176,29 @@ impl Default for PlanSection {
     }
 }
 
+/// `plan.horizon_steps`: each step is one edge or curve check at every map, so ten thousand
+/// (500 times the default) keeps a map's check far shorter than a session.
+const HORIZON_STEPS: Limit = Limit::closed(1.0, 10_000.0, "steps");
+
+/// `plan.step_s`: the horizon check and a brake's certification take one check per step, so
+/// a step far below the 2 ms control tick only multiplies the work (from half a tick); up to
+/// a second, twenty times the default, beyond which a step holds most of a motion.
+const STEP_S: Limit = Limit::closed(1e-3, 1.0, "s");
+
+/// `plan.budget`: RRT-Connect's trees hold up to one configuration per sample, so a million
+/// (500 times the bundled sessions') keeps a plan's memory and time bounded.
+const BUDGET_SAMPLES: Limit = Limit::closed(1.0, 1e6, "samples");
+
+/// `plan.range`: the longest edge a tree grows by, above zero; an angle of a few turns.
+const RANGE_RAD: Limit = Limit::above(0.0, ANGLE_RAD.max, "rad");
+
+/// `plan.shortcut_attempts`: one edge check each after every plan, so ten thousand (500
+/// times the default) at most.
+const SHORTCUT_ATTEMPTS: Limit = Limit::closed(0.0, 10_000.0, "");
+
+/// `plan.sampled_m`: a sphere travel, m; 0 certifies every edge as it is tried.
+const SAMPLED_TRAVEL_M: Limit = Limit::closed(0.0, LENGTH_M.max, "m");
+
 /// `[latency]`: computation times, modelled (never measured), s.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -202,6 +226,62 @@ struct CellToml {
     plan: PlanSection,
     #[serde(default)]
     latency: LatencySection,
+}
+
+impl CellToml {
+    /// Every number of the file against its documented range ([`crate::limits`], or the
+    /// plan's own above), checked once where the file is typed; the error names the key.
+    fn check_numbers(&self, f: &Path) -> Result<(), ReplayError> {
+        let (s, p, l) = (&self.safety, &self.plan, &self.latency);
+        // The SSM parameters' ranges are the safety layer's own.
+        s.ssm().validate().map_err(|e| safety_error(f, e))?;
+        let scalars = [
+            ("safety.d_adm_m", s.d_adm_m, SAFETY_DISTANCE_M),
+            ("safety.max_map_age_s", s.max_map_age_s, MAP_AGE_S),
+            ("plan.horizon_steps", p.horizon_steps as f64, HORIZON_STEPS),
+            ("plan.step_s", p.step_s, STEP_S),
+            ("plan.retry_s", p.retry_s, TIME_S),
+            ("plan.budget", p.budget as f64, BUDGET_SAMPLES),
+            ("plan.range", p.range, RANGE_RAD),
+            ("plan.shortcut_attempts", p.shortcut_attempts as f64, SHORTCUT_ATTEMPTS),
+            ("plan.sampled_m", p.sampled_m, SAMPLED_TRAVEL_M),
+            ("latency.map_s", l.map_s, LATENCY_S),
+            ("latency.replan_s", l.replan_s, LATENCY_S),
+            ("latency.reschedule_s", l.reschedule_s, LATENCY_S),
+        ];
+        for (key, value, limit) in scalars {
+            in_range(f, key, &[value], limit)?;
+        }
+        let mut lists: Vec<(String, &[f64], Limit)> = Vec::new();
+        if let Some(base) = &self.robot.base {
+            lists.push(("robot.base.xyz".into(), &base.xyz, POSITION_M));
+            lists.push(("robot.base.rpy".into(), &base.rpy, ANGLE_RAD));
+        }
+        lists.push(("robot.home".into(), &self.robot.home, ANGLE_RAD));
+        lists.extend(self.poses.iter().map(|(name, q)| (format!("poses.{name}"), q.as_slice(), ANGLE_RAD)));
+        for (k, z) in s.zones.iter().enumerate() {
+            let zone = format!("safety.zones[{k}] (zone {:?})", z.name);
+            lists.push((format!("{zone} min_m"), &z.min_m, POSITION_M));
+            lists.push((format!("{zone} max_m"), &z.max_m, POSITION_M));
+        }
+        for (k, t) in self.robot_task.iter().enumerate() {
+            lists.push((format!("robot_task[{k}] (task {:?}) dwell_s", t.id), &t.dwell_s, TIME_S));
+        }
+        lists.into_iter().try_for_each(|(key, values, limit)| in_range(f, &key, values, limit))
+    }
+}
+
+/// `values` (one or a list) in `limit`, or the input error naming `key` and the first outside.
+fn in_range(f: &Path, key: &str, values: &[f64], limit: Limit) -> Result<(), ReplayError> {
+    limit.check_all(values).map_err(|e| input(f, key, e.to_string()))
+}
+
+/// A safety setting the safety layer refuses, under its key in the `[safety]` section.
+fn safety_error(f: &Path, e: SafetyError) -> ReplayError {
+    match e {
+        SafetyError::OutOfRange { field, range } => input(f, format!("safety.{field}"), range.to_string()),
+        other => input(f, "safety", other.to_string()),
+    }
 }
 
 /// A loaded, checked cell.
@@ -278,6 +358,7 @@ impl Cell {
             let message = e.to_string();
             input(path, "(schema)", message.trim().to_owned())
         })?;
+        file.check_numbers(path)?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let model_name = file.robot.model.clone();
         // A URDF path is relative to the cell file.
@@ -314,36 +395,11 @@ impl Cell {
         Ok(cell)
     }
 
-    /// Everything that can be checked without the job.
+    /// Everything that can be checked without the job, once every number is in its range
+    /// ([`CellToml::check_numbers`]): the zones' corners, the poses against the model.
     fn check(&self) -> Result<(), ReplayError> {
         let f = &self.file;
-        self.safety.config().validate().map_err(|e| input(f, "safety", e.to_string()))?;
-        let s = &self.safety;
-        if !(s.d_adm_m.is_finite() && s.d_adm_m >= 0.0) {
-            return Err(input(f, "safety.d_adm_m", format!("expected a clearance >= 0 m, got {}", s.d_adm_m)));
-        }
-        let p = &self.plan;
-        if p.horizon_steps == 0 || !(p.step_s > 0.0 && p.step_s.is_finite()) {
-            return Err(input(f, "plan", "expected horizon_steps >= 1 and step_s > 0"));
-        }
-        if !(p.retry_s >= 0.0 && p.retry_s.is_finite()) || p.budget == 0 || !(p.range > 0.0 && p.range.is_finite()) {
-            return Err(input(f, "plan", "expected retry_s >= 0, budget >= 1 sample and range > 0"));
-        }
-        if !(p.sampled_m >= 0.0 && p.sampled_m.is_finite()) {
-            return Err(input(
-                f,
-                "plan.sampled_m",
-                format!("expected a sphere travel >= 0 m (0: certify every edge), got {}", p.sampled_m),
-            ));
-        }
-        let l = &self.latency;
-        for (key, v) in
-            [("latency.map_s", l.map_s), ("latency.replan_s", l.replan_s), ("latency.reschedule_s", l.reschedule_s)]
-        {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(input(f, key, format!("expected a time >= 0 s, got {v}")));
-            }
-        }
+        self.safety.config().validate().map_err(|e| safety_error(f, e))?;
         let mut planner = self.planner();
         let mut check = |key: String, q: &[f64], what: &'static str| {
             planner
@@ -371,9 +427,6 @@ impl Cell {
                     key,
                     format!("dwell_s: expected one time per pose ({}) or none, got {}", t.path.len(), t.dwell_s.len()),
                 ));
-            }
-            if let Some(d) = t.dwell_s.iter().find(|d| !(d.is_finite() && **d >= 0.0)) {
-                return Err(input(f, key, format!("dwell_s: expected times >= 0 s, got {d}")));
             }
         }
         Ok(())
@@ -451,6 +504,7 @@ mod tests {
         name = "t"
         [robot]
         model = "ur10e"
+        base = { xyz = [0.0, 0.0, 1.0], rpy = [0.0, 0.0, 0.0] }
         home = [0.0, -1.571, 1.571, -1.571, -1.571, 0.0]
         [poses]
         a = [0.5, -1.2, 1.2, -1.5, -1.571, 0.0]
@@ -495,13 +549,90 @@ mod tests {
             (CELL.to_owned(), vec!["safety.a_max_mps2=-1"], "safety"),
             (CELL.to_owned(), vec!["plan.bogus=1"], "bogus"),
             (CELL.to_owned(), vec!["plan.timing=smooth"], "unknown variant `smooth`"),
-            (CELL.to_owned(), vec!["plan.sampled_m=-0.1"], "plan.sampled_m: expected a sphere travel >= 0 m"),
+            (CELL.to_owned(), vec!["plan.sampled_m=-0.1"], "plan.sampled_m: expected a value in [0, 1000] m, got -0.1"),
             (CELL.to_owned(), vec!["safety=1"], "safety"),
             (CELL.replace("ur10e", "ur99"), vec![], "robot.model"),
         ] {
             let e = parse(&text, &overrides).unwrap_err().to_string();
             assert!(e.starts_with("cell.toml: ") && e.contains(needle), "{e:?} should name {needle:?}");
         }
+    }
+
+    /// The values of the fuzzing pass (issue 36), each refused as input (exit 2) that names
+    /// the key, the value and the range: before, each switched the bound or the watchdog off,
+    /// aborted, hung or ended a dwell early.
+    #[test]
+    fn numbers_outside_their_range_name_key_value_and_range() {
+        let dwell = CELL.replace("dwell_s = [1.0, 0.5]", "dwell_s = [1.0, 1e12]");
+        let zone = |corner: &str| format!("safety.zones=[{{name = \"press\", min_m = {corner}, max_m = [1, 1, 1]}}]");
+        let cases: Vec<(&str, String, &str, &str, f64)> = vec![
+            (CELL, "safety.v_human_mps=1e308".into(), "safety.v_human_mps", "[0, 10] m/s", 1e308),
+            (CELL, "safety.a_max_mps2=0".into(), "safety.a_max_mps2", "(0, 100] m/s^2", 0.0),
+            (CELL, "safety.t_reaction_s=inf".into(), "safety.t_reaction_s", "[0, 10] s", f64::INFINITY),
+            (CELL, "safety.c_m=-1".into(), "safety.c_m", "[0, 10] m", -1.0),
+            (CELL, "safety.z_d_m=nan".into(), "safety.z_d_m", "[0, 10] m", f64::NAN),
+            (CELL, "safety.z_r_m=11".into(), "safety.z_r_m", "[0, 10] m", 11.0),
+            (CELL, "safety.d_adm_m=nan".into(), "safety.d_adm_m", "[0, 10] m", f64::NAN),
+            (CELL, "robot.base.xyz=[nan,0,0]".into(), "robot.base.xyz", "[-1000, 1000] m", f64::NAN),
+            (CELL, "robot.base.xyz=[0,inf,0]".into(), "robot.base.xyz", "[-1000, 1000] m", f64::INFINITY),
+            (CELL, "robot.base.xyz=[0,0,1e308]".into(), "robot.base.xyz", "[-1000, 1000] m", 1e308),
+            (CELL, "robot.base.rpy=[inf,0,0]".into(), "robot.base.rpy", "[-100, 100] rad", f64::INFINITY),
+            (CELL, "robot.home=[nan,0,0,0,0,0]".into(), "robot.home", "[-100, 100] rad", f64::NAN),
+            (CELL, "poses.a=[0,1e308,0,0,0,0]".into(), "poses.a", "[-100, 100] rad", 1e308),
+            (CELL, "safety.max_map_age_s=inf".into(), "safety.max_map_age_s", "(0, 10] s", f64::INFINITY),
+            (CELL, "safety.max_map_age_s=1e300".into(), "safety.max_map_age_s", "(0, 10] s", 1e300),
+            (CELL, "safety.max_map_age_s=nan".into(), "safety.max_map_age_s", "(0, 10] s", f64::NAN),
+            (CELL, "safety.max_map_age_s=-inf".into(), "safety.max_map_age_s", "(0, 10] s", f64::NEG_INFINITY),
+            (CELL, zone("[nan, 0, 0]"), "safety.zones[0] (zone \"press\") min_m", "[-1000, 1000] m", f64::NAN),
+            (CELL, "plan.step_s=1e308".into(), "plan.step_s", "[0.001, 1] s", 1e308),
+            (CELL, "plan.step_s=0".into(), "plan.step_s", "[0.001, 1] s", 0.0),
+            (CELL, "plan.horizon_steps=0".into(), "plan.horizon_steps", "[1, 10000] steps", 0.0),
+            (CELL, "plan.horizon_steps=10001".into(), "plan.horizon_steps", "[1, 10000] steps", 10001.0),
+            (CELL, "plan.retry_s=-1".into(), "plan.retry_s", "[0, 86400] s", -1.0),
+            (CELL, "plan.budget=0".into(), "plan.budget", "[1, 1000000] samples", 0.0),
+            (CELL, "plan.budget=10000000".into(), "plan.budget", "[1, 1000000] samples", 1e7),
+            (CELL, "plan.range=0".into(), "plan.range", "(0, 100] rad", 0.0),
+            (CELL, "plan.shortcut_attempts=10001".into(), "plan.shortcut_attempts", "[0, 10000]", 10001.0),
+            (CELL, "latency.map_s=1e9".into(), "latency.map_s", "[0, 60] s", 1e9),
+            (CELL, "latency.replan_s=nan".into(), "latency.replan_s", "[0, 60] s", f64::NAN),
+            (CELL, "latency.reschedule_s=-1".into(), "latency.reschedule_s", "[0, 60] s", -1.0),
+            (&dwell, "name=t".into(), "robot_task[0] (task \"r1\") dwell_s", "[0, 86400] s", 1e12),
+        ];
+        for (text, set, key, range, value) in cases {
+            let e = parse(text, &[set.as_str()]).unwrap_err();
+            assert!(matches!(e, ReplayError::Input { .. }), "{set}: {e:?}");
+            assert_eq!(e.to_string(), format!("cell.toml: {key}: expected a value in {range}, got {value}"), "{set}");
+        }
+    }
+
+    /// The ends of every range are valid settings, and so is each bundled session's cell.
+    #[test]
+    fn the_ends_of_the_ranges_and_the_bundled_cells_are_accepted() {
+        let ends = [
+            "safety.v_human_mps=10",
+            "safety.a_max_mps2=100",
+            "safety.max_map_age_s=10",
+            "safety.d_adm_m=0",
+            "plan.step_s=1",
+            "plan.horizon_steps=10000",
+            "plan.budget=1000000",
+            "plan.shortcut_attempts=0",
+            "latency.map_s=60",
+            "robot.base.xyz=[1000, -1000, 0]",
+        ];
+        let c = parse(CELL, &ends).unwrap();
+        assert_eq!(c.safety.config().max_map_age_ns, 10_000_000_000);
+        assert!(parse(CELL, &["plan.step_s=0.001"]).is_ok());
+        let sessions = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/sessions");
+        let mut cells = 0;
+        for entry in std::fs::read_dir(&sessions).unwrap() {
+            let file = entry.unwrap().path().join("cell.toml");
+            if file.exists() {
+                Cell::load(&file, &[]).unwrap_or_else(|e| panic!("{}: {}", file.display(), crate::error_chain(&e)));
+                cells += 1;
+            }
+        }
+        assert!(cells >= 5, "{cells} cells under {}", sessions.display());
     }
 
     /// Files that cannot be read keep their I/O error as the source, under the file and key.

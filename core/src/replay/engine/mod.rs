@@ -102,6 +102,8 @@ fn secs(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
 
+/// Saturates at the ends of the clock (and NaN is 0); times are added to the clock with
+/// `saturating_add`, so a time too large for it is its end, never a wrap into the past.
 fn nanos(s: f64) -> i64 {
     (s * 1e9).round() as i64
 }
@@ -210,7 +212,7 @@ pub fn run(
                             Some(out.min_distance_m.map_or(state.distance_m, |d: f64| d.min(state.distance_m)));
                     }
                     recorder.map(abs_ns, &map, side);
-                    planner_maps.push_back((now_ns + replan_latency_ns, map));
+                    planner_maps.push_back((now_ns.saturating_add(replan_latency_ns), map));
                 }
                 WorldInput::SensorMap { sensor, map } => recorder.sensor_map(abs_ns, sensor, &map),
                 WorldInput::BadMap { stamp_ns, reason } => {
@@ -346,7 +348,7 @@ pub fn run(
                     );
                 }
             }
-            let due = now_ns + if rescheduled { reschedule_latency_ns } else { 0 };
+            let due = now_ns.saturating_add(if rescheduled { reschedule_latency_ns } else { 0 });
             pending.extend(assigned.into_iter().map(|a| (due, a)));
         }
         let mut k = 0;
@@ -367,7 +369,7 @@ pub fn run(
                 Actor::Robot => {
                     let mut run = RobotRun::new(
                         a.task.clone(),
-                        failure.map(|f| now_ns + nanos(f.at_s)),
+                        failure.map(|f| now_ns.saturating_add(nanos(f.at_s))),
                         Steps::of(cell, &a.task, nominal_s),
                     );
                     start_step(&mut run, &planner, &alg2, &arm, &mut scaler, cell, now_ns, &mut out, &mut timings);
@@ -382,13 +384,13 @@ pub fn run(
                         finished_ns: s.finished_ns - start_ns,
                     });
                     let ends_ns = match (failure, logged) {
-                        (Some(f), _) => Some(now_ns + nanos(f.at_s).min(duration_ns)),
+                        (Some(f), _) => Some(now_ns.saturating_add(nanos(f.at_s).min(duration_ns))),
                         _ if world_times => None,
                         (None, Some(span)) if span.finished_ns >= now_ns => Some(span.finished_ns),
                         (None, Some(span)) => {
-                            Some(now_ns + span.started_ns.map_or(duration_ns, |s| span.finished_ns - s))
+                            Some(now_ns.saturating_add(span.started_ns.map_or(duration_ns, |s| span.finished_ns - s)))
                         }
-                        (None, None) => Some(now_ns + duration_ns),
+                        (None, None) => Some(now_ns.saturating_add(duration_ns)),
                     };
                     human = Some(HumanRun { task: a.task.clone(), ends_ns, fails: failure.map(|f| f.policy.clone()) });
                 }
