@@ -88,7 +88,7 @@ impl RobotRun {
         match &self.steps {
             Steps::InPlace { time_s } => {
                 self.stage = if self.step == 0 {
-                    Stage::Dwelling { until_ns: now_ns + (time_s * 1e9).round() as i64 }
+                    Stage::Dwelling { until_ns: after_ns(now_ns, time_s) }
                 } else {
                     Stage::Done
                 };
@@ -100,7 +100,7 @@ impl RobotRun {
                     return None;
                 };
                 if max_abs_diff(q, &goal) < SAME_POSE_RAD {
-                    self.stage = Stage::Dwelling { until_ns: now_ns + (dwell_s * 1e9).round() as i64 };
+                    self.stage = Stage::Dwelling { until_ns: after_ns(now_ns, dwell_s) };
                     return None;
                 }
                 let began = std::time::Instant::now();
@@ -132,7 +132,7 @@ impl RobotRun {
             Steps::Poses(p) => p.get(self.step).map_or(0.0, |s| s.2),
             Steps::InPlace { .. } => 0.0,
         };
-        self.stage = Stage::Dwelling { until_ns: now_ns + (dwell_s * 1e9).round() as i64 };
+        self.stage = Stage::Dwelling { until_ns: after_ns(now_ns, dwell_s) };
     }
 
     /// How the current motion ended, if it did.
@@ -152,5 +152,27 @@ pub fn alg2_config(cell: &Cell) -> Alg2Config {
         retry_after_s: cell.plan.retry_s,
         replan_budget: Budget::Samples(cell.plan.budget),
         timing: cell.plan.timing,
+    }
+}
+
+/// `now_ns` plus `time_s`, at the end of the clock when that is beyond it: a huge time
+/// (refused by the cell's ranges, but this is the last word) must never wrap into the past
+/// and end a task early.
+fn after_ns(now_ns: i64, time_s: f64) -> i64 {
+    now_ns.saturating_add((time_s * 1e9).round() as i64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::after_ns;
+
+    /// Before, `now + 1e12 s` on a clock already running wrapped into the past in a release
+    /// build (and a dwell of 1e12 s finished its task early).
+    #[test]
+    fn huge_dwells_end_at_the_end_of_the_clock() {
+        assert_eq!(after_ns(2_000_000_000, 1.5), 3_500_000_000);
+        assert_eq!(after_ns(i64::MAX - 10, 1e12), i64::MAX);
+        assert_eq!(after_ns(1, 1e300), i64::MAX);
+        assert_eq!(after_ns(7, f64::NAN), 7);
     }
 }
