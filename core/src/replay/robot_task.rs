@@ -88,7 +88,7 @@ impl RobotRun {
         match &self.steps {
             Steps::InPlace { time_s } => {
                 self.stage = if self.step == 0 {
-                    Stage::Dwelling { until_ns: after_ns(now_ns, time_s) }
+                    Stage::Dwelling { until_ns: after_ns(now_ns, *time_s) }
                 } else {
                     Stage::Done
                 };
