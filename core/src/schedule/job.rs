@@ -6,6 +6,20 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::{Dag, ScheduleError};
+use crate::limits::{COST, Limit, TIME_S};
+
+/// An actor's nominal or actual time for a task, s: above zero, since Alg. 1 waits for a task
+/// to end, and at most a day ([`TIME_S`]), so that the MILP's horizon stays solvable.
+pub(crate) const TASK_TIME_S: Limit = Limit::above(0.0, TIME_S.max, "s");
+
+/// An actor's cost `w_ai` for a task: not negative (Eq. 16 weighs it against the makespan) and
+/// at most [`COST`]'s bound.
+pub(crate) const TASK_COST: Limit = Limit::closed(0.0, COST.max, "");
+
+/// `value` inside `limit`, else the message `key: expected ..., got ...`.
+pub(crate) fn in_range(limit: Limit, value: f64, key: impl FnOnce() -> String) -> Result<(), String> {
+    limit.check(value).map(|_| ()).map_err(|e| format!("{}: {e}", key()))
+}
 
 /// Who does a task.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -74,6 +88,29 @@ impl Task {
             Actor::Robot => &mut self.robot,
         }
     }
+
+    /// Checks the task on its own (its precedences aside): an id, an actor, and every number
+    /// in its range. `key` names the task in errors (`task[2] (id "T3")`, `add[0].task`).
+    pub(crate) fn check(&self, key: &str) -> Result<(), String> {
+        if self.id.is_empty() {
+            return Err(format!("{key}.id: must not be empty"));
+        }
+        if self.human.is_none() && self.robot.is_none() {
+            return Err(format!("{key}: no actor can do it (give human or robot)"));
+        }
+        for a in Actor::BOTH {
+            if let Some(c) = self.capability(a) {
+                in_range(TASK_TIME_S, c.time_s, || format!("{key}.{}.time_s", a.name()))?;
+                in_range(TASK_COST, c.cost, || format!("{key}.{}.cost", a.name()))?;
+            }
+        }
+        self.quality.iter().try_for_each(|(m, &k)| in_range(COST, k, || format!("{key}.quality.{m}")))
+    }
+}
+
+/// How errors name the `i`-th task (from 0): `task[2] (id "T3")`.
+fn task_key(i: usize, id: &str) -> String {
+    if id.is_empty() { format!("task[{i}]") } else { format!("task[{i}] (id {id:?})") }
 }
 
 /// Upper bounds on a job-quality metric over the human's tasks: the total `K_m,max` and the
@@ -128,9 +165,9 @@ impl Job {
         let mut edges = Vec::new();
         for (j, t) in self.tasks.iter().enumerate() {
             for a in &t.after {
-                let &i = index
-                    .get(a.as_str())
-                    .ok_or_else(|| ScheduleError::Invalid(format!("task {:?}: after: unknown task id {a:?}", t.id)))?;
+                let &i = index.get(a.as_str()).ok_or_else(|| {
+                    ScheduleError::Invalid(format!("{}.after: unknown task id {a:?}", task_key(j, &t.id)))
+                })?;
                 edges.push((i, j));
             }
         }
@@ -157,7 +194,8 @@ impl Job {
             .sum()
     }
 
-    /// Checks everything that does not need a solver. Errors name the task and the field.
+    /// Checks everything that does not need a solver. Errors name the task (`task[2] (id
+    /// "T3")`, counted from 0) and the field.
     pub fn validate(&self) -> Result<(), ScheduleError> {
         let invalid = |m: String| Err(ScheduleError::Invalid(m));
         if self.tasks.is_empty() {
@@ -165,38 +203,16 @@ impl Job {
         }
         let mut seen = HashMap::new();
         for (i, t) in self.tasks.iter().enumerate() {
-            if t.id.is_empty() {
-                return invalid(format!("task {}: id must not be empty", i + 1));
-            }
+            let key = task_key(i, &t.id);
+            t.check(&key).map_err(ScheduleError::Invalid)?;
             if let Some(first) = seen.insert(t.id.as_str(), i) {
-                return invalid(format!("task {:?}: duplicate id (tasks {} and {})", t.id, first + 1, i + 1));
+                return invalid(format!("{key}: duplicate id (task[{first}] has it too)"));
             }
-            if t.human.is_none() && t.robot.is_none() {
-                return invalid(format!("task {:?}: no actor can do it (give human or robot)", t.id));
-            }
-            for a in Actor::BOTH {
-                if let Some(c) = t.capability(a) {
-                    if !(c.time_s.is_finite() && c.time_s > 0.0) {
-                        return invalid(format!(
-                            "task {:?}: {}.time_s: expected a time > 0 s, got {}",
-                            t.id,
-                            a.name(),
-                            c.time_s
-                        ));
-                    }
-                    if !(c.cost.is_finite() && c.cost >= 0.0) {
-                        return invalid(format!(
-                            "task {:?}: {}.cost: expected a cost >= 0, got {}",
-                            t.id,
-                            a.name(),
-                            c.cost
-                        ));
-                    }
-                }
-            }
-            for (m, k) in &t.quality {
-                if !k.is_finite() {
-                    return invalid(format!("task {:?}: quality.{m}: expected a finite number, got {k}", t.id));
+        }
+        for (m, b) in &self.quality_bounds {
+            for (name, bound) in [("total", b.total), ("average", b.average)] {
+                if let Some(v) = bound {
+                    in_range(COST, v, || format!("quality_bounds.{m}.{name}")).map_err(ScheduleError::Invalid)?;
                 }
             }
         }
@@ -279,15 +295,15 @@ mod tests {
     #[test]
     fn every_validation_error_names_the_task() {
         let dup = OK.replace("id = \"b\"", "id = \"a\"");
-        assert!(err(&dup).contains("task \"a\": duplicate id"), "{}", err(&dup));
+        assert!(err(&dup).contains("task[1] (id \"a\"): duplicate id (task[0] has it too)"), "{}", err(&dup));
         let unknown = OK.replace("after = [\"a\"]", "after = [\"zz\"]");
-        assert!(err(&unknown).contains("task \"b\": after: unknown task id \"zz\""), "{}", err(&unknown));
+        assert!(err(&unknown).contains("task[1] (id \"b\").after: unknown task id \"zz\""), "{}", err(&unknown));
         let nobody = "name = \"t\"\n[[task]]\nid = \"x\"\n";
-        assert!(err(nobody).contains("task \"x\": no actor"));
+        assert!(err(nobody).contains("task[0] (id \"x\"): no actor"), "{}", err(nobody));
         let zero = OK.replace("time_s = 3.0", "time_s = 0.0");
-        assert!(err(&zero).contains("task \"b\": robot.time_s"), "{}", err(&zero));
+        assert!(err(&zero).contains("task[1] (id \"b\").robot.time_s"), "{}", err(&zero));
         let negative = OK.replace("cost = 0.5", "cost = -1.0");
-        assert!(err(&negative).contains("task \"a\": human.cost"), "{}", err(&negative));
+        assert!(err(&negative).contains("task[0] (id \"a\").human.cost"), "{}", err(&negative));
         let cycle =
             OK.replace("human = { time_s = 2.0, cost = 0.5 }", "human = { time_s = 2.0, cost = 0.5 }\nafter = [\"b\"]");
         let e = err(&cycle);
@@ -299,5 +315,39 @@ mod tests {
         assert!(err("name = 3").starts_with("job.toml: "), "{}", err("name = 3"));
         let typo = OK.replace("time_s = 3.0", "tim_s = 3.0");
         assert!(err(&typo).contains("tim_s"), "{}", err(&typo));
+    }
+
+    /// A time of 1e308 s reached the MILP and made it infeasible, with no file named.
+    #[test]
+    fn every_number_is_in_its_range_named_by_file_and_key() {
+        for (from, to, key, range) in [
+            ("time_s = 3.0", "time_s = 1e308", "task[1] (id \"b\").robot.time_s", "(0, 86400] s"),
+            ("time_s = 3.0", "time_s = inf", "task[1] (id \"b\").robot.time_s", "(0, 86400] s, got inf"),
+            ("time_s = 3.0", "time_s = nan", "task[1] (id \"b\").robot.time_s", "(0, 86400] s, got NaN"),
+            ("time_s = 2.0", "time_s = 86400.5", "task[0] (id \"a\").human.time_s", "(0, 86400] s, got 86400.5"),
+            ("cost = 0.1", "cost = 1e7", "task[1] (id \"b\").robot.cost", "[0, 1000000], got 10000000"),
+            ("cost = 0.5", "cost = -inf", "task[0] (id \"a\").human.cost", "[0, 1000000], got -inf"),
+            ("fatigue = 0.3", "fatigue = 1e300", "task[0] (id \"a\").quality.fatigue", "[-1000000, 1000000]"),
+            ("total = 2.0", "total = inf", "quality_bounds.fatigue.total", "[-1000000, 1000000], got inf"),
+            ("average = 0.4", "average = nan", "quality_bounds.fatigue.average", "got NaN"),
+        ] {
+            let e = err(&OK.replace(from, to));
+            assert!(e.starts_with(&format!("job.toml: {key}: expected a value in ")) && e.contains(range), "{to}: {e}");
+        }
+        let day = OK.replace("time_s = 3.0", "time_s = 86400.0").replace("cost = 0.1", "cost = 1e6");
+        assert_eq!(Job::parse(&day, "job.toml").unwrap().t_max(), 86_400.0, "the ends are allowed");
+    }
+
+    #[test]
+    fn the_bundled_jobs_parse() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let sessions =
+            std::fs::read_dir(root.join("datasets/sessions")).unwrap().map(|d| d.unwrap().path().join("job.toml"));
+        let jobs = ["mockup.toml", "ima-video1.toml"].map(|f| root.join("datasets/jobs").join(f));
+        let files: Vec<_> = sessions.filter(|p| p.exists()).chain(jobs).collect();
+        assert!(files.len() >= 7, "{files:?}");
+        for f in files {
+            Job::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        }
     }
 }

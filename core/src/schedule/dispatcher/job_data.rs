@@ -2,7 +2,8 @@
 //! the dispatcher re-solves.
 
 use super::Dispatcher;
-use crate::schedule::events::{Change, check_task};
+use crate::schedule::events::Change;
+use crate::schedule::job::{TASK_COST, TASK_TIME_S, in_range};
 use crate::schedule::record::Cause;
 use crate::schedule::{Actor, FailurePolicy, ScheduleError, Task};
 
@@ -13,7 +14,7 @@ impl Dispatcher {
         if self.job.index_of(&task.id).is_some() {
             return Err(ScheduleError::Invalid(format!("task {:?} is added but exists already", task.id)));
         }
-        check_task(&task).map_err(|m| ScheduleError::Invalid(format!("task {:?} is added: {m}", task.id)))?;
+        task.check(&format!("task {:?} (added)", task.id)).map_err(ScheduleError::Invalid)?;
         self.job.tasks.push(task);
         self.done.push(false);
         self.abandoned.push(false);
@@ -89,10 +90,10 @@ impl Dispatcher {
                 Ok(Cause::TaskAdded { task: t.id.clone() })
             }
             Change::TimeUpdate { task, actor, time_s, cost } => {
-                if !(time_s.is_finite() && *time_s > 0.0 && cost.is_none_or(|c| c.is_finite() && c >= 0.0)) {
-                    return Err(ScheduleError::Invalid(format!(
-                        "time_update of task {task:?}: expected time_s > 0 and cost >= 0, got {time_s} s and {cost:?}"
-                    )));
+                let key = |name: &str| format!("time_update of task {task:?}: {name}");
+                in_range(TASK_TIME_S, *time_s, || key("time_s")).map_err(ScheduleError::Invalid)?;
+                if let Some(c) = cost {
+                    in_range(TASK_COST, *c, || key("cost")).map_err(ScheduleError::Invalid)?;
                 }
                 let i = self
                     .job
