@@ -91,8 +91,8 @@ impl SessionFiles {
     }
 }
 
-/// What a run needs besides its world: the cell, the job checked against it, and the events
-/// (none without a file). A replay and a recording load them alike.
+/// What a run needs besides its world: the cell, the job and the events checked against it
+/// (no events without a file). A replay and a recording load them alike.
 pub fn load_inputs(
     cell_file: &Path,
     job_file: &Path,
@@ -103,7 +103,8 @@ pub fn load_inputs(
     let job = Job::load(job_file)?;
     cell.check_job(&job, job_file)?;
     let events = match events_file {
-        Some(p) => Events::load(p, &job)?,
+        // A task the events add needs its motions in the cell, as the job's tasks do.
+        Some(p) => Events::load_in_cell(p, &job, &|id| cell.robot_task(id).is_some())?,
         None => Events::default(),
     };
     Ok((cell, job, events))
@@ -153,5 +154,57 @@ impl LoadedSession {
         event_problems.retain(|p| !out.summary.problems.iter().any(|q| q.detail == p.detail));
         out.summary.problems.extend(event_problems.iter().map(Into::into));
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::check::ExpectFile;
+
+    fn datasets() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/sessions")
+    }
+
+    #[test]
+    fn every_bundled_session_loads_with_its_overrides() {
+        let mut n = 0;
+        for dir in std::fs::read_dir(datasets()).unwrap() {
+            let expect = dir.unwrap().path().join("expect.toml");
+            let Ok(file) = ExpectFile::load(&expect) else { continue };
+            let r = &file.replay;
+            load_inputs(&r.cell, &r.job, r.events.as_deref(), &r.set)
+                .unwrap_or_else(|e| panic!("{}: {}", expect.display(), crate::error_chain(&e)));
+            n += 1;
+        }
+        assert!(n >= 6, "{n} sessions");
+    }
+
+    /// The same task in the demo's job.toml is refused without a [[robot_task]]; from events
+    /// it was accepted and done in place, the robot not moving.
+    #[test]
+    fn events_are_checked_against_the_cell_and_named() {
+        let dir = std::env::temp_dir().join(format!("hrc-files-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let demo = datasets().join("demo");
+        let events = dir.join("events.toml");
+        let refused = |text: &str| {
+            std::fs::write(&events, text).unwrap();
+            let e = load_inputs(&demo.join("cell.toml"), &demo.join("job.toml"), Some(&events), &[]).unwrap_err();
+            assert!(matches!(e, ReplayError::Schedule(_)), "{e:?}");
+            e.to_string()
+        };
+        let robot = "[[add]]\nat_s = 1.0\ntask = { id = \"r9\", robot = { time_s = 2.0, cost = 0.1 } }\n";
+        let e = refused(robot);
+        let at = format!("{}: add[0].task.robot: ", events.display());
+        assert!(e.starts_with(&at) && e.contains("no [[robot_task]] with id = \"r9\""), "{e}");
+        let e = refused(&robot.replace("r9", "r1"));
+        assert!(e.contains("add[0].task.id: \"r1\" is already the id of task[0] of the job"), "{e}");
+        let e = refused("[[duration]]\ntask = \"h1\"\ntime_s = 1e10\n");
+        assert!(
+            e.starts_with(&format!("{}: duration[0].time_s: expected a value in (0, 86400] s", events.display())),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
