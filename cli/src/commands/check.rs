@@ -8,7 +8,6 @@ use std::time::Instant;
 
 use anyhow::Context;
 use hrc_core::check::{self, ExpectFile, Row, Tally, Verdict, dataset_order, value_text};
-use hrc_core::replay::ReplayError;
 use hrc_reports::write_atomically;
 use rayon::prelude::*;
 
@@ -258,10 +257,16 @@ fn replay_one(d: &Dataset, file: &ExpectFile) -> Ran {
     let began = Instant::now();
     let session = match check::run::load(file) {
         Ok(s) => s,
-        Err(e @ (ReplayError::Input { .. } | ReplayError::Schedule(_) | ReplayError::Session(_))) => {
-            return Ran::Invalid(format!("{} (from {}): {e}", d.name, file.path.display()));
+        // What `hrc replay` refuses as a usage error (a cell, job or events file that cannot be
+        // used) makes the dataset invalid; the rest stops its replay.
+        Err(e) => {
+            let e = super::replay::classify(e);
+            return if e.is::<UsageError>() {
+                Ran::Invalid(format!("{} (from {}): {e}", d.name, file.path.display()))
+            } else {
+                Ran::Error(format!("{e:#}"))
+            };
         }
-        Err(e) => return Ran::Error(e.to_string()),
     };
     let ran = match check::run::replay(file, &session) {
         Ok(summary) => Ran::Summary(summary),
