@@ -376,4 +376,44 @@ mod tests {
         let err = parse("x = 1\n").unwrap_err();
         assert!(err.to_string().contains("expect.toml: replay: missing"), "{err}");
     }
+
+    #[test]
+    fn numbers_are_finite_and_tolerances_not_negative() {
+        let entry = |key: &str, value: &str| {
+            let eq = if key == "eq" { String::new() } else { "eq = 1\n".into() };
+            format!("{REPLAY}[[expect]]\nmetric = \"a\"\n{eq}{key} = {value}\n")
+        };
+        for (key, value, got) in [
+            ("eq", "nan", "got NaN"),
+            ("eq", "-inf", "got -inf"),
+            ("abs_tol", "inf", "got inf"),
+            ("abs_tol", "-0.5", "got -0.5"),
+            ("rel_tol", "nan", "got NaN"),
+            ("ge", "-inf", "got -inf"),
+            ("le", "inf", "got inf"),
+        ] {
+            let text = entry(key, value);
+            let e = parse(&text).unwrap_err();
+            assert_eq!(e.key, format!("expect[0].{key}"), "{text}");
+            assert!(
+                e.to_string().contains("expect.toml: ") && e.message.contains("finite") && e.message.ends_with(got),
+                "{e}"
+            );
+        }
+        assert!(parse(&entry("abs_tol", "0")).is_ok() && parse(&entry("le", "1e308")).is_ok());
+    }
+
+    #[test]
+    fn every_bundled_expect_file_parses() {
+        let sessions = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/sessions");
+        let mut n = 0;
+        for dir in std::fs::read_dir(sessions).unwrap() {
+            let path = dir.unwrap().path().join("expect.toml");
+            if path.exists() {
+                ExpectFile::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert!(n >= 6, "{n} files");
+    }
 }
