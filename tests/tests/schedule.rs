@@ -120,11 +120,12 @@ fn bad_job_files_name_the_file_and_task() {
     let dir = hrc_tests::temp_dir("badjob");
     let file = dir.join("cycle.toml");
     std::fs::write(&file, "name = \"c\"\n[[task]]\nid = \"a\"\nhuman = { time_s = 1.0, cost = 0.1 }\nafter = [\"b\"]\n[[task]]\nid = \"b\"\nhuman = { time_s = 1.0, cost = 0.1 }\nafter = [\"a\"]\n").unwrap();
+    // A job in a cycle and a missing file are the user's to fix: usage errors.
     let o = run(&["schedule", file.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("cycle") && stderr(&o).contains("cycle.toml"), "{}", stderr(&o));
     let o = run(&["schedule", dir.join("missing.toml").to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("missing.toml"), "{}", stderr(&o));
     std::fs::remove_dir_all(&dir).unwrap();
 }
