@@ -204,6 +204,20 @@ impl Camera {
         camera
     }
 
+    /// The most memory the camera `model` over `geometry` keeps, bytes, known before it is
+    /// made: per ray, its static hits, where it enters the grid and what it marks there, and
+    /// the cells it crosses to the grid's edge (a walk steps one cell along one axis at a
+    /// time, so it crosses fewer cells than the grid's sizes add up to); per cell, the empty
+    /// cell's counts and a capture's counts and marks.
+    pub fn worst_bytes(model: &CameraModel, geometry: &GridGeometry) -> f64 {
+        let per_ray = size_of::<FixedRay>() + size_of::<usize>() + size_of::<f64>() + size_of::<Stroke>();
+        let per_ray = (per_ray + size_of::<[f64; 2]>()) as f64;
+        let crossed: f64 = geometry.size.iter().map(|&s| f64::from(s)).sum();
+        let per_cell = (2 * size_of::<[u32; 3]>() + size_of::<u8>()) as f64;
+        let rays = f64::from(model.rays[0]) * f64::from(model.rays[1]);
+        rays * (per_ray + crossed * size_of::<Crossing>() as f64) + geometry.cell_count() as f64 * per_cell
+    }
+
     /// The stretch `[lo, hi)` of distances at which a hit on the static scene gives ray `k`
     /// the marks `stroke` (a stroke of such a hit): the hit stays in the same cell, and on the
     /// same side of the grid's edge.
@@ -542,6 +556,57 @@ mod tests {
             }
         }
         assert!(cells_compared > 100_000, "{cells_compared} cells");
+    }
+
+    /// The memory a camera holds after a capture, bytes, counted from its vectors.
+    fn held_bytes(cam: &Camera) -> usize {
+        size_of_val(&cam.rays[..])
+            + size_of_val(&cam.span[..])
+            + size_of_val(&cam.t_in_m[..])
+            + size_of_val(&cam.empty[..])
+            + size_of_val(&cam.empty_keeps_m[..])
+            + size_of_val(&cam.crossings[..])
+            + size_of_val(&cam.empty_counts[..])
+            + size_of_val(&cam.counts[..])
+            + size_of_val(&cam.marks[..])
+    }
+
+    #[test]
+    fn a_camera_holds_no_more_than_its_worst_bytes() {
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut p = |lo: f64, hi: f64| lo + (hi - lo) * r.random::<f64>();
+        let scene = RayScene::new(&Scene::default(), &Isometry3::identity(), &[]);
+        let mut longest = 0.0f64;
+        for case in 0..60 {
+            let size = [p(1.0, 30.0) as u32, p(1.0, 30.0) as u32, p(1.0, 16.0) as u32];
+            let g = GridGeometry { origin_m: Point3::new(-1.0, -1.0, 0.0), resolution_m: p(0.05, 0.2), size };
+            // Inside the grid or beside it, looking anywhere.
+            let origin = Point3::new(p(-2.0, 3.0), p(-2.0, 3.0), p(0.1, 3.0));
+            let model = CameraModel {
+                name: "c".into(),
+                origin_m: origin,
+                look_at_m: origin + Vector3::new(p(-1.0, 1.0), p(-1.0, 1.0), p(-1.0, 0.2)),
+                fov_deg: [p(20.0, 170.0), p(20.0, 170.0)],
+                rays: [p(1.0, 40.0) as u32, p(1.0, 40.0) as u32],
+                range_m: 8.0,
+                noise_m: 0.0,
+                dropout: 0.0,
+            };
+            let worst = Camera::worst_bytes(&model, &g);
+            let mut cam = Camera::new(model, &g, &scene);
+            cam.capture(&scene, &[], 0, &mut rng()).unwrap();
+            let crossed = (0..cam.ray_count()).map(|k| cam.crossings_of(k).len()).max().unwrap_or(0);
+            let sizes: u32 = size.iter().sum();
+            assert!(crossed as u32 + 2 <= sizes, "case {case}: a ray crosses {crossed} cells of {size:?}");
+            longest = longest.max(crossed as f64 / f64::from(sizes));
+            assert!(
+                held_bytes(&cam) as f64 <= worst,
+                "case {case}: {} bytes held, {worst} estimated",
+                held_bytes(&cam)
+            );
+        }
+        // Diagonal rays come near the bound.
+        assert!(longest > 0.6, "{longest}");
     }
 
     fn rng() -> rand_chacha::ChaCha8Rng {

@@ -7,25 +7,25 @@
 //! events = "events.toml"        # optional: injected failures, durations, job changes
 //! scheduler = "levels"          # or "baseline"
 //! seed = 7                      # the cameras' noise and dropout
-//! duration_s = 400.0            # the time limit of the recording
-//! record_rate_hz = 500.0        # /joint_states and /rs4/safety (default: every 500 Hz tick)
+//! duration_s = 400.0            # the time limit of the recording, (0, 86400] s
+//! record_rate_hz = 500.0        # /joint_states and /rs4/safety, (0, 500] Hz (default: every tick)
 //!
 //! [grid]                        # the monitored volume, cell frame
 //! origin_m = [-2.5, -2.5, 0.0]
-//! size = [50, 50, 22]
+//! size = [50, 50, 22]           # at most 2^26 cells in all
 //! cell_m = 0.1
-//! rate_hz = 10.0                # the cameras fire together (synchronized sensors)
+//! rate_hz = 10.0                # the cameras fire together (synchronized sensors), [0.1, 100] Hz
 //! sensor_maps = true            # write /rs4/sensor_<k>/voxels besides /rs4/voxels
 //!
 //! [[camera]]                    # any number
 //! name = "north"
 //! xyz = [0.0, 2.5, 2.4]
 //! look_at = [0.0, 0.0, 0.8]
-//! fov_deg = [87.0, 58.0]
-//! rays = [96, 64]
+//! fov_deg = [87.0, 58.0]        # each in (0, 170] degrees
+//! rays = [96, 64]               # at most 2^24 rays in all
 //! range_m = 6.0
-//! noise_m = 0.005               # optional, default 0
-//! dropout = 0.01                # optional, default 0
+//! noise_m = 0.005               # optional, default 0; [0, 1] m
+//! dropout = 0.01                # optional, default 0; [0, 1]
 //!
 //! [[static_box]]                # what the cameras see besides the cell's scene: cell frame
 //! name = "machine"
@@ -39,9 +39,9 @@
 //! [human]
 //! height_m = 1.75
 //! width_m = 0.45
-//! speed_mps = 1.2               # at most 2 m/s
-//! accel_mps2 = 1.0
-//! turn_radps = 3.0
+//! speed_mps = 1.2               # (0, 2] m/s
+//! accel_mps2 = 1.0              # (0, 100] m/s^2
+//! turn_radps = 3.0              # (0, 100] rad/s
 //! rest = "rest"                 # where the human waits
 //! [human.tasks]                 # the place of every task the human may be given
 //! T3 = "machine"
@@ -55,8 +55,14 @@
 //! route = ["west", "east"]
 //! ```
 //!
-//! Times are seconds from the recording's start. A place, task or key that does not exist is an
-//! error naming the file and the key.
+//! Times are seconds from the recording's start, in [0, 86400] (a hinder's `duration_s` above
+//! zero). Every coordinate (`origin_m`, `xyz`, `look_at`, the boxes' corners, `xy`, `face`,
+//! `reach`) lies in [-1000, 1000] m, and every length (`cell_m`, `range_m`, `height_m`,
+//! `width_m`) in (0, 1000] m ([`crate::limits`]). What the cameras keep in memory for a recording
+//! (their rays, each ray's walk to the grid's edge, their per-cell counts, a frame's maps) is
+//! estimated from the grid and the rays before anything is allocated, and a scenario above 8 GiB
+//! is refused. A value outside its range, a list of the wrong length, a place, task or key that
+//! does not exist is an error naming the file, the key and the value.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -68,9 +74,48 @@ use super::body::BodySize;
 use super::camera::CameraModel;
 use super::human::{Gait, Intervention, Place};
 use super::rays::Bounds;
+use super::world::SimulatedWorld;
+use crate::limits::{CELLS, DECELERATION_MPS2, LENGTH_M, Limit, POSITION_M, RATE_HZ, RAYS, TIME_S};
 use crate::replay::ReplayError;
 use crate::safety::GridGeometry;
 use crate::schedule::{Actor, Job, SchedulerKind};
+
+/// A recording's length or a hinder's stay, s: above zero (a recording of nothing, or a stay
+/// of none, is a mistake), at most the day of any time.
+const SPAN_S: Limit = Limit::above(0.0, TIME_S.max, "s");
+
+/// How often the cameras fire, Hz. At least one map per the watchdog's largest age
+/// (`MAP_AGE_S`, 10 s), or every map would be stale before the next and the robot stand still
+/// for good. At most a map per 10 ms, beyond the depth cameras of such cells (30 to 90 Hz):
+/// every map is ray-cast by each camera and replanned around in the loop, so the rate
+/// multiplies a recording's time, and above the 500 Hz tick the frames would fall behind
+/// their own schedule, a map every tick for ever.
+const SENSOR_RATE_HZ: Limit = Limit::closed(0.1, 100.0, "Hz");
+
+/// A camera's field of view along each axis, degrees: the rays spread as tan(fov / 2), which
+/// grows without bound towards 180 degrees; a pinhole model has no wider lens.
+const FOV_DEG: Limit = Limit::above(0.0, 170.0, "deg");
+
+/// The standard deviation of a camera's depth noise, m: depth cameras have millimetres to
+/// centimetres; a metre leaves no map worth the name.
+const NOISE_M: Limit = Limit::closed(0.0, 1.0, "m");
+
+/// A probability (a pixel without depth).
+const PROBABILITY: Limit = Limit::closed(0.0, 1.0, "");
+
+/// The operator's walking speed, m/s: above zero, at most ISO/TS 15066's walking human.
+const WALK_MPS: Limit = Limit::above(0.0, 2.0, "m/s");
+
+/// How fast the operator turns, rad/s: above zero (or they never face their way), and far
+/// beyond a person's few rad/s.
+const TURN_RADPS: Limit = Limit::above(0.0, 100.0, "rad/s");
+
+/// What the simulated world may keep for a recording, bytes ([`SimulatedWorld::worst_bytes`]:
+/// the cameras' rays, their walks through the grid and their per-cell counts, and a frame's
+/// maps), checked before any of it is allocated: a workstation's memory. A ray's walk goes to
+/// the grid's edge, so this, not [`RAYS`] or [`CELLS`] alone, is what bounds a many-ray camera
+/// over a large grid.
+const WORLD_BYTES: Limit = Limit::closed(0.0, (1u64 << 33) as f64, "bytes");
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -108,10 +153,13 @@ fn levels() -> String {
     "levels".into()
 }
 
+// Coordinates are read as lists, not arrays, so that a list of the wrong length is refused
+// naming its key, as an out-of-range coordinate is (`position`).
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct GridToml {
-    origin_m: [f64; 3],
+    origin_m: Vec<f64>,
     size: [u32; 3],
     cell_m: f64,
     rate_hz: f64,
@@ -127,8 +175,8 @@ fn yes() -> bool {
 #[serde(deny_unknown_fields)]
 struct CameraToml {
     name: String,
-    xyz: [f64; 3],
-    look_at: [f64; 3],
+    xyz: Vec<f64>,
+    look_at: Vec<f64>,
     fov_deg: [f64; 2],
     rays: [u32; 2],
     range_m: f64,
@@ -142,16 +190,16 @@ struct CameraToml {
 #[serde(deny_unknown_fields)]
 struct BoxToml {
     name: String,
-    min_m: [f64; 3],
-    max_m: [f64; 3],
+    min_m: Vec<f64>,
+    max_m: Vec<f64>,
 }
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PlaceToml {
-    xy: [f64; 2],
-    face: Option<[f64; 2]>,
-    reach: Option<[f64; 3]>,
+    xy: Vec<f64>,
+    face: Option<Vec<f64>>,
+    reach: Option<Vec<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -234,8 +282,147 @@ fn input(file: &Path, key: &str, message: impl Into<String>) -> ReplayError {
     ReplayError::Input { file: file.display().to_string(), key: key.to_owned(), message: message.into() }
 }
 
+/// `value` if `limit` holds it, else the error naming `file`, `key`, the value and the range.
+fn check(file: &Path, key: &str, limit: Limit, value: f64) -> Result<f64, ReplayError> {
+    limit.check(value).map_err(|e| input(file, key, e.to_string()))
+}
+
+/// `N` coordinates of a point in the cell, m.
+fn position<const N: usize>(file: &Path, key: &str, values: &[f64]) -> Result<[f64; N], ReplayError> {
+    let coords: [f64; N] =
+        values.try_into().map_err(|_| input(file, key, format!("expected {N} coordinates, got {}", values.len())))?;
+    POSITION_M.check_all(&coords).map_err(|e| input(file, key, e.to_string()))?;
+    Ok(coords)
+}
+
 fn nanos(s: f64) -> i64 {
     (s * 1e9).round() as i64
+}
+
+/// The monitored volume and the cameras' rate.
+fn parse_grid(file: &Path, g: &GridToml) -> Result<GridGeometry, ReplayError> {
+    let origin_m = position::<3>(file, "grid.origin_m", &g.origin_m)?;
+    // In f64: three u32 multiplied may overflow a u64, never an f64.
+    check(file, "grid.size", CELLS, g.size.iter().map(|&s| f64::from(s)).product())?;
+    // The log carries the cell side as a float32: the recorder's maps use that value, so
+    // that a replay of the log sees exactly the cells the recording saw.
+    let cell_m = f64::from(check(file, "grid.cell_m", LENGTH_M, g.cell_m)? as f32);
+    let grid = GridGeometry { origin_m: Point3::from(origin_m), resolution_m: cell_m, size: g.size };
+    // A side below float32's smallest rounds to 0, which this refuses.
+    grid.validate().map_err(|e| input(file, "grid", crate::error_chain(&e)))?;
+    check(file, "grid.rate_hz", SENSOR_RATE_HZ, g.rate_hz)?;
+    Ok(grid)
+}
+
+/// Camera `k`.
+fn parse_camera(file: &Path, k: usize, c: &CameraToml) -> Result<CameraModel, ReplayError> {
+    let key = |field: &str| format!("camera[{k}] ({}).{field}", c.name);
+    let origin_m = Point3::from(position::<3>(file, &key("xyz"), &c.xyz)?);
+    let look_at_m = Point3::from(position::<3>(file, &key("look_at"), &c.look_at)?);
+    if look_at_m == origin_m {
+        return Err(input(file, &key("look_at"), "the camera looks at its own centre"));
+    }
+    FOV_DEG.check_all(&c.fov_deg).map_err(|e| input(file, &key("fov_deg"), e.to_string()))?;
+    check(file, &key("rays"), RAYS, f64::from(c.rays[0]) * f64::from(c.rays[1]))?;
+    Ok(CameraModel {
+        name: c.name.clone(),
+        origin_m,
+        look_at_m,
+        fov_deg: c.fov_deg,
+        rays: c.rays,
+        range_m: check(file, &key("range_m"), LENGTH_M, c.range_m)?,
+        noise_m: check(file, &key("noise_m"), NOISE_M, c.noise_m)?,
+        dropout: check(file, &key("dropout"), PROBABILITY, c.dropout)?,
+    })
+}
+
+/// Static box `k`.
+fn parse_box(file: &Path, k: usize, b: &BoxToml) -> Result<Bounds, ReplayError> {
+    let key = |field: &str| format!("static_box[{k}] ({}).{field}", b.name);
+    let min_m = position::<3>(file, &key("min_m"), &b.min_m)?;
+    let max_m = position::<3>(file, &key("max_m"), &b.max_m)?;
+    if !(0..3).all(|i| min_m[i] < max_m[i]) {
+        return Err(input(file, &key("max_m"), "expected min_m < max_m on every axis"));
+    }
+    Ok(Bounds { min_m: Point3::from(min_m), max_m: Point3::from(max_m) })
+}
+
+/// The place `name`.
+fn parse_place(file: &Path, name: &str, p: &PlaceToml) -> Result<Place, ReplayError> {
+    let key = |field: &str| format!("places.{name}.{field}");
+    Ok(Place {
+        xy_m: position(file, &key("xy"), &p.xy)?,
+        face_m: p.face.as_deref().map(|f| position(file, &key("face"), f)).transpose()?,
+        reach_m: p.reach.as_deref().map(|r| position(file, &key("reach"), r).map(Point3::from)).transpose()?,
+    })
+}
+
+/// The operator's body and gait.
+fn parse_body(file: &Path, h: &HumanToml) -> Result<(BodySize, Gait), ReplayError> {
+    let size = BodySize {
+        height_m: check(file, "human.height_m", LENGTH_M, h.height_m)?,
+        width_m: check(file, "human.width_m", LENGTH_M, h.width_m)?,
+    };
+    let gait = Gait {
+        speed_mps: check(file, "human.speed_mps", WALK_MPS, h.speed_mps)?,
+        // It brakes the walk too, towards each place.
+        accel_mps2: check(file, "human.accel_mps2", DECELERATION_MPS2, h.accel_mps2)?,
+        turn_radps: check(file, "human.turn_radps", TURN_RADPS, h.turn_radps)?,
+    };
+    Ok((size, gait))
+}
+
+/// The places of `[places]`, by name.
+struct Places(BTreeMap<String, Place>);
+
+impl Places {
+    fn parse(file: &Path, places: &BTreeMap<String, PlaceToml>) -> Result<Places, ReplayError> {
+        places
+            .iter()
+            .map(|(name, p)| Ok((name.clone(), parse_place(file, name, p)?)))
+            .collect::<Result<_, _>>()
+            .map(Places)
+    }
+
+    /// The place `name`, which `key` of `file` names.
+    fn get(&self, file: &Path, name: &str, key: &str) -> Result<Place, ReplayError> {
+        self.0.get(name).cloned().ok_or_else(|| {
+            let known: Vec<&str> = self.0.keys().map(String::as_str).collect();
+            input(file, key, format!("unknown place {name:?}; [places] has {}", known.join(", ")))
+        })
+    }
+}
+
+/// The hinders and crossings, in the file's order.
+fn parse_interventions(
+    file: &Path,
+    hinder: &[HinderToml],
+    cross: &[CrossToml],
+    places: &Places,
+) -> Result<Vec<Intervention>, ReplayError> {
+    let mut interventions = Vec::new();
+    for (k, i) in hinder.iter().enumerate() {
+        let key = |field: &str| format!("hinder[{k}].{field}");
+        interventions.push(Intervention {
+            at_ns: nanos(check(file, &key("at_s"), TIME_S, i.at_s)?),
+            route: vec![places.get(file, &i.place, &key("place"))?],
+            stay_ns: nanos(check(file, &key("duration_s"), SPAN_S, i.duration_s)?),
+        });
+    }
+    for (k, c) in cross.iter().enumerate() {
+        let at_s = check(file, &format!("cross[{k}].at_s"), TIME_S, c.at_s)?;
+        if c.route.is_empty() {
+            return Err(input(file, &format!("cross[{k}].route"), "expected the places to walk through"));
+        }
+        let route = c
+            .route
+            .iter()
+            .enumerate()
+            .map(|(j, p)| places.get(file, p, &format!("cross[{k}].route[{j}]")))
+            .collect::<Result<Vec<_>, _>>()?;
+        interventions.push(Intervention { at_ns: nanos(at_s), route, stay_ns: 0 });
+    }
+    Ok(interventions)
 }
 
 impl Scenario {
@@ -246,20 +433,13 @@ impl Scenario {
     }
 
     /// Parses a scenario; the session files it names stay relative to `path`'s directory.
+    /// Every number is checked against its range here, and the world's memory before the
+    /// world is made (`WORLD_BYTES`).
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, ReplayError> {
         let t: ScenarioToml = toml::from_str(text).map_err(|e| input(path, "(schema)", e.to_string().trim()))?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        let positive = |v: f64, key: &str, what: &str| {
-            if v.is_finite() && v > 0.0 {
-                Ok(v)
-            } else {
-                Err(input(path, key, format!("expected {what} > 0, got {v}")))
-            }
-        };
-        positive(t.duration_s, "duration_s", "a time limit in seconds")?;
-        if !(t.record_rate_hz > 0.0 && t.record_rate_hz <= 500.0) {
-            return Err(input(path, "record_rate_hz", format!("expected 0 < Hz <= 500, got {}", t.record_rate_hz)));
-        }
+        check(path, "duration_s", SPAN_S, t.duration_s)?;
+        check(path, "record_rate_hz", RATE_HZ, t.record_rate_hz)?;
         let scheduler = match t.scheduler.as_str() {
             "levels" => SchedulerKind::Levels,
             "baseline" => SchedulerKind::Baseline,
@@ -267,118 +447,24 @@ impl Scenario {
                 return Err(input(path, "scheduler", format!("expected \"levels\" or \"baseline\", got {other:?}")));
             }
         };
-        // The log carries the cell side as a float32: the recorder's maps use that value, so
-        // that a replay of the log sees exactly the cells the recording saw.
-        let cell_m = f64::from(positive(t.grid.cell_m, "grid.cell_m", "a cell side in metres")? as f32);
-        let grid = GridGeometry { origin_m: Point3::from(t.grid.origin_m), resolution_m: cell_m, size: t.grid.size };
-        grid.validate().map_err(|e| input(path, "grid", crate::error_chain(&e)))?;
-        positive(t.grid.rate_hz, "grid.rate_hz", "a map rate in Hz")?;
-        let mut cameras = Vec::new();
-        for (k, c) in t.camera.iter().enumerate() {
-            let key = |field: &str| format!("camera[{k}].{field}");
-            for (i, f) in c.fov_deg.iter().enumerate() {
-                if !(f.is_finite() && *f > 0.0 && *f < 180.0) {
-                    return Err(input(
-                        path,
-                        &key(&format!("fov_deg[{i}]")),
-                        format!("expected 0 < degrees < 180, got {f}"),
-                    ));
-                }
-            }
-            if c.rays.contains(&0) {
-                return Err(input(path, &key("rays"), "expected at least one ray along each axis"));
-            }
-            positive(c.range_m, &key("range_m"), "a range in metres")?;
-            if !(c.noise_m.is_finite() && c.noise_m >= 0.0) {
-                return Err(input(
-                    path,
-                    &key("noise_m"),
-                    format!("expected a standard deviation >= 0 m, got {}", c.noise_m),
-                ));
-            }
-            if !(0.0..=1.0).contains(&c.dropout) {
-                return Err(input(
-                    path,
-                    &key("dropout"),
-                    format!("expected a probability in [0, 1], got {}", c.dropout),
-                ));
-            }
-            if c.xyz == c.look_at {
-                return Err(input(path, &key("look_at"), "the camera looks at its own centre"));
-            }
-            cameras.push(CameraModel {
-                name: c.name.clone(),
-                origin_m: Point3::from(c.xyz),
-                look_at_m: Point3::from(c.look_at),
-                fov_deg: c.fov_deg,
-                rays: c.rays,
-                range_m: c.range_m,
-                noise_m: c.noise_m,
-                dropout: c.dropout,
-            });
-        }
+        let grid = parse_grid(path, &t.grid)?;
+        let cameras =
+            t.camera.iter().enumerate().map(|(k, c)| parse_camera(path, k, c)).collect::<Result<Vec<_>, _>>()?;
         if cameras.is_empty() {
             return Err(input(path, "camera", "a scenario needs at least one [[camera]]"));
         }
-        let mut static_boxes = Vec::new();
-        for (k, b) in t.static_box.iter().enumerate() {
-            if !(0..3).all(|i| b.min_m[i] < b.max_m[i]) {
-                return Err(input(
-                    path,
-                    &format!("static_box[{k}]"),
-                    format!("{}: expected min_m < max_m on every axis", b.name),
-                ));
-            }
-            static_boxes.push(Bounds { min_m: Point3::from(b.min_m), max_m: Point3::from(b.max_m) });
-        }
-        let places: BTreeMap<&str, Place> = t
-            .places
-            .iter()
-            .map(|(name, p)| (name.as_str(), Place { xy_m: p.xy, face_m: p.face, reach_m: p.reach.map(Point3::from) }))
-            .collect();
-        let place = |name: &str, key: &str| {
-            places.get(name).cloned().ok_or_else(|| {
-                let known: Vec<&str> = places.keys().copied().collect();
-                input(path, key, format!("unknown place {name:?}; [places] has {}", known.join(", ")))
-            })
-        };
-        let h = &t.human;
-        if !(h.speed_mps > 0.0 && h.speed_mps <= 2.0) {
-            return Err(input(
-                path,
-                "human.speed_mps",
-                format!("expected 0 < m/s <= 2 (ISO/TS 15066's walking human), got {}", h.speed_mps),
-            ));
-        }
-        positive(h.accel_mps2, "human.accel_mps2", "an acceleration")?;
-        positive(h.turn_radps, "human.turn_radps", "a turn rate")?;
-        positive(h.height_m, "human.height_m", "a height")?;
-        positive(h.width_m, "human.width_m", "a width")?;
+        WORLD_BYTES
+            .check(SimulatedWorld::worst_bytes(&grid, &cameras))
+            .map_err(|e| input(path, "camera", format!("the cameras' rays, their walks and maps over [grid]: {e}")))?;
+        let static_boxes =
+            t.static_box.iter().enumerate().map(|(k, b)| parse_box(path, k, b)).collect::<Result<Vec<_>, _>>()?;
+        let places = Places::parse(path, &t.places)?;
+        let (size, gait) = parse_body(path, &t.human)?;
         let mut task_places = BTreeMap::new();
-        for (task, p) in &h.tasks {
-            task_places.insert(task.clone(), place(p, &format!("human.tasks.{task}"))?);
+        for (task, p) in &t.human.tasks {
+            task_places.insert(task.clone(), places.get(path, p, &format!("human.tasks.{task}"))?);
         }
-        let mut interventions = Vec::new();
-        for (k, i) in t.hinder.iter().enumerate() {
-            positive(i.duration_s, &format!("hinder[{k}].duration_s"), "a duration")?;
-            interventions.push(Intervention {
-                at_ns: nanos(i.at_s),
-                route: vec![place(&i.place, &format!("hinder[{k}].place"))?],
-                stay_ns: nanos(i.duration_s),
-            });
-        }
-        for (k, c) in t.cross.iter().enumerate() {
-            if c.route.is_empty() {
-                return Err(input(path, &format!("cross[{k}].route"), "expected the places to walk through"));
-            }
-            let route = c
-                .route
-                .iter()
-                .enumerate()
-                .map(|(j, p)| place(p, &format!("cross[{k}].route[{j}]")))
-                .collect::<Result<Vec<_>, _>>()?;
-            interventions.push(Intervention { at_ns: nanos(c.at_s), route, stay_ns: 0 });
-        }
+        let interventions = parse_interventions(path, &t.hinder, &t.cross, &places)?;
         Ok(Scenario {
             file: path.to_path_buf(),
             name: t.name,
@@ -394,9 +480,9 @@ impl Scenario {
             sensor_maps: t.grid.sensor_maps,
             cameras,
             static_boxes,
-            size: BodySize { height_m: h.height_m, width_m: h.width_m },
-            gait: Gait { speed_mps: h.speed_mps, accel_mps2: h.accel_mps2, turn_radps: h.turn_radps },
-            rest: place(&h.rest, "human.rest")?,
+            size,
+            gait,
+            rest: places.get(path, &t.human.rest, "human.rest")?,
             task_places,
             interventions,
         })
@@ -453,6 +539,13 @@ mod tests {
         rest = "rest"
         [human.tasks]
         a = "rest"
+        [[hinder]]
+        at_s = 1.0
+        place = "rest"
+        duration_s = 3.0
+        [[cross]]
+        at_s = 2.0
+        route = ["rest"]
     "#;
 
     fn parse(text: &str) -> Result<Scenario, ReplayError> {
@@ -477,8 +570,153 @@ mod tests {
         let m = msg(SCENARIO.replace("range_m = 5.0", "range_m = 5.0\nfocus = 1"));
         assert!(m.contains("dir/scenario.toml") && m.contains("unknown field `focus`"), "{m}");
         let m = msg(SCENARIO.replace("range_m = 5.0", "range_m = -1.0"));
-        assert!(m.starts_with("dir/scenario.toml: camera[0].range_m: expected"), "{m}");
+        assert!(m.starts_with("dir/scenario.toml: camera[0] (c).range_m: expected"), "{m}");
         let m = msg(SCENARIO.replace("[human]", "[human]\nspeed_mps = 3.0"));
         assert!(m.starts_with("dir/scenario.toml: human.speed_mps:"), "{m}");
+    }
+
+    /// For each `(from, to, message)`: `SCENARIO` with its first `from` replaced by `to` is
+    /// refused with `message` after the file's name.
+    fn assert_all_refused(cases: &[(&str, &str, &str)]) {
+        for (from, to, message) in cases {
+            assert!(SCENARIO.contains(from), "{from:?} is not in the scenario");
+            let e = parse(&SCENARIO.replacen(from, to, 1)).unwrap_err().to_string();
+            assert_eq!(e, format!("dir/scenario.toml: {message}"), "{to}");
+        }
+    }
+
+    #[test]
+    fn the_fuzzed_values_are_refused_naming_the_file_the_key_and_the_value() {
+        let cases = [
+            // An allocation of 1.1 TB when the world was made: refused before.
+            (
+                "rays = [10, 8]",
+                "rays = [100000, 100000]",
+                "camera[0] (c).rays: expected a value in [1, 16777216] rays, got 10000000000",
+            ),
+            // A map every tick for ever: a hang.
+            ("rate_hz = 10.0", "rate_hz = 1e6", "grid.rate_hz: expected a value in [0.1, 100] Hz, got 1000000"),
+            (
+                "xyz = [0.0, 0.0, 2.0]",
+                "xyz = [inf, 0.0, 2.0]",
+                "camera[0] (c).xyz: expected a value in [-1000, 1000] m, got inf",
+            ),
+            (
+                "look_at = [0.5, 0.5, 0.0]",
+                "look_at = [nan, 0.5, 0.0]",
+                "camera[0] (c).look_at: expected a value in [-1000, 1000] m, got NaN",
+            ),
+            ("xy = [1.0, 1.0]", "xy = [nan, 1.0]", "places.rest.xy: expected a value in [-1000, 1000] m, got NaN"),
+            ("xy = [1.0, 1.0]", "xy = [1.0, 1.0, 1.0]", "places.rest.xy: expected 2 coordinates, got 3"),
+            ("at_s = 1.0", "at_s = nan", "hinder[0].at_s: expected a value in [0, 86400] s, got NaN"),
+        ];
+        assert_all_refused(&cases);
+    }
+
+    #[test]
+    fn every_number_is_refused_outside_its_range() {
+        let cases = [
+            (
+                "duration_s = 10.0",
+                "duration_s = 1e12",
+                "duration_s: expected a value in (0, 86400] s, got 1000000000000",
+            ),
+            (
+                "duration_s = 10.0",
+                "duration_s = 10.0\nrecord_rate_hz = 0.0",
+                "record_rate_hz: expected a value in (0, 500] Hz, got 0",
+            ),
+            (
+                "origin_m = [0.0, 0.0, 0.0]",
+                "origin_m = [0.0, -inf, 0.0]",
+                "grid.origin_m: expected a value in [-1000, 1000] m, got -inf",
+            ),
+            ("origin_m = [0.0, 0.0, 0.0]", "origin_m = [0.0, 0.0]", "grid.origin_m: expected 3 coordinates, got 2"),
+            ("size = [10, 10, 10]", "size = [10, 0, 10]", "grid.size: expected a value in [1, 67108864] cells, got 0"),
+            // The product of three u32 overflows a u64.
+            (
+                "size = [10, 10, 10]",
+                "size = [4294967295, 4294967295, 4294967295]",
+                "grid.size: expected a value in [1, 67108864] cells, got 79228162458924105000000000000",
+            ),
+            ("cell_m = 0.1", "cell_m = nan", "grid.cell_m: expected a value in (0, 1000] m, got NaN"),
+            ("rate_hz = 10.0", "rate_hz = 0.01", "grid.rate_hz: expected a value in [0.1, 100] Hz, got 0.01"),
+            (
+                "look_at = [0.5, 0.5, 0.0]",
+                "look_at = [0.0, 0.0, 2.0]",
+                "camera[0] (c).look_at: the camera looks at its own centre",
+            ),
+            (
+                "fov_deg = [60.0, 45.0]",
+                "fov_deg = [60.0, 180.0]",
+                "camera[0] (c).fov_deg: expected a value in (0, 170] deg, got 180",
+            ),
+            ("rays = [10, 8]", "rays = [0, 8]", "camera[0] (c).rays: expected a value in [1, 16777216] rays, got 0"),
+            ("range_m = 5.0", "range_m = inf", "camera[0] (c).range_m: expected a value in (0, 1000] m, got inf"),
+            (
+                "range_m = 5.0",
+                "range_m = 5.0\nnoise_m = -0.1",
+                "camera[0] (c).noise_m: expected a value in [0, 1] m, got -0.1",
+            ),
+            (
+                "range_m = 5.0",
+                "range_m = 5.0\ndropout = 1.5",
+                "camera[0] (c).dropout: expected a value in [0, 1], got 1.5",
+            ),
+            ("[places]", BOX_NAN, "static_box[0] (b).min_m: expected a value in [-1000, 1000] m, got NaN"),
+            ("[places]", BOX_INSIDE_OUT, "static_box[0] (b).max_m: expected min_m < max_m on every axis"),
+            (
+                "xy = [1.0, 1.0] }",
+                "xy = [1.0, 1.0], face = [1e9, 0.0] }",
+                "places.rest.face: expected a value in [-1000, 1000] m, got 1000000000",
+            ),
+            (
+                "xy = [1.0, 1.0] }",
+                "xy = [1.0, 1.0], reach = [1.0, 1.0] }",
+                "places.rest.reach: expected 3 coordinates, got 2",
+            ),
+            ("[human]", "[human]\nheight_m = nan", "human.height_m: expected a value in (0, 1000] m, got NaN"),
+            ("[human]", "[human]\nwidth_m = 0.0", "human.width_m: expected a value in (0, 1000] m, got 0"),
+            ("[human]", "[human]\nspeed_mps = 3.0", "human.speed_mps: expected a value in (0, 2] m/s, got 3"),
+            ("[human]", "[human]\naccel_mps2 = 0.0", "human.accel_mps2: expected a value in (0, 100] m/s^2, got 0"),
+            ("[human]", "[human]\nturn_radps = inf", "human.turn_radps: expected a value in (0, 100] rad/s, got inf"),
+            ("duration_s = 3.0", "duration_s = nan", "hinder[0].duration_s: expected a value in (0, 86400] s, got NaN"),
+            ("at_s = 2.0", "at_s = -1.0", "cross[0].at_s: expected a value in [0, 86400] s, got -1"),
+        ];
+        assert_all_refused(&cases);
+    }
+
+    const BOX_NAN: &str = "[[static_box]]\nname = \"b\"\nmin_m = [nan, 0.0, 0.0]\nmax_m = [1.0, 1.0, 1.0]\n[places]";
+    const BOX_INSIDE_OUT: &str =
+        "[[static_box]]\nname = \"b\"\nmin_m = [0.0, 0.0, 0.0]\nmax_m = [1.0, -1.0, 1.0]\n[places]";
+
+    #[test]
+    fn a_world_too_large_for_memory_is_refused_before_it_is_made() {
+        // Each within its own range (2^24 rays, 2^26 cells), but every ray walks some 1200
+        // cells to the grid's edge: hundreds of GB. Only parsed, never allocated.
+        let big = SCENARIO
+            .replace("rays = [10, 8]", "rays = [4096, 4096]")
+            .replace("size = [10, 10, 10]", "size = [400, 400, 400]");
+        let m = parse(&big).unwrap_err().to_string();
+        assert!(m.starts_with("dir/scenario.toml: camera: the cameras' rays, their walks and maps over [grid]: expected a value in [0, 8589934592] bytes, got "), "{m}");
+    }
+
+    #[test]
+    fn every_bundled_scenario_loads() {
+        let sessions = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/sessions");
+        let mut loaded = 0;
+        for entry in std::fs::read_dir(&sessions).unwrap() {
+            let file = entry.unwrap().path().join("scenario.toml");
+            if file.exists() {
+                let s = Scenario::load(&file).unwrap_or_else(|e| panic!("{}", crate::error_chain(&e)));
+                assert!(
+                    SimulatedWorld::worst_bytes(&s.grid, &s.cameras) < WORLD_BYTES.max / 100.0,
+                    "{}",
+                    file.display()
+                );
+                loaded += 1;
+            }
+        }
+        assert!(loaded >= 4, "{loaded} scenarios in {}", sessions.display());
     }
 }
