@@ -12,6 +12,8 @@ mod write;
 
 pub use info::{BagInfo, TopicInfo, info};
 pub use problem::{Problem, ProblemKind};
+#[cfg(test)]
+pub(crate) use read::testing;
 pub use read::{Bag, ChannelInfo, Filter, Messages, Payload, RawMessage, Storage};
 pub use write::{BagWriter, WriteSettings};
 

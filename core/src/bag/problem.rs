@@ -66,6 +66,17 @@ impl ProblemKind {
             ProblemKind::MalformedTaskEvent => "malformed_task_event",
         }
     }
+
+    /// A chunk skipped whole, with every message in it.
+    pub fn skips_chunk(self) -> bool {
+        matches!(
+            self,
+            ProblemKind::MalformedChunk
+                | ProblemKind::ChunkCrc
+                | ProblemKind::ChunkNotDecompressible
+                | ProblemKind::UnsupportedCompression
+        )
+    }
 }
 
 impl std::fmt::Display for ProblemKind {

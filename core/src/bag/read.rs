@@ -180,22 +180,26 @@ impl Bag {
         self.maps.iter().map(|m| m.len() as u64).sum()
     }
 
-    /// The topics of the log: from the files' summary sections where they have one, else by
-    /// reading the file.
-    pub fn topics(&self) -> std::collections::BTreeSet<String> {
+    /// The topics of the log, and the problems met finding them: from the files' summary
+    /// sections where they have one (nothing is met then), else by reading the file, whose
+    /// damage may be why a topic is missing.
+    pub fn topics(&self) -> (std::collections::BTreeSet<String>, Vec<Problem>) {
         let mut topics = std::collections::BTreeSet::new();
+        let mut problems = Vec::new();
         for (i, map) in self.maps.iter().enumerate() {
             match mcap::Summary::read(&map[..]) {
                 Ok(Some(s)) if !s.channels.is_empty() => topics.extend(s.channels.values().map(|c| c.topic.clone())),
                 _ => {
-                    let mut c = FileCursor::new(&map[..], i, String::new(), Filter::default());
+                    let name = self.files[i].display().to_string();
+                    let mut c = FileCursor::new(&map[..], i, name, Filter::default());
                     while let Some(m) = c.next_message() {
                         topics.insert(m.channel.topic.clone());
                     }
+                    problems.append(&mut c.problems);
                 }
             }
         }
-        topics
+        (topics, problems)
     }
 
     /// Messages in log-time order (ties: file order, then the order in the file).
@@ -730,8 +734,62 @@ impl std::fmt::Display for ChunkError {
     }
 }
 
+/// Logs, and damage made to them on purpose, for the tests of this reader and of those built
+/// on it.
+#[cfg(test)]
+pub(crate) mod testing {
+    use crate::bag::msg::{Header, Time, VoxelGridMsg};
+    use crate::bag::{BagWriter, topics};
+
+    /// A free map of `side` x 2 x 2 cells of 10 cm in the cell frame, stamped `t_ns`.
+    pub(crate) fn tiny_map(t_ns: i64, side: u32) -> VoxelGridMsg {
+        VoxelGridMsg {
+            header: Header { stamp: Time::from_ns(t_ns), frame_id: "cell".into() },
+            resolution: 0.1,
+            size: [side, 2, 2],
+            cells: vec![0; 4 * side as usize],
+            ..VoxelGridMsg::default()
+        }
+    }
+
+    /// 100 fused maps, 10 ms apart from 0.
+    pub(crate) fn write_maps(w: &mut BagWriter) {
+        for k in 0..100u64 {
+            let t = 10_000_000 * k;
+            w.write(topics::FUSED_MAP, t, &tiny_map(t as i64, 2)).unwrap();
+        }
+    }
+
+    /// The offsets of the top-level chunk records of an MCAP file.
+    pub(crate) fn chunk_offsets(buf: &[u8]) -> Vec<usize> {
+        let mut out = Vec::new();
+        let mut pos = mcap::MAGIC.len();
+        while pos + 9 <= buf.len() {
+            let len = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().unwrap()) as usize;
+            if buf[pos] == mcap::records::op::CHUNK {
+                out.push(pos);
+            }
+            if buf[pos] == mcap::records::op::FOOTER {
+                break;
+            }
+            pos += 9 + len;
+        }
+        out
+    }
+
+    /// Garbles the last compressed bytes of the chunk record at `at`, so that it does not
+    /// decompress and is skipped.
+    pub(crate) fn spoil_chunk(buf: &mut [u8], at: usize) {
+        let len = u64::from_le_bytes(buf[at + 1..at + 9].try_into().unwrap()) as usize;
+        for x in &mut buf[at + 9 + len - 16..at + 9 + len] {
+            *x ^= 0xa5;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use super::testing::{chunk_offsets, spoil_chunk};
     use super::*;
     use crate::bag::msg::{Header, JointState, RosMessage, Time, VoxelGridMsg};
     use crate::bag::{BagWriter, WriteSettings, check_schema};
@@ -805,21 +863,28 @@ mod tests {
         assert_eq!(n, 5);
     }
 
-    /// The offsets of the top-level chunk records of an MCAP file.
-    fn chunk_offsets(buf: &[u8]) -> Vec<usize> {
-        let mut out = Vec::new();
-        let mut pos = mcap::MAGIC.len();
-        while pos + 9 <= buf.len() {
-            let len = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().unwrap()) as usize;
-            if buf[pos] == mcap::records::op::CHUNK {
-                out.push(pos);
-            }
-            if buf[pos] == mcap::records::op::FOOTER {
-                break;
-            }
-            pos += 9 + len;
-        }
-        out
+    /// Without a summary section the topics are found by reading, and the damage that hides
+    /// them is said: a cut log whose first chunk, the one that defines the channels, is spoiled.
+    #[test]
+    fn topics_read_from_a_damaged_file_come_with_its_problems() {
+        let mut bytes = sample_bag();
+        let first = chunk_offsets(&bytes)[0];
+        spoil_chunk(&mut bytes, first);
+        bytes.truncate(bytes.len() / 2);
+        let dir = std::env::temp_dir().join(format!("hrc-read-topics-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("cut.mcap");
+        std::fs::write(&path, &bytes).unwrap();
+        let (topics, problems) = Bag::open(&path).unwrap().topics();
+        assert!(topics.is_empty(), "{topics:?}");
+        let kinds: Vec<_> = problems.iter().map(|p| p.kind).collect();
+        assert_eq!(
+            kinds,
+            [ProblemKind::ChunkNotDecompressible, ProblemKind::Truncated, ProblemKind::UnknownChannel],
+            "{problems:?}"
+        );
+        assert!(problems.iter().all(|p| p.file == path.display().to_string()), "{problems:?}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -858,10 +923,7 @@ mod tests {
 
         // Compressed bytes that zstd refuses.
         let mut b = bytes.clone();
-        let len = u64::from_le_bytes(bytes[chunks[1] + 1..chunks[1] + 9].try_into().unwrap()) as usize;
-        for x in &mut b[chunks[1] + 9 + len - 16..chunks[1] + 9 + len] {
-            *x ^= 0xa5;
-        }
+        spoil_chunk(&mut b, chunks[1]);
         assert_eq!(kinds(&b), [ProblemKind::ChunkNotDecompressible]);
     }
 

@@ -90,6 +90,41 @@ impl MapSource {
 pub enum SessionError {
     NoMaps,
     NoJointStates,
+    /// What the log `lacks` may have been in it: the problems met reading it (skipped chunks,
+    /// a cut, unusable messages) are why none could be read.
+    Damaged {
+        lacks: Box<SessionError>,
+        problems: Vec<Problem>,
+    },
+}
+
+/// The problems a refusal names, at most: a person reads it, and `hrc info` lists them all.
+const NAMED_PROBLEMS: usize = 10;
+
+impl SessionError {
+    /// This lack with the problems that may explain it; itself when there are none.
+    fn explained_by(self, problems: Vec<Problem>) -> SessionError {
+        if problems.is_empty() { self } else { SessionError::Damaged { lacks: Box::new(self), problems } }
+    }
+}
+
+/// `3 chunks could not be read: DETAIL; DETAIL; ...`, each problem by its detail (and its file
+/// when they are not all of one).
+fn describe(problems: &[Problem]) -> String {
+    let n = problems.len();
+    let s = if n == 1 { "" } else { "s" };
+    let head = if problems.iter().all(|p| p.kind.skips_chunk()) {
+        format!("{n} chunk{s} could not be read")
+    } else {
+        format!("{n} problem{s} met reading it")
+    };
+    let one_file = problems.iter().all(|p| p.file == problems[0].file);
+    let mut named: Vec<String> =
+        problems.iter().take(NAMED_PROBLEMS).map(|p| if one_file { p.detail.clone() } else { p.to_string() }).collect();
+    if n > NAMED_PROBLEMS {
+        named.push(format!("and {} more (hrc info lists them all)", n - NAMED_PROBLEMS));
+    }
+    format!("{head}: {}", named.join("; "))
 }
 
 impl std::fmt::Display for SessionError {
@@ -104,6 +139,7 @@ impl std::fmt::Display for SessionError {
             SessionError::NoJointStates => {
                 write!(f, "no {} in the log: the recorded robot is needed", topics::JOINT_STATES)
             }
+            SessionError::Damaged { lacks, problems } => write!(f, "{lacks} ({})", describe(problems)),
         }
     }
 }
@@ -122,6 +158,8 @@ pub struct SessionReader<'a> {
     joint_map: Option<Vec<usize>>,
     fusion_tolerance_ns: i64,
     pending_sensors: Vec<VoxelGrid>,
+    /// The file of the first of `pending_sensors`, which a set that cannot be fused is named by.
+    pending_file: usize,
     checked: BTreeSet<String>,
     bad_channels: BTreeSet<String>,
     problems: Vec<Problem>,
@@ -132,9 +170,11 @@ pub struct SessionReader<'a> {
 
 impl<'a> SessionReader<'a> {
     /// A reader of `bag`'s maps, task events and recorded safety, and, given a `robot`, of its
-    /// joint states (then required).
+    /// joint states (then required). Without a robot it is the world of a replay, which starts
+    /// at the first map: a log where none can be read is refused too, with what was met reading
+    /// it (damage, a map topic of the wrong type), as is a log whose damage hides its topics.
     pub fn new(bag: &'a Bag, robot: Option<&RobotModel>, fusion_tolerance_ns: i64) -> Result<Self, SessionError> {
-        let all = bag.topics();
+        let (all, damage) = bag.topics();
         let sensors: Vec<String> = all.iter().filter(|t| topics::is_sensor_map(t)).cloned().collect();
         let source = if all.contains(topics::FUSED_MAP) {
             MapSource::Fused
@@ -143,10 +183,10 @@ impl<'a> SessionReader<'a> {
         } else if all.contains(topics::MAP_POINTS) {
             MapSource::Points
         } else {
-            return Err(SessionError::NoMaps);
+            return Err(SessionError::NoMaps.explained_by(damage));
         };
         if robot.is_some() && !all.contains(topics::JOINT_STATES) {
-            return Err(SessionError::NoJointStates);
+            return Err(SessionError::NoJointStates.explained_by(damage));
         }
         let mut wanted = vec![topics::JOB_EVENTS.to_owned(), topics::SAFETY.to_owned()];
         if robot.is_some() {
@@ -157,7 +197,7 @@ impl<'a> SessionReader<'a> {
             MapSource::Sensors(s) => wanted.extend(s.iter().cloned()),
             MapSource::Points => wanted.push(topics::MAP_POINTS.to_owned()),
         }
-        Ok(Self {
+        let mut reader = Self {
             bag,
             messages: bag.messages(Filter { topics: Some(wanted), ..Filter::default() }),
             source,
@@ -165,22 +205,41 @@ impl<'a> SessionReader<'a> {
             joint_map: None,
             fusion_tolerance_ns,
             pending_sensors: Vec::new(),
+            pending_file: 0,
             checked: BTreeSet::new(),
             bad_channels: BTreeSet::new(),
             problems: Vec::new(),
             ready: Default::default(),
             done: false,
-        })
+        };
+        if robot.is_none() {
+            reader.read_to_first_map()?;
+        }
+        Ok(reader)
+    }
+
+    /// Reads on until a map (good or bad) is ready, keeping what comes before it for the caller.
+    fn read_to_first_map(&mut self) -> Result<(), SessionError> {
+        let is_map = |i: &SessionItem| matches!(i, SessionItem::Map(_) | SessionItem::BadMap { .. });
+        let mut seen = 0;
+        while !self.ready.range(seen..).any(is_map) {
+            if self.done {
+                return Err(SessionError::NoMaps.explained_by(self.problems()));
+            }
+            seen = self.ready.len();
+            self.advance();
+        }
+        Ok(())
     }
 
     pub fn map_source(&self) -> &MapSource {
         &self.source
     }
 
-    /// Everything that could not be read or used so far, the log's damage included once the
-    /// reader is exhausted.
-    pub fn problems(&self) -> &[Problem] {
-        &self.problems
+    /// Everything that could not be used so far, then the damage met so far in the log (the
+    /// reader reads a little ahead of what it has returned).
+    pub fn problems(&self) -> Vec<Problem> {
+        self.problems.iter().cloned().chain(self.messages.problems()).collect()
     }
 
     /// The log has been read to its end.
@@ -275,12 +334,15 @@ impl<'a> SessionReader<'a> {
             .first()
             .is_some_and(|g| (grid.stamp_ns() - g.stamp_ns()).abs() > self.fusion_tolerance_ns);
         if closes {
-            self.fuse_pending(m);
+            self.fuse_pending();
+        }
+        if self.pending_sensors.is_empty() {
+            self.pending_file = m.file;
         }
         self.pending_sensors.push(grid);
     }
 
-    fn fuse_pending(&mut self, m: &RawMessage) {
+    fn fuse_pending(&mut self) {
         let set = std::mem::take(&mut self.pending_sensors);
         if set.is_empty() {
             return;
@@ -289,10 +351,22 @@ impl<'a> SessionReader<'a> {
             Ok(g) => self.ready.push_back(SessionItem::Map(g)),
             Err(e) => {
                 let stamp_ns = set[0].stamp_ns();
-                let file = self.file(m);
+                let file = self.bag.files[self.pending_file].display().to_string();
                 let what = format!("sensor maps at {stamp_ns} ns not fused: {e}; counted as a stop");
                 self.problems.push(Problem::new(file, ProblemKind::UnfusedMaps, what, set.len() as u64));
                 self.ready.push_back(SessionItem::BadMap { stamp_ns, reason: e.to_string() });
+            }
+        }
+    }
+
+    /// Reads one message, or ends the log.
+    fn advance(&mut self) {
+        match self.messages.next() {
+            Some(m) => self.take(m),
+            None => {
+                self.done = true;
+                // The last set of sensor maps has nothing after it to close it.
+                self.fuse_pending();
             }
         }
     }
@@ -309,23 +383,7 @@ impl Iterator for SessionReader<'_> {
             if self.done {
                 return None;
             }
-            match self.messages.next() {
-                Some(m) => self.take(m),
-                None => {
-                    self.done = true;
-                    // The last set of sensor maps has nothing after it to close it.
-                    if !self.pending_sensors.is_empty() {
-                        let set = std::mem::take(&mut self.pending_sensors);
-                        match fuse(&set, self.fusion_tolerance_ns) {
-                            Ok(g) => self.ready.push_back(SessionItem::Map(g)),
-                            Err(e) => self
-                                .ready
-                                .push_back(SessionItem::BadMap { stamp_ns: set[0].stamp_ns(), reason: e.to_string() }),
-                        }
-                    }
-                    self.problems.extend(self.messages.problems());
-                }
-            }
+            self.advance();
         }
     }
 }
@@ -532,7 +590,106 @@ fn pick(v: &[f64], map: &[usize]) -> Option<Vec<f64>> {
 mod tests {
     use super::*;
     use crate::bag::msg::{Header, Time};
+    use crate::bag::testing::{chunk_offsets, spoil_chunk, tiny_map, write_maps};
     use crate::bag::{BagWriter, WriteSettings};
+
+    /// A log of 100 fused maps 10 ms apart in small chunks, whose bytes `damage` changes.
+    fn maps_log(name: &str, damage: impl FnOnce(&mut Vec<u8>)) -> (std::path::PathBuf, Bag) {
+        let dir = std::env::temp_dir().join(format!("hrc-session-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("s.mcap");
+        let mut w = BagWriter::create(&path, WriteSettings { chunk_size: 512 }).unwrap();
+        write_maps(&mut w);
+        w.finish().unwrap();
+        let mut bytes = std::fs::read(&path).unwrap();
+        damage(&mut bytes);
+        std::fs::write(&path, &bytes).unwrap();
+        let bag = Bag::open(&path).unwrap();
+        (dir, bag)
+    }
+
+    /// A skipped chunk is a problem as soon as the reader has passed it, not only once the
+    /// log has been read to its end (a replay stops reading when its job is done).
+    #[test]
+    fn damage_is_a_problem_as_soon_as_it_is_met() {
+        let (dir, bag) = maps_log("met", |b| {
+            let chunks = chunk_offsets(b);
+            assert!(chunks.len() > 4, "{chunks:?}");
+            spoil_chunk(b, chunks[1]);
+        });
+        let mut reader = SessionReader::new(&bag, None, 1_000_000).unwrap();
+        let mut read = 0;
+        while reader.problems().is_empty() {
+            assert!(reader.next().is_some(), "the log ended before its damage was met");
+            read += 1;
+        }
+        assert!(!reader.is_done() && read < 50, "{read} maps read");
+        let problems = reader.problems();
+        assert_eq!(problems.iter().map(|p| p.kind).collect::<Vec<_>>(), [ProblemKind::ChunkNotDecompressible]);
+        assert!(problems[0].detail.starts_with("chunk at byte "), "{}", problems[0]);
+        // The rest is read past the damage, which stays one problem.
+        let all = read + reader.by_ref().count();
+        assert!(all > 80 && all < 100, "{all} of 100 maps");
+        assert_eq!(reader.problems(), problems);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A log whose maps cannot be read says why: the chunks that hold them, or the cut and the
+    /// spoiled chunk that hide their topic, when there is no summary section to name it.
+    #[test]
+    fn a_log_without_readable_maps_is_refused_with_its_damage() {
+        let (dir, bag) = maps_log("lost", |b| {
+            for at in chunk_offsets(b) {
+                spoil_chunk(b, at);
+            }
+        });
+        let e = SessionReader::new(&bag, None, 1_000_000).unwrap_err();
+        let SessionError::Damaged { lacks, problems } = &e else { panic!("{e:?}") };
+        assert_eq!(**lacks, SessionError::NoMaps);
+        assert!(problems.iter().all(|p| p.kind == ProblemKind::ChunkNotDecompressible), "{problems:?}");
+        let text = e.to_string();
+        let head = format!("{} ({} chunks could not be read: chunk at byte ", SessionError::NoMaps, problems.len());
+        assert!(problems.len() > NAMED_PROBLEMS && text.starts_with(&head), "{text}");
+        assert!(text.ends_with("more (hrc info lists them all))"), "{text}");
+        std::fs::remove_dir_all(&dir).unwrap();
+
+        let (dir, bag) = maps_log("hidden", |b| {
+            let first = chunk_offsets(b)[0];
+            spoil_chunk(b, first);
+            b.truncate(b.len() / 2);
+        });
+        let e = SessionReader::new(&bag, None, 1_000_000).unwrap_err();
+        let SessionError::Damaged { lacks, problems } = &e else { panic!("{e:?}") };
+        assert_eq!(**lacks, SessionError::NoMaps);
+        let kinds: Vec<_> = problems.iter().map(|p| p.kind).collect();
+        assert_eq!(kinds, [ProblemKind::ChunkNotDecompressible, ProblemKind::Truncated, ProblemKind::UnknownChannel]);
+        assert!(e.to_string().contains(" (3 problems met reading it: chunk at byte "), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Sensor maps that cannot be fused are a problem at the end of the log too.
+    #[test]
+    fn the_last_set_of_sensor_maps_is_fused_like_the_others() {
+        let dir = std::env::temp_dir().join(format!("hrc-session-fuse-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("s.mcap");
+        let mut w = BagWriter::create(&path, WriteSettings::default()).unwrap();
+        for (t, side) in [(0, 2), (100_000_000, 2), (100_000_000, 3)] {
+            w.write(&topics::sensor_map(usize::from(side == 3)), t as u64, &tiny_map(t, side)).unwrap();
+        }
+        w.finish().unwrap();
+        let bag = Bag::open(&path).unwrap();
+        let mut reader = SessionReader::new(&bag, None, 1_000_000).unwrap();
+        let items: Vec<_> = reader.by_ref().collect();
+        assert!(
+            matches!(items[..], [SessionItem::Map(_), SessionItem::BadMap { stamp_ns: 100_000_000, .. }]),
+            "{items:?}"
+        );
+        let problems = reader.problems();
+        assert_eq!(problems.iter().map(|p| (p.kind, p.lost)).collect::<Vec<_>>(), [(ProblemKind::UnfusedMaps, 2)]);
+        assert_eq!(problems[0].file, path.display().to_string());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     /// A map whose cells do not fill its grid, a task event of an unknown kind and one whose
     /// payload is not a task: each is a problem of its kind with the text it always had, and

@@ -104,7 +104,7 @@ fn next_input(reader: &mut SessionReader<'_>) -> Option<WorldInput> {
 
 impl<'a> LoggedWorld<'a> {
     /// The world of `reader`'s maps; time zero is the first map's stamp. `None` when the log
-    /// holds no map at all.
+    /// holds no map at all (which a reader without a robot has refused already, saying why).
     pub fn new(mut reader: SessionReader<'a>, after_log: AfterLog) -> Option<Self> {
         let first = next_input(&mut reader)?;
         let start_ns = first.stamp_ns();
@@ -167,7 +167,7 @@ impl World for LoggedWorld<'_> {
     }
 
     fn problems(&self) -> Vec<Problem> {
-        self.reader.problems().to_vec()
+        self.reader.problems()
     }
 }
 
@@ -180,7 +180,9 @@ fn empty_map(stamp_ns: i64) -> VoxelGrid {
 
 /// The task events of a log (`/job/events`), in time order, with the problems met reading
 /// them: a small topic, read whole before the replay so that a human task knows from the start
-/// whether the log will say when it ends.
+/// whether the log will say when it ends. Reading it reads every chunk of the log, so the
+/// problems are also the damage of the whole log, met before the replay's world meets it (or
+/// never, when the job is done first).
 pub fn logged_task_events(bag: &Bag) -> (Vec<(i64, TaskEvent)>, Vec<Problem>) {
     let mut out = Vec::new();
     let mut problems = Vec::new();
@@ -202,6 +204,7 @@ pub fn logged_task_events(bag: &Bag) -> (Vec<(i64, TaskEvent)>, Vec<Problem>) {
         }
     }
     out.sort_by_key(|(t, _)| *t);
+    problems.extend(messages.problems());
     (out, problems)
 }
 
@@ -219,4 +222,44 @@ pub fn logged_finish(events: &[(i64, TaskEvent)], task: &str) -> Option<LoggedSp
 pub struct LoggedSpan {
     pub started_ns: Option<i64>,
     pub finished_ns: i64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bag::msg::{Header, TaskEventMsg, Time};
+    use crate::bag::testing::{chunk_offsets, spoil_chunk, write_maps};
+    use crate::bag::{BagWriter, WriteSettings};
+
+    /// Reading the events reads the whole log: damage far from any event, where the replay's
+    /// world may never get to, is a problem of the events' reading too.
+    #[test]
+    fn the_events_reading_reports_the_damage_of_the_whole_log() {
+        let dir = std::env::temp_dir().join(format!("hrc-world-events-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("s.mcap");
+        let mut w = BagWriter::create(&path, WriteSettings { chunk_size: 512 }).unwrap();
+        let event = TaskEventMsg {
+            header: Header { stamp: Time::from_ns(0), frame_id: "cell".into() },
+            task_id: "h1".into(),
+            actor: "human".into(),
+            kind: 0,
+            payload: String::new(),
+        };
+        w.write(topics::JOB_EVENTS, 0, &event).unwrap();
+        write_maps(&mut w);
+        w.finish().unwrap();
+        let mut bytes = std::fs::read(&path).unwrap();
+        let chunks = chunk_offsets(&bytes);
+        let last = chunks[chunks.len() - 1];
+        spoil_chunk(&mut bytes, last);
+        std::fs::write(&path, &bytes).unwrap();
+
+        let bag = Bag::open(&path).unwrap();
+        let (events, problems) = logged_task_events(&bag);
+        assert_eq!(events.len(), 1);
+        assert_eq!(problems.iter().map(|p| p.kind).collect::<Vec<_>>(), [ProblemKind::ChunkNotDecompressible]);
+        assert!(problems[0].detail.starts_with(&format!("chunk at byte {last} ")), "{}", problems[0]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
