@@ -85,7 +85,8 @@ fn in_data(rng: &mut Rng, log: &[u8], c: Chunk) -> usize {
 }
 
 /// The cases: flips in the compressed data of chunks drawn at random (and of the first, which
-/// defines the channels, and of three at once), flips in chunk headers, cuts inside chunks.
+/// defines the channels, and of three at once), flips in chunk headers and opcodes, cuts inside
+/// chunks.
 fn cases(log: &[u8]) -> Vec<(String, Damage)> {
     let all = chunks(log);
     assert!(all.len() > 100, "{} chunks", all.len());
@@ -106,13 +107,19 @@ fn cases(log: &[u8]) -> Vec<(String, Damage)> {
         })
         .collect();
     out.push(("three-chunk-flips".into(), Damage::Flips(three)));
-    for k in 0..3 {
+    for k in 0..4 {
         let c = all[rng.below(all.len())];
         let body = c.at + RECORD_HEAD;
         // The record's length, the chunk's uncompressed size, its CRC, its compressed size.
         let fields = [(c.at + 1, 8), (body + 16, 8), (body + 24, 4), (body + chunk_head(&log[body..]) - 8, 8)];
         let (start, n) = fields[k % fields.len()];
         out.push((format!("header-flip-{k}"), Damage::Flips(vec![(start + rng.below(n.min(3)), bit(&mut rng))])));
+    }
+    // A chunk's opcode 0x06 made 0x02 reads as a footer, 0x46 as a record of no known kind, 0x07
+    // as a message index.
+    for (k, bit) in [2, 6, 0].into_iter().enumerate() {
+        let c = all[rng.below(all.len())];
+        out.push((format!("opcode-flip-{k}"), Damage::Flips(vec![(c.at, bit)])));
     }
     for k in 0..3 {
         let c = all[rng.below(all.len())];

@@ -355,6 +355,10 @@ struct FileCursor<'a> {
     last_time: Vec<u64>,
     problems: Vec<Problem>,
     unknown_channels: u64,
+    /// Offsets of the records read as chunks, or found damaged, in file order.
+    chunks_met: Vec<usize>,
+    /// The chunks the summary's chunk index lists: offset, first and last message time.
+    chunks_indexed: Vec<(u64, u64, u64)>,
 }
 
 impl<'a> FileCursor<'a> {
@@ -374,6 +378,8 @@ impl<'a> FileCursor<'a> {
             last_time: Vec::new(),
             problems: Vec::new(),
             unknown_channels: 0,
+            chunks_met: Vec::new(),
+            chunks_indexed: Vec::new(),
         };
         if buf.len() < mcap::MAGIC.len() || &buf[..mcap::MAGIC.len()] != mcap::MAGIC {
             c.problem(ProblemKind::NotMcap, "does not start with the MCAP magic bytes: not an MCAP file".into(), 0);
@@ -466,11 +472,25 @@ impl<'a> FileCursor<'a> {
             }
             return;
         }
-        match mcap::read::parse_record(op, body) {
+        let parsed = mcap::read::parse_record(op, body);
+        if op == mcap::records::op::CHUNK || parsed.is_err() {
+            self.chunks_met.push(at);
+        }
+        match parsed {
             Ok(Record::Chunk { header, data }) => self.chunk(at, header, &data),
-            Ok(Record::Footer(_)) => {
+            // The magic that ends a whole file follows the footer.
+            Ok(Record::Footer(_)) if &self.buf[self.pos..] == mcap::MAGIC => {
                 self.done = true;
-                // The magic that ends a whole file.
+                self.check_chunk_index();
+            }
+            // A flipped bit can make any record a footer: what follows is still read.
+            Ok(Record::Footer(_)) => {
+                self.chunks_met.push(at);
+                self.problem(
+                    ProblemKind::MalformedRecord,
+                    format!("record at byte {at} is a footer, but not at the end of the file: read on past it"),
+                    0,
+                );
             }
             Ok(Record::DataEnd(_)) => {}
             Ok(r) => self.record(r, at),
@@ -479,6 +499,20 @@ impl<'a> FileCursor<'a> {
                 format!("record at byte {at} (opcode {op:#04x}) does not parse: {e}"),
                 u64::from(op == mcap::records::op::MESSAGE),
             ),
+        }
+    }
+
+    /// A chunk whose opcode is damaged reads as another record, or one of no known kind, which
+    /// is skipped without a word: the summary's chunk index says that one was expected there.
+    fn check_chunk_index(&mut self) {
+        for (offset, start, end) in std::mem::take(&mut self.chunks_indexed) {
+            let met = usize::try_from(offset).is_ok_and(|at| self.chunks_met.binary_search(&at).is_ok());
+            if !met {
+                let what = format!(
+                    "the summary lists a chunk at byte {offset} (messages from {start} to {end} ns) that is not there: its messages are lost, or the index is damaged"
+                );
+                self.problem(ProblemKind::MalformedChunk, what, 0);
+            }
         }
     }
 
@@ -553,6 +587,9 @@ impl<'a> FileCursor<'a> {
                 if self.channels[id].is_none() {
                     self.channels[id] = Some(Arc::new(info));
                 }
+            }
+            Record::ChunkIndex(c) => {
+                self.chunks_indexed.push((c.chunk_start_offset, c.message_start_time, c.message_end_time));
             }
             _ => {}
         }
@@ -925,6 +962,25 @@ mod tests {
         let mut b = bytes.clone();
         spoil_chunk(&mut b, chunks[1]);
         assert_eq!(kinds(&b), [ProblemKind::ChunkNotDecompressible]);
+
+        // A chunk's opcode flipped: a record of no known kind, or a footer, skipped as such; the
+        // summary's chunk index says a chunk was lost, the false footer that it is not the end.
+        for (op, kind, what) in [
+            (0x46, ProblemKind::MalformedChunk, format!("the summary lists a chunk at byte {} ", chunks[1])),
+            (
+                0x02,
+                ProblemKind::MalformedRecord,
+                format!("record at byte {} is a footer, but not at the end", chunks[1]),
+            ),
+        ] {
+            let mut b = bytes.clone();
+            b[chunks[1]] = op;
+            let (msgs, problems) = read_all(&b);
+            assert_eq!(problems.len(), 1, "{problems:?}");
+            assert_eq!(problems[0].kind, kind);
+            assert!(problems[0].detail.starts_with(&what), "{}", problems[0]);
+            assert!(msgs.len() < 220 && msgs.len() > 180, "only that chunk's messages are lost: {}", msgs.len());
+        }
     }
 
     /// A bounded fuzz: seeded mutations of a valid log (flipped bytes, truncations, inserted
