@@ -115,9 +115,9 @@ fn cases(log: &[u8]) -> Vec<(String, Damage)> {
         let (start, n) = fields[k % fields.len()];
         out.push((format!("header-flip-{k}"), Damage::Flips(vec![(start + rng.below(n.min(3)), bit(&mut rng))])));
     }
-    // A chunk's opcode 0x06 made 0x02 reads as a footer, 0x46 as a record of no known kind, 0x07
-    // as a message index.
-    for (k, bit) in [2, 6, 0].into_iter().enumerate() {
+    // A chunk's opcode 0x06 made 0x02 reads as a footer, 0x46 as a record of no known kind, 0x0e
+    // as a metadata index (it parses: the bytes past one are not looked at).
+    for (k, bit) in [2, 6, 3].into_iter().enumerate() {
         let c = all[rng.below(all.len())];
         out.push((format!("opcode-flip-{k}"), Damage::Flips(vec![(c.at, bit)])));
     }
