@@ -115,7 +115,8 @@ fn replay_never_writes_over_its_inputs_even_forced() {
     std::fs::create_dir(&log).unwrap();
     std::fs::copy(session.join("session.mcap"), log.join("x.mcap")).unwrap();
     let (cell, job) = (session.join("cell.toml"), session.join("job.toml"));
-    let args = ["replay", s(&log.join("x.mcap")), "--cell", s(&cell), "--job", s(&job), "-o", s(&log), "--force"];
+    let inside = log.join("x.mcap");
+    let args = ["replay", s(&inside), "--cell", s(&cell), "--job", s(&job), "-o", s(&log), "--force"];
     refused(&run(&args), &log, "an input of this run");
     assert_eq!(std::fs::read(log.join("x.mcap")).unwrap(), std::fs::read(session.join("session.mcap")).unwrap());
     assert_eq!(snapshot(&session), before, "the session is untouched");
