@@ -83,9 +83,7 @@ fn parse_base(text: &str) -> anyhow::Result<Isometry3<f64>> {
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let ssm = args.ssm.params()?;
     // Checked in seconds, before the conversion to ns could turn NaN into a valid age.
-    hrc_core::limits::MAP_AGE_S
-        .check(args.max_map_age_s)
-        .map_err(|e| UsageError(format!("--max-map-age-s: {e}")))?;
+    hrc_core::limits::MAP_AGE_S.check(args.max_map_age_s).map_err(|e| UsageError(format!("--max-map-age-s: {e}")))?;
     let robot = load_model(&args.robot, None)?;
     let config = AuditConfig {
         safety: SafetyConfig {

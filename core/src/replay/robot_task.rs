@@ -87,11 +87,8 @@ impl RobotRun {
     ) -> Option<MotionStarted> {
         match &self.steps {
             Steps::InPlace { time_s } => {
-                self.stage = if self.step == 0 {
-                    Stage::Dwelling { until_ns: after_ns(now_ns, *time_s) }
-                } else {
-                    Stage::Done
-                };
+                self.stage =
+                    if self.step == 0 { Stage::Dwelling { until_ns: after_ns(now_ns, *time_s) } } else { Stage::Done };
                 None
             }
             Steps::Poses(poses) => {

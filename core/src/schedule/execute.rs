@@ -254,7 +254,10 @@ mod tests {
     fn bad_events_are_named() {
         let job = Job::parse(SMALL, "s.toml").unwrap();
         for (text, needle) in [
-            ("[[failure]]\ntask = \"zz\"\nat_s = 1.0\npolicy = \"shutdown\"\n", "failure[0].task: unknown task id \"zz\""),
+            (
+                "[[failure]]\ntask = \"zz\"\nat_s = 1.0\npolicy = \"shutdown\"\n",
+                "failure[0].task: unknown task id \"zz\"",
+            ),
             ("[[failure]]\ntask = \"a\"\nat_s = 1.0\npolicy = \"explode\"\n", "policy: expected recovery"),
             ("[[failure]]\ntask = \"a\"\nat_s = 1.0\npolicy = \"recovery\"\n", "needs recovery"),
             ("[[duration]]\ntask = \"a\"\ntime_s = -1.0\n", "duration[0].time_s"),
