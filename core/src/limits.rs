@@ -23,11 +23,23 @@ pub struct Limit {
 
 /// A value outside its [`Limit`]: what was given and what was expected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-// `{:?}` prints 1e308 as `1e308`, where `{}` writes all 309 digits.
-#[error("expected {limit}, got {value:?}")]
+#[error("expected {limit}, got {}", Number(*.value))]
 pub struct OutOfRange {
     pub value: f64,
     pub limit: Limit,
+}
+
+/// A number as a user wrote it: a whole number below 1e16 without a fraction (`1000000000`,
+/// `0`), anything else in Rust's shortest round-trip form (`1e308`, `0.05`, `NaN`, `inf`), where
+/// `{}` alone would write 1e308 with all its 309 digits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Number(pub f64);
+
+impl fmt::Display for Number {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let v = self.0;
+        if v.fract() == 0.0 && v.abs() < 1e16 { write!(f, "{v}") } else { write!(f, "{v:?}") }
+    }
 }
 
 impl fmt::Display for Limit {
@@ -134,12 +146,11 @@ mod tests {
             assert_eq!(limit.check(limit.max), Ok(limit.max));
             assert_eq!(limit.check(limit.min).is_ok(), !limit.min_exclusive);
         }
-        assert_eq!(
-            DECELERATION_MPS2.check(0.0).unwrap_err().to_string(),
-            "expected a value in (0, 100] m/s^2, got 0.0"
-        );
+        assert_eq!(DECELERATION_MPS2.check(0.0).unwrap_err().to_string(), "expected a value in (0, 100] m/s^2, got 0");
         assert_eq!(TIME_S.check(f64::NAN).unwrap_err().to_string(), "expected a value in [0, 86400] s, got NaN");
         assert!(TIME_S.check(1e308).unwrap_err().to_string().ends_with("got 1e308"));
+        let shown: Vec<String> = [1e10, 0.0, -1.0, 0.05, 1e16, f64::NEG_INFINITY].map(|v| Number(v).to_string()).into();
+        assert_eq!(shown, ["10000000000", "0", "-1", "0.05", "1e16", "-inf"]);
         assert_eq!(RAYS.check_count(MAX_RAYS + 1).unwrap_err().value, (MAX_RAYS + 1) as f64);
         assert!(TIME_S.check_all(&[1.0, 1e12]).is_err() && TIME_S.check_all(&[1.0, 2.0]).is_ok());
     }

@@ -172,6 +172,9 @@ fn record_refuses_its_inputs_and_files_that_are_not_logs() {
     let scenario = crossing_copy(&dir, 60.0);
     let notes = dir.join("notes.mcap");
     std::fs::write(&notes, "not a log\n").unwrap();
+    // A directory that holds no input: refused as a directory, not as an input.
+    let sub = dir.join("sub");
+    std::fs::create_dir(&sub).unwrap();
     let before = snapshot(&dir);
     for input in ["scenario.toml", "cell.toml", "job.toml"] {
         let o = run(&["record", s(&scenario), "-o", s(&dir.join(input)), "--force"]);
@@ -179,8 +182,8 @@ fn record_refuses_its_inputs_and_files_that_are_not_logs() {
     }
     let o = run(&["record", s(&scenario), "-o", s(&notes)]);
     refused(&o, &notes, "exists and is not an MCAP log (use --force to replace it)");
-    let o = run(&["record", s(&scenario), "-o", s(&dir), "--force"]);
-    refused(&o, &dir, "exists and is a directory, not a log");
+    let o = run(&["record", s(&scenario), "-o", s(&sub), "--force"]);
+    refused(&o, &sub, "exists and is a directory, not a log");
     let o = run(&["synth", s(&notes)]);
     refused(&o, &notes, "exists and is not an MCAP log");
     assert_eq!(snapshot(&dir), before, "nothing changed");

@@ -189,8 +189,10 @@ const STEP_S: Limit = Limit::closed(1e-3, 1.0, "s");
 /// (500 times the bundled sessions') keeps a plan's memory and time bounded.
 const BUDGET_SAMPLES: Limit = Limit::closed(1.0, 1e6, "samples");
 
-/// `plan.range`: the longest edge a tree grows by, above zero; an angle of a few turns.
-const RANGE_RAD: Limit = Limit::above(0.0, ANGLE_RAD.max, "rad");
+/// `plan.range`: the longest edge a tree grows by; an angle of a few turns. At least 10 mrad: a
+/// connect walks to its target in steps of this length, so 1e-300 rad never arrived (a hang
+/// the fuzz suite found).
+const RANGE_RAD: Limit = Limit::closed(0.01, ANGLE_RAD.max, "rad");
 
 /// `plan.shortcut_attempts`: one edge check each after every plan, so ten thousand (500
 /// times the default) at most.
@@ -499,6 +501,7 @@ fn set_path(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<()
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::limits::Number;
 
     const CELL: &str = r#"
         name = "t"
@@ -591,7 +594,8 @@ mod tests {
             (CELL, "plan.retry_s=-1".into(), "plan.retry_s", "[0, 86400] s", -1.0),
             (CELL, "plan.budget=0".into(), "plan.budget", "[1, 1000000] samples", 0.0),
             (CELL, "plan.budget=10000000".into(), "plan.budget", "[1, 1000000] samples", 1e7),
-            (CELL, "plan.range=0".into(), "plan.range", "(0, 100] rad", 0.0),
+            (CELL, "plan.range=0".into(), "plan.range", "[0.01, 100] rad", 0.0),
+            (CELL, "plan.range=1e-300".into(), "plan.range", "[0.01, 100] rad", 1e-300),
             (CELL, "plan.shortcut_attempts=10001".into(), "plan.shortcut_attempts", "[0, 10000]", 10001.0),
             (CELL, "latency.map_s=1e9".into(), "latency.map_s", "[0, 60] s", 1e9),
             (CELL, "latency.replan_s=nan".into(), "latency.replan_s", "[0, 60] s", f64::NAN),
@@ -601,7 +605,11 @@ mod tests {
         for (text, set, key, range, value) in cases {
             let e = parse(text, &[set.as_str()]).unwrap_err();
             assert!(matches!(e, ReplayError::Input { .. }), "{set}: {e:?}");
-            assert_eq!(e.to_string(), format!("cell.toml: {key}: expected a value in {range}, got {value}"), "{set}");
+            assert_eq!(
+                e.to_string(),
+                format!("cell.toml: {key}: expected a value in {range}, got {}", Number(value)),
+                "{set}"
+            );
         }
     }
 

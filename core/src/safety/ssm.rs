@@ -157,7 +157,7 @@ mod tests {
         p = SsmParams { a_max_mps2: 0.0, ..SsmParams::default() };
         assert!(matches!(p.validate(), Err(SafetyError::OutOfRange { field: "a_max_mps2", .. })));
         p = SsmParams { v_human_mps: 1e308, ..SsmParams::default() };
-        let expected = format!("v_human_mps: expected a value in [0, 10] m/s, got {}", 1e308);
+        let expected = "v_human_mps: expected a value in [0, 10] m/s, got 1e308";
         assert_eq!(p.validate().unwrap_err().to_string(), expected);
         assert!(SsmParams::default().validate().is_ok());
     }
