@@ -637,7 +637,7 @@ mod tests {
             (
                 "size = [10, 10, 10]",
                 "size = [4294967295, 4294967295, 4294967295]",
-                "grid.size: expected a value in [1, 67108864] cells, got 79228162458924105000000000000",
+                "grid.size: expected a value in [1, 67108864] cells, got 7.9228162458924105e28",
             ),
             ("cell_m = 0.1", "cell_m = nan", "grid.cell_m: expected a value in (0, 1000] m, got NaN"),
             ("rate_hz = 10.0", "rate_hz = 0.01", "grid.rate_hz: expected a value in [0.1, 100] Hz, got 0.01"),
