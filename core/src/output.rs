@@ -229,7 +229,7 @@ fn input_at(path: &Path, inputs: &[Input]) -> Result<(), Refused> {
         Some(i) => Err(Refused::Input {
             path: path.to_path_buf(),
             input: i.given.clone(),
-            same: i.places.iter().any(|p| *p == at),
+            same: i.places.contains(&at),
         }),
         None => Ok(()),
     }
