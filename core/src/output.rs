@@ -226,11 +226,9 @@ impl Input {
 fn input_at(path: &Path, inputs: &[Input]) -> Result<(), Refused> {
     let Ok(at) = fs::canonicalize(path) else { return Ok(()) };
     match inputs.iter().find(|i| i.inside(&at)) {
-        Some(i) => Err(Refused::Input {
-            path: path.to_path_buf(),
-            input: i.given.clone(),
-            same: i.places.contains(&at),
-        }),
+        Some(i) => {
+            Err(Refused::Input { path: path.to_path_buf(), input: i.given.clone(), same: i.places.contains(&at) })
+        }
         None => Ok(()),
     }
 }
