@@ -54,6 +54,10 @@ pub struct RobotSection {
     /// Link pairs that cannot collide (SRDF); without it self-collision is not checked.
     #[serde(default)]
     pub srdf: Option<String>,
+    /// Folders holding the ROS packages a URDF's `package://` meshes name, relative to the
+    /// cell file.
+    #[serde(default)]
+    pub package_path: Vec<String>,
 }
 
 /// What the robot does for one task of the job.
@@ -290,6 +294,8 @@ fn safety_error(f: &Path, e: SafetyError) -> ReplayError {
 #[derive(Debug, Clone)]
 pub struct Cell {
     pub file: PathBuf,
+    /// The files and folders the cell file names: URDF, scene, SRDF, package folders.
+    pub sources: Vec<PathBuf>,
     pub name: String,
     pub model: RobotModel,
     pub model_name: String,
@@ -364,7 +370,11 @@ impl Cell {
         let dir = path.parent().unwrap_or(Path::new("."));
         let model_name = file.robot.model.clone();
         // A URDF path is relative to the cell file.
-        let model = robot::load(&model_name, Some(dir), &UrdfOptions::default())
+        let options = UrdfOptions {
+            package_path: file.robot.package_path.iter().map(|p| dir.join(p)).collect(),
+            ..UrdfOptions::default()
+        };
+        let model = robot::load(&model_name, Some(dir), &options)
             .map_err(|source| ReplayError::Model { file: path.display().to_string(), source })?;
         let plan = |key: &'static str| {
             move |source| ReplayError::Plan { context: format!("{}: {key}", path.display()), source }
@@ -378,8 +388,14 @@ impl Cell {
             None => None,
         };
         let base_in_cell = file.robot.base.map_or_else(Isometry3::identity, |b| b.isometry());
+        let r = &file.robot;
+        let mut sources: Vec<PathBuf> =
+            robot::UrModel::from_name(&r.model).is_none().then(|| dir.join(&r.model)).into_iter().collect();
+        sources.extend(r.scene.iter().chain(&r.srdf).map(|s| dir.join(s)));
+        sources.extend(options.package_path.iter().cloned());
         let cell = Cell {
             file: path.to_path_buf(),
+            sources,
             name: file.name,
             model,
             model_name,

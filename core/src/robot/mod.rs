@@ -4,9 +4,11 @@
 //! Conventions: joint values in rad (revolute) or m (prismatic), in the model's joint order;
 //! poses are in the model's base frame (the DH base frame, or the URDF root link), metres.
 
+mod cover;
 mod directed;
 mod error;
 mod kinematics;
+mod mesh;
 mod model;
 mod sim;
 mod ur;

@@ -7,18 +7,21 @@
 //! fingers) are frozen at 0, or at the limit nearest to 0. Floating, planar and spherical
 //! joints are refused.
 //!
-//! A mesh cannot be read here (its file is usually a `package://` URI of another package), so
-//! a link whose collision geometry is a mesh is covered by a documented approximation: spheres
-//! of cover radius [`UrdfOptions::mesh_cover_m`] along the segments from the link origin to
-//! each child joint's origin (the link's "bones"), or one sphere at the origin for a leaf. The
-//! model lists every link so approximated in [`RobotModel::approximations`]. Use a spherized
-//! URDF, as the planning benchmarks do, for an exact cover.
+//! A mesh (STL) is found ([`mesh::resolve`]: `package://` URIs in
+//! [`UrdfOptions::package_path`] and above the URDF, other paths from the URDF's folder), read
+//! and covered by spheres that hold every point of its surface ([`cover_triangles`]). A link
+//! whose mesh cannot be found or read falls back to a weaker approximation: spheres of
+//! [`UrdfOptions::mesh_cover_m`] along the segments from the link origin to each child joint's
+//! origin (the link's "bones"), or one sphere at the origin for a leaf; the model lists every
+//! link so approximated, with the reason, in [`RobotModel::approximations`].
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 
+use super::cover::{CoverOptions, cover_triangles};
+use super::mesh;
 use super::model::spheres_along;
 use super::{DEFAULT_ACCELERATION_RADPS2, Joint, JointKind, JointLimits, Link, RobotError, RobotModel, Sphere};
 
@@ -31,8 +34,10 @@ pub struct UrdfOptions {
     pub acceleration: f64,
     /// Speed limit where the URDF gives none (continuous joints without `<limit>`).
     pub default_velocity: f64,
-    /// Cover radius of links whose collision geometry is a mesh, m.
+    /// Cover radius of the bones of a link whose mesh cannot be read, m.
     pub mesh_cover_m: f64,
+    /// Folders that hold ROS packages, searched for `package://` meshes ([`mesh::resolve`]).
+    pub package_path: Vec<PathBuf>,
 }
 
 impl Default for UrdfOptions {
@@ -42,6 +47,7 @@ impl Default for UrdfOptions {
             acceleration: DEFAULT_ACCELERATION_RADPS2,
             default_velocity: std::f64::consts::PI,
             mesh_cover_m: 0.06,
+            package_path: Vec::new(),
         }
     }
 }
@@ -57,6 +63,7 @@ pub fn load_urdf(path: &Path, options: &UrdfOptions) -> Result<RobotModel, Robot
 pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<RobotModel, RobotError> {
     let err = |message: String| RobotError::Urdf { file: file.to_owned(), message };
     let robot = urdf_rs::read_from_string(text).map_err(|e| err(format!("does not parse as URDF: {e}")))?;
+    let urdf_dir = Path::new(file).parent().unwrap_or(Path::new(".")).to_path_buf();
 
     let mut index = HashMap::new();
     for (i, l) in robot.links.iter().enumerate() {
@@ -195,32 +202,61 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
                 }
             }
         };
-        let mut spheres = Vec::new();
-        let mut has_mesh = false;
-        for c in &ul.collision {
-            let at = pose(&c.origin);
-            match &c.geometry {
-                urdf_rs::Geometry::Sphere { radius } => {
-                    spheres.push(Sphere { centre_m: at * Point3::origin(), radius_m: *radius })
+        let spheres = link_spheres(ul, &children[li], &robot.joints, &urdf_dir, options, &mut approximations);
+        position[li] = links.len();
+        links.push(Link { name: ul.name.clone(), parent, pre, joint, post: Isometry3::identity(), spheres });
+    }
+    Ok(RobotModel::new(robot.name.clone(), links, joints, position[tip], approximations))
+}
+
+/// A link's spheres: primitives covered as they are, meshes read and covered
+/// ([`cover_triangles`]); a link whose mesh cannot be read falls back to its bones, and says so
+/// in `approximations`.
+fn link_spheres(
+    link: &urdf_rs::Link,
+    children: &[usize],
+    joints: &[urdf_rs::Joint],
+    urdf_dir: &Path,
+    options: &UrdfOptions,
+    approximations: &mut Vec<String>,
+) -> Vec<Sphere> {
+    let mut spheres = Vec::new();
+    let mut triangles = Vec::new();
+    let mut unread = None;
+    for c in &link.collision {
+        let at = pose(&c.origin);
+        match &c.geometry {
+            urdf_rs::Geometry::Sphere { radius } => {
+                spheres.push(Sphere { centre_m: at * Point3::origin(), radius_m: *radius })
+            }
+            urdf_rs::Geometry::Cylinder { radius, length } | urdf_rs::Geometry::Capsule { radius, length } => {
+                let h = length / 2.0;
+                spheres.extend(cover(&at, Vector3::z() * h, *radius));
+            }
+            urdf_rs::Geometry::Box { size } => {
+                let s = size.0;
+                let long = (0..3).max_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap_or(0);
+                let cross: f64 = (0..3).filter(|&k| k != long).map(|k| (s[k] / 2.0).powi(2)).sum::<f64>().sqrt();
+                let mut half = Vector3::zeros();
+                half[long] = s[long] / 2.0;
+                spheres.extend(cover(&at, half, cross));
+            }
+            urdf_rs::Geometry::Mesh { filename, scale } => {
+                let scale = scale.map_or(Vector3::repeat(1.0), |s| Vector3::from(s.0));
+                let read = mesh::resolve(filename, urdf_dir, &options.package_path)
+                    .and_then(|path| mesh::read_triangles(&path, scale, &at));
+                match read {
+                    Ok(t) => triangles.extend(t),
+                    Err(reason) => unread = unread.or(Some(reason)),
                 }
-                urdf_rs::Geometry::Cylinder { radius, length } | urdf_rs::Geometry::Capsule { radius, length } => {
-                    let h = length / 2.0;
-                    spheres.extend(cover(&at, Vector3::z() * h, *radius));
-                }
-                urdf_rs::Geometry::Box { size } => {
-                    let s = size.0;
-                    let long = (0..3).max_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap_or(0);
-                    let cross: f64 = (0..3).filter(|&k| k != long).map(|k| (s[k] / 2.0).powi(2)).sum::<f64>().sqrt();
-                    let mut half = Vector3::zeros();
-                    half[long] = s[long] / 2.0;
-                    spheres.extend(cover(&at, half, cross));
-                }
-                urdf_rs::Geometry::Mesh { .. } => has_mesh = true,
             }
         }
-        if has_mesh {
+    }
+    match unread {
+        None => spheres.extend(cover_triangles(&triangles, &CoverOptions::default())),
+        Some(reason) => {
             let bones: Vec<Point3<f64>> =
-                children[li].iter().map(|&ji| pose(&robot.joints[ji].origin) * Point3::origin()).collect();
+                children.iter().map(|&ji| pose(&joints[ji].origin) * Point3::origin()).collect();
             if bones.is_empty() {
                 spheres.push(Sphere { centre_m: Point3::origin(), radius_m: options.mesh_cover_m });
             }
@@ -228,14 +264,12 @@ pub fn parse_urdf(text: &str, file: &str, options: &UrdfOptions) -> Result<Robot
                 spheres.extend(spheres_along(Point3::origin(), b, options.mesh_cover_m));
             }
             approximations.push(format!(
-                "{}: mesh collision covered by spheres of {} m along its bones",
-                ul.name, options.mesh_cover_m
+                "{}: {reason}; covered instead by spheres of {} m along its bones",
+                link.name, options.mesh_cover_m
             ));
         }
-        position[li] = links.len();
-        links.push(Link { name: ul.name.clone(), parent, pre, joint, post: Isometry3::identity(), spheres });
     }
-    Ok(RobotModel::new(robot.name.clone(), links, joints, position[tip], approximations))
+    spheres
 }
 
 fn cover(at: &Isometry3<f64>, half: Vector3<f64>, radius: f64) -> Vec<Sphere> {
@@ -285,7 +319,7 @@ mod tests {
     use crate::robot::Kinematics;
     use std::f64::consts::FRAC_PI_2;
 
-    fn mbm(name: &str) -> std::path::PathBuf {
+    fn mbm(name: &str) -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/benchmarks/mbm-ur5").join(name)
     }
 
@@ -356,6 +390,57 @@ mod tests {
         let meshes = load_urdf(&mbm("ur5.urdf"), &UrdfOptions::default()).unwrap();
         assert!(meshes.approximations.iter().any(|a| a.starts_with("upper_arm_link")));
         assert!(meshes.spheres().count() > 0);
+    }
+
+    /// A two-link arm whose links are the UR10e's upper arm and forearm shells, named the ways
+    /// a URDF names meshes.
+    fn mesh_arm(upper: &str, fore: &str) -> String {
+        format!(
+            r#"<robot name="m">
+            <link name="a"><collision><geometry><mesh filename="{upper}"/></geometry></collision></link>
+            <link name="b"><collision><origin xyz="0 0 0.1" rpy="0.3 0 0"/><geometry><mesh filename="{fore}" scale="1 1 1.5"/></geometry></collision></link>
+            <joint name="j" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 0.6"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint>
+            </robot>"#
+        )
+    }
+
+    #[test]
+    fn mesh_links_are_covered_from_their_meshes() {
+        let robots = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots");
+        let options = UrdfOptions { package_path: vec![robots.clone()], ..UrdfOptions::default() };
+        let text = mesh_arm("package://ur_e/ur10e/upperarm.stl", "ur10e/forearm.stl");
+        // The relative path is read from the URDF's folder.
+        let file = robots.join("ur_e/arm.urdf").display().to_string();
+        let m = parse_urdf(&text, &file, &options).unwrap();
+        assert!(m.approximations.is_empty(), "{:?}", m.approximations);
+        let shells = [
+            ("ur10e/upperarm.stl", Vector3::repeat(1.0), Isometry3::identity()),
+            ("ur10e/forearm.stl", Vector3::new(1.0, 1.0, 1.5), at(0.0, 0.0, 0.1, 0.3, 0.0, 0.0)),
+        ];
+        for (link, (stl, scale, origin)) in shells.iter().enumerate() {
+            let triangles = mesh::read_triangles(&robots.join("ur_e").join(stl), *scale, origin).unwrap();
+            let worst_m = triangles
+                .iter()
+                .flatten()
+                .map(|p| crate::robot::cover::outside_m(&m.links[link].spheres, p))
+                .fold(0.0, f64::max);
+            assert!(worst_m < 1e-6, "{stl}: a vertex {worst_m} m outside the cover");
+        }
+    }
+
+    #[test]
+    fn an_unread_mesh_falls_back_to_the_bones_and_says_why() {
+        let text = mesh_arm("package://nowhere/a.stl", "b.dae");
+        let m = parse_urdf(&text, "/tmp/x/arm.urdf", &UrdfOptions::default()).unwrap();
+        assert_eq!(m.approximations.len(), 2, "{:?}", m.approximations);
+        assert!(
+            m.approximations[0].starts_with("a: package://nowhere/a.stl: no package folder"),
+            "{:?}",
+            m.approximations
+        );
+        assert!(m.approximations[1].contains("b.dae: not found"), "{:?}", m.approximations);
+        assert!(m.approximations.iter().all(|a| a.contains("along its bones")));
+        assert!(m.links.iter().all(|l| !l.spheres.is_empty()));
     }
 
     const TWO_LINKS: &str = r#"<robot name="t">
