@@ -437,20 +437,20 @@ mod tests {
         assert_eq!((p.median, p.p95, p.p99, p.max), (50.0, 95.0, 99.0, 100.0));
     }
 
-    /// Seed 9 has known counts (measured once: 98 of 3000 ticks relax the acceleration rows,
-    /// on the UR10e's 34 speed points); only the clock differs between runs, and the fast path
+    /// Seed 9 has known counts (measured once: 194 of 3000 ticks relax the acceleration rows,
+    /// on the UR10e's 38 speed points); only the clock differs between runs, and the fast path
     /// always agrees with the reference.
     #[test]
     fn scaler_bench_of_a_seed_has_its_known_counts() {
         let m = UrModel::Ur10e.model();
         let a = scaler(&m, 3000, 300, 9);
         assert_eq!((a.ticks, a.reference_ticks), (3000, 300));
-        assert_eq!((a.infeasible_ticks, a.speed_points), (98, 34));
+        assert_eq!((a.infeasible_ticks, a.speed_points), (194, 38));
         assert_eq!(a.reference_disagreements, 0);
         for p in [&a.tick_ns, &a.reference_tick_ns] {
             assert!(0.0 < p.median && p.median <= p.p95 && p.p95 <= p.p99 && p.p99 <= p.max, "{p:?}");
         }
         let b = scaler(&m, 3000, 300, 9);
-        assert_eq!((b.infeasible_ticks, b.speed_points, b.reference_disagreements), (98, 34, 0));
+        assert_eq!((b.infeasible_ticks, b.speed_points, b.reference_disagreements), (194, 38, 0));
     }
 }

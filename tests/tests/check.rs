@@ -130,11 +130,11 @@ fn a_changed_expectation_fails_and_bless_restores_the_file_with_its_tolerances()
     let expect = copy_demo_dataset(&dir.join("demo"));
     let original = std::fs::read_to_string(&expect).unwrap();
     assert!(
-        original.contains("eq = 35.0\nabs_tol = 0.01\n") && original.contains("eq = 6.607999999999494\nabs_tol = 0.05")
+        original.contains("eq = 35.0\nabs_tol = 0.01\n") && original.contains("eq = 6.421999999999515\nabs_tol = 0.05")
     );
     let changed = original
         .replace("eq = 35.0\nabs_tol = 0.01\n", "eq = 36.0\nabs_tol = 0.01\n")
-        .replace("eq = 6.607999999999494\nabs_tol = 0.05", "eq = 9.0\nabs_tol = 0.05");
+        .replace("eq = 6.421999999999515\nabs_tol = 0.05", "eq = 9.0\nabs_tol = 0.05");
     std::fs::write(&expect, &changed).unwrap();
 
     let report = dir.join("report.xml");
@@ -159,7 +159,7 @@ fn a_changed_expectation_fails_and_bless_restores_the_file_with_its_tolerances()
     assert_eq!(code(&b), Some(0), "{}{}", stdout(&b), stderr(&b));
     let diff = stdout(&b);
     assert!(
-        diff.contains("-eq = 36.0\n+eq = 35.0\n") && diff.contains("-eq = 9.0\n+eq = 6.607999999999494\n"),
+        diff.contains("-eq = 36.0\n+eq = 35.0\n") && diff.contains("-eq = 9.0\n+eq = 6.421999999999515\n"),
         "{diff}"
     );
     assert_eq!(std::fs::read_to_string(&expect).unwrap(), original);

@@ -315,9 +315,9 @@ fn bench_replan_json_reports_the_closed_loop_figures() {
         .iter()
         .map(|k| r[k].as_u64().unwrap_or_else(|| panic!("replans.{k}: {v}")))
         .collect();
-    assert_eq!(counts, [5, 3, 2, 2, 2, 0, 0], "{r}");
+    assert_eq!(counts, [6, 4, 2, 5, 2, 0, 0], "{r}");
     assert_eq!(v["tmp_fail_why"], serde_json::json!({ "goal": 0, "start": 2, "no_path": 0, "refused": 0 }));
-    assert_eq!((v["motions"].as_u64(), v["motions_failed"].as_u64()), (Some(2), Some(0)));
+    assert_eq!((v["motions"].as_u64(), v["motions_failed"].as_u64()), (Some(1), Some(0)));
     assert_eq!(v["robot_failures"], serde_json::json!([]));
     assert_eq!(v["safety"]["violations"]["outside_give_ups"], 0);
     for key in ["median", "p95", "p99", "max"] {

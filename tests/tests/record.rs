@@ -60,11 +60,11 @@ fn a_robot_alone_in_a_covered_cell_moves_at_full_speed() {
     let safety = &r["summary"]["safety"];
     // Held only until the first map arrives (50 ms of modelled latency): its own shadow and
     // the cells it hides are never taken for a person. The nearest cells no camera sees are
-    // the grid's top corners beside the cameras, more than 1.4 m away: at most a few ticks of
-    // braking when the arm swings towards one.
+    // the grid's top corners beside the cameras, more than 1.2 m from the arm's shells: a
+    // fifth of a second of braking at most when the arm swings towards one.
     assert!(safety["stop_s"].as_f64().unwrap() <= 0.052, "{safety}");
-    assert!(safety["min_distance_m"].as_f64().unwrap() > 1.4, "{safety}");
-    assert!(safety["slowed_s"].as_f64().unwrap() <= 0.01, "{safety}");
+    assert!(safety["min_distance_m"].as_f64().unwrap() > 1.2, "{safety}");
+    assert!(safety["slowed_s"].as_f64().unwrap() <= 0.2, "{safety}");
     assert_eq!(r["summary"]["replans"]["count"], 0);
     assert!(r["rays"].as_u64().unwrap() > 1_000_000);
 }

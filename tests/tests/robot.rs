@@ -62,7 +62,7 @@ fn fk_of_a_broken_urdf_names_the_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Seed 5 on the UR10e has known counts (measured once: 34 speed points, 326 of 2000 ticks
+/// Seed 5 on the UR10e has known counts (measured once: 38 speed points, 368 of 2000 ticks
 /// where Eq. 17 had to relax the acceleration rows); every run keeps the fast path in agreement
 /// with the clarabel reference and its timing percentiles ordered.
 #[test]
@@ -72,8 +72,8 @@ fn bench_scaler_of_a_seeded_run_has_its_known_counts() {
     let v = json(&o);
     assert_eq!((v["robot"].clone(), v["seed"].clone()), ("ur10e".into(), 5.into()), "{v}");
     assert_eq!((v["ticks"].as_u64(), v["reference_ticks"].as_u64()), (Some(2000), Some(200)), "{v}");
-    assert_eq!(v["speed_points"], 34, "the UR10e's speed points: {v}");
-    assert_eq!(v["infeasible_ticks"], 326, "{v}");
+    assert_eq!(v["speed_points"], 38, "the UR10e's speed points: {v}");
+    assert_eq!(v["infeasible_ticks"], 368, "{v}");
     assert_eq!(v["reference_disagreements"], 0, "the fast path agrees with clarabel on every tick");
     for prefix in ["tick_ns", "reference_tick_ns"] {
         let p = |q: &str| v[format!("{prefix}_{q}")].as_f64().unwrap_or_else(|| panic!("{prefix}_{q}: {v}"));

@@ -449,18 +449,18 @@ mod tests {
         assert_eq!((a.maps, a.ticks), (300, 10_000));
         // Seeded, with a sample budget: the same counts on any machine.
         let expected = ReplanFigures {
-            count: 15,
-            solved: 13,
-            tmp_fails: 2,
-            retries: 2,
-            retries_solved: 2,
+            count: 18,
+            solved: 15,
+            tmp_fails: 3,
+            retries: 6,
+            retries_solved: 3,
             fails: 0,
             late_brakes: 0,
         };
         assert_eq!(a.replans, expected);
         // The arm keeps to its paths (12.2 mrad off them before the scaler's rate cap).
         assert!(a.safety.path_gap_rad < 3e-3, "{}", a.safety.path_gap_rad);
-        assert_eq!(why, BlockedCounts { start: 2, ..BlockedCounts::default() });
+        assert_eq!(why, BlockedCounts { goal: 1, start: 2, ..BlockedCounts::default() });
         assert_eq!((a.motions, a.motions_failed, a.tasks_finished), (2, 0, 0));
         assert!(a.replan_solved_us.median > 0.0);
         let b = replan(&setup).unwrap();

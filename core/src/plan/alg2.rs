@@ -907,18 +907,18 @@ mod tests {
 
     #[test]
     fn a_goal_walled_off_on_the_static_map_fails_the_task() {
-        // Two walls along +x and -x through the base axis, floor to ceiling, leave only a
-        // cylinder of 0.12 m around the axis, which the wrist's offset cannot pass.
+        // A wall in the plane y = 0 from the floor (z = -0.1 m) up, with one window around
+        // the shoulder (|x| < 0.4 m, z < 0.4 m). Every point of that window is nearer to the
+        // shoulder joint than the elbow ever is, so the elbow cannot pass from one side to the
+        // other: the arm, up and over on the +y side, cannot reach the same pose on -y.
         let mut scene = Scene::default();
-        for x in [1.31, -1.31] {
-            scene.push_box(
-                format!("wall{x}"),
-                [2.38, 0.02, 6.0],
-                &Isometry3::from_parts(Translation3::new(x, 0.0, 0.5), Default::default()),
-            );
+        scene.push_box("floor", [6.0, 6.0, 2.0], &Isometry3::translation(0.0, 0.0, -1.1));
+        scene.push_box("wall-high", [6.0, 0.02, 6.0], &Isometry3::translation(0.0, 0.0, 3.4));
+        for x in [1.65, -1.65] {
+            scene.push_box(format!("wall{x}"), [2.5, 0.02, 0.5], &Isometry3::translation(x, 0.0, 0.15));
         }
-        let start = [std::f64::consts::FRAC_PI_2, -1.6, 1.4, -1.4, -1.5, 0.0];
-        let goal = [-std::f64::consts::FRAC_PI_2, -1.6, 1.4, -1.4, -1.5, 0.0];
+        let start = [std::f64::consts::FRAC_PI_2, -0.6, 1.4, -1.4, -1.5, 0.0];
+        let goal = [-std::f64::consts::FRAC_PI_2, -0.6, 1.4, -1.4, -1.5, 0.0];
         let alg = TrajectoryPlanner::start(planner(scene.clone(), 300), Alg2Config::default(), &start, &goal).unwrap();
         assert_eq!(alg.phase(), Phase::Failed);
         assert_eq!(alg.outcome(), Some(MotionOutcome::Unreachable), "End_R = false, Fail = true");
