@@ -254,6 +254,13 @@ impl OutputDir {
         Ok(out)
     }
 
+    /// Adds inputs known only once the run's files are read (the files a cell names), and
+    /// checks again.
+    pub fn protect(&mut self, more: &[PathBuf]) -> Result<(), Refused> {
+        self.inputs.extend(more.iter().map(|p| Input::new(p)));
+        input_at(&self.path, &self.inputs)
+    }
+
     pub fn path(&self) -> &Path {
         &self.path
     }

@@ -111,6 +111,16 @@ fn replay_never_writes_over_its_inputs_even_forced() {
         refused(&o, &own, &format!("holds {}, an input of this run", own.join(file).display()));
         assert_eq!(std::fs::read(own.join(file)).unwrap(), std::fs::read(session.join(file)).unwrap());
     }
+    // A file the cell names (its scene), in a folder of its own.
+    let scenes = dir.join("scenes");
+    std::fs::create_dir(&scenes).unwrap();
+    std::fs::copy(session.join("scene.yaml"), scenes.join("scene.yaml")).unwrap();
+    let cell_text = std::fs::read_to_string(session.join("cell.toml")).unwrap();
+    let moved = dir.join("moved-scene.toml");
+    std::fs::write(&moved, cell_text.replace("scene = \"scene.yaml\"", "scene = \"scenes/scene.yaml\"")).unwrap();
+    let o = run(&["replay", s(&session), "--cell", s(&moved), "--scheduler", "levels", "-o", s(&scenes), "--force"]);
+    refused(&o, &scenes, "an input of this run");
+    assert!(scenes.join("scene.yaml").is_file());
     let log = dir.join("own-log");
     std::fs::create_dir(&log).unwrap();
     std::fs::copy(session.join("session.mcap"), log.join("x.mcap")).unwrap();

@@ -124,8 +124,9 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let out_dir = args.out.clone().unwrap_or_else(|| Path::new("runs").join(&files.name));
     let mut inputs: Vec<&Path> = vec![&args.session, &files.bag, &files.cell, &files.job];
     inputs.extend(files.events.as_deref());
-    let out = OutputDir::check(&out_dir, RUN_DIR, &inputs, args.force).map_err(refused)?;
+    let mut out = OutputDir::check(&out_dir, RUN_DIR, &inputs, args.force).map_err(refused)?;
     let session = LoadedSession::load(files, &args.set).map_err(classify)?;
+    out.protect(&session.cell.sources).map_err(refused)?;
     let kinds: Vec<SchedulerKind> = match args.scheduler {
         Which::Levels => vec![SchedulerKind::Levels],
         Which::Baseline => vec![SchedulerKind::Baseline],
@@ -174,8 +175,15 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         print_table(&outputs)?;
     }
     let gaps = outputs.iter().any(|o| !o.summary.problems.is_empty() || o.summary.safety.stale_maps > 0);
-    for p in outputs.first().map(|o| o.summary.problems.as_slice()).unwrap_or_default() {
-        eprintln!("hrc: warning: {}: {}", p.file, p.detail);
+    // Each scheduler's run may read a different part of the log: every problem once.
+    let mut seen = std::collections::BTreeSet::new();
+    for p in outputs.iter().flat_map(|o| &o.summary.problems) {
+        if seen.insert((p.file.as_str(), p.detail.as_str())) {
+            eprintln!("hrc: warning: {}: {}", p.file, p.detail);
+        }
+    }
+    for a in outputs.first().map(|o| o.summary.robot_cover.as_slice()).unwrap_or_default() {
+        eprintln!("hrc: warning: robot cover: {a}");
     }
     Ok(if gaps { Outcome::Gaps } else { Outcome::Complete })
 }

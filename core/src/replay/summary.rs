@@ -33,6 +33,10 @@ pub struct Summary {
     pub human: Busy,
     /// Damage in the log; non-empty means the figures have gaps (exit code 3).
     pub problems: Vec<ProblemFigures>,
+    /// The robot's links whose collision mesh could not be read, each with the reason and the
+    /// weaker cover used instead (`docs/robots.md`); empty when the cover holds the robot.
+    #[serde(default)]
+    pub robot_cover: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

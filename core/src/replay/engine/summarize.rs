@@ -96,6 +96,7 @@ pub(super) fn summarize(
         robot: busy(Actor::Robot),
         human: busy(Actor::Human),
         problems: f.problems,
+        robot_cover: cell.model.approximations.clone(),
     };
     (summary, gantt)
 }
