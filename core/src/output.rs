@@ -28,9 +28,6 @@ pub struct DirKind {
     pub format: &'static str,
 }
 
-/// `hrc replay`'s run directory; its marker holds the schema of its `summary.json`.
-pub const RUN_DIR: DirKind = DirKind { what: "run directory", format: crate::replay::summary::SCHEMA };
-
 /// `hrc report`'s directory of tables, figures and `report.html`.
 pub const REPORT_DIR: DirKind = DirKind { what: "report directory", format: "hrc.report/1" };
 
@@ -344,6 +341,9 @@ fn starts_with_magic(path: &Path) -> bool {
 mod tests {
     use super::*;
 
+    /// A run directory as `hrc replay` names it.
+    const RUNS: DirKind = DirKind { what: "run directory", format: "hrc.replay/1" };
+
     /// A fresh directory for one test.
     fn scratch(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("hrc-core-output-{name}-{}", std::process::id()));
@@ -364,7 +364,7 @@ mod tests {
     }
 
     fn run_dir(path: &Path, inputs: &[&Path]) -> Result<OutputDir, Refused> {
-        OutputDir::check(path, RUN_DIR, inputs, false)
+        OutputDir::check(path, RUNS, inputs, false)
     }
 
     #[test]
@@ -441,7 +441,7 @@ mod tests {
         assert!(run_dir(&mine, &[]).is_ok(), "an empty directory is fine");
         fs::write(mine.join("notes.txt"), "mine").unwrap();
         assert!(matches!(run_dir(&mine, &[]), Err(Refused::Foreign { .. })));
-        let forced = OutputDir::check(&mine, RUN_DIR, &[], true).unwrap();
+        let forced = OutputDir::check(&mine, RUNS, &[], true).unwrap();
         write_dir_atomically(&forced, |d| fs::write(d.join("a.txt"), "1")).unwrap();
         assert_eq!(names(&mine), [MARKER, "a.txt"]);
         fs::remove_dir_all(&root).unwrap();
@@ -455,16 +455,16 @@ mod tests {
         let cell = session.join("cell.toml");
         fs::write(&cell, "x").unwrap();
         for out in [session.clone(), root.clone(), session.join(".")] {
-            let e = OutputDir::check(&out, RUN_DIR, &[&cell], true).unwrap_err();
+            let e = OutputDir::check(&out, RUNS, &[&cell], true).unwrap_err();
             assert!(matches!(&e, Refused::Input { input, .. } if *input == cell), "{e}");
         }
-        assert!(OutputDir::check(&session.join("runs"), RUN_DIR, &[&cell], false).is_ok(), "inside is fine");
+        assert!(OutputDir::check(&session.join("runs"), RUNS, &[&cell], false).is_ok(), "inside is fine");
         // A link to an input elsewhere is an input too: replacing its directory deletes it.
         let links = root.join("links");
         fs::create_dir(&links).unwrap();
         fs::write(links.join(MARKER), "hrc.replay/1\n").unwrap();
         std::os::unix::fs::symlink(&cell, links.join("cell.toml")).unwrap();
-        let e = OutputDir::check(&links, RUN_DIR, &[&links.join("cell.toml")], true).unwrap_err();
+        let e = OutputDir::check(&links, RUNS, &[&links.join("cell.toml")], true).unwrap_err();
         assert!(e.to_string().contains("an input of this run"), "{e}");
         fs::remove_dir_all(&root).unwrap();
     }

@@ -7,7 +7,7 @@
 //! report). Both are hrc-core's ([`hrc_core::output`]): their temporaries are registered,
 //! for `hrc`'s signal handler to remove.
 //!
-//! A [`Report`] reads run directories ([`Run`], `replay.md`) into polars frames, compares them
+//! A [`Report`] reads run directories ([`Run`], `docs/run-directory.md`) into polars frames, compares them
 //! ([`comparison`], [`per_task`]), draws the paper's figures for them ([`plot`]) and writes
 //! CSV, Parquet, PNG, SVG and one self-contained HTML page.
 

@@ -1,4 +1,4 @@
-//! One run directory of `hrc replay` (`replay.md`), read into frames, every value it uses
+//! One run directory of `hrc replay` (`docs/run-directory.md`), read into frames, every value it uses
 //! checked ([`checks`]): a damaged or edited file is an input error naming the file and where
 //! in it, never a figure of NaN.
 

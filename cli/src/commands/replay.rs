@@ -5,7 +5,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use hrc_core::output::{OutputDir, RUN_DIR};
+use hrc_core::output::OutputDir;
+use hrc_core::replay::summary::RUN_DIR;
 use hrc_core::replay::summary::{GanttLine, TimelineRow};
 use hrc_core::replay::{
     AfterLog, BagRecorder, LoadedSession, Override, ReplayConfig, ReplayError, ReplayOutput, SessionFiles, Summary,

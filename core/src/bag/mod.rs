@@ -1,4 +1,4 @@
-//! Logs of recorded sessions: MCAP files and rosbag2 directories (`shared/spec/bag-format.md`),
+//! Logs of recorded sessions: MCAP files and rosbag2 directories (`docs/log-format.md`),
 //! read in log-time order with damaged parts skipped and reported, CDR messages decoded and
 //! encoded, and new logs written with the ROS 2 profile.
 

@@ -1,4 +1,4 @@
-//! Topic names of the log format (`bag-format.md`), in one place.
+//! Topic names of the log format (`docs/log-format.md`), in one place.
 
 /// The fused voxel map of the cell (`hrc_msgs/msg/VoxelGrid`).
 pub const FUSED_MAP: &str = "/rs4/voxels";

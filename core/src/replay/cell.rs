@@ -1,4 +1,4 @@
-//! `cell.toml`: the cell a session happens in (`replay.md`): the robot and its base in the cell,
+//! `cell.toml`: the cell a session happens in (`docs/cell.md`): the robot and its base in the cell,
 //! named poses, what the robot does for each task, and the settings of every layer.
 //!
 //! Paths inside the file (a URDF, the scene, a SRDF) are relative to the file. Settings can be
@@ -123,7 +123,7 @@ impl SafetySection {
 
     /// The safety layer's settings for a replay: the robot side of every distance is the
     /// simulated robot's model, so the shadow of the recorded robot in a logged map is not
-    /// taken for the human (`replay.md`).
+    /// taken for the human.
     pub fn config(&self) -> SafetyConfig {
         SafetyConfig {
             ssm: self.ssm(),

@@ -1,4 +1,4 @@
-//! The recorder at the end of each tick: the replay's output log (`bag-format.md`, topics a
+//! The recorder at the end of each tick: the replay's output log (`docs/log-format.md`, topics a
 //! replay writes), or nothing (benchmarks).
 
 use std::path::Path;
@@ -91,7 +91,7 @@ pub enum Profile {
 
 /// Writes the log of a run. [`Profile::Replay`]: `/replay/joint_states`, `/replay/scaling` and
 /// `/replay/safety` every tick, `/replay/human_points` per map, `/replay/events`.
-/// [`Profile::Session`]: the session topics of `bag-format.md`.
+/// [`Profile::Session`]: the session topics of `docs/log-format.md`.
 #[derive(Debug)]
 pub struct BagRecorder {
     writer: Option<BagWriter>,

@@ -1,14 +1,18 @@
-//! What a replay reports (`replay.md`): `summary.json` (deterministic), `timings.json` (wall
+//! What a replay reports (`docs/run-directory.md`): `summary.json` (deterministic), `timings.json` (wall
 //! clock, never compared), the timeline, the events and the Gantt chart.
 
 use serde::{Deserialize, Serialize};
 
 use crate::bag::{Problem, ProblemKind};
+use crate::output::DirKind;
 use crate::plan::Blocked;
 use crate::safety::StopCause;
 use crate::schedule::{Actor, Cause, SchedulerKind, TaskOutcome};
 
 pub const SCHEMA: &str = "hrc.replay/1";
+
+/// `hrc replay`'s run directory; its marker holds the schema of its `summary.json`.
+pub const RUN_DIR: DirKind = DirKind { what: "run directory", format: SCHEMA };
 
 /// `summary.json`: the same bytes for the same inputs on any machine. It reads back with
 /// serde (`hrc report` does), so a reader of run directories shares these types.

@@ -1,4 +1,4 @@
-//! `scenario.toml`: what `hrc record` simulates (`replay.md`, the simulated world).
+//! `scenario.toml`: what `hrc record` simulates (`datasets/README.md`).
 //!
 //! ```toml
 //! name = "ima"

@@ -1,4 +1,4 @@
-//! The closed loop (`replay.md`): one clock at the robot rate, in integer nanoseconds, drives
+//! The closed loop (`docs/architecture.md`): one clock at the robot rate, in integer nanoseconds, drives
 //! the whole stack through a session, in one fixed order per tick:
 //!
 //! 1. inputs due: maps (their stamp plus the modelled delivery latency) reach the safety
