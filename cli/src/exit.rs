@@ -3,7 +3,10 @@
 use std::io;
 use std::process::ExitCode;
 
-/// The input is wrong in a way the user must fix on the command line: exit code 2.
+use hrc_core::ErrorKind;
+
+/// A flag the user must fix on the command line: exit code 2. Errors of the library carry
+/// their own [`ErrorKind`]; this is for what only the command line can judge.
 #[derive(Debug)]
 pub struct UsageError(pub String);
 
@@ -15,9 +18,35 @@ impl std::fmt::Display for UsageError {
 
 impl std::error::Error for UsageError {}
 
-/// An output path that is not hrc's to write is the user's to change: a usage error.
-pub fn refused(e: hrc_core::output::Refused) -> anyhow::Error {
-    UsageError(e.to_string()).into()
+/// The kind of the outermost error in `e`'s chain that has one ([`hrc_core::Kind`]); `None`
+/// for an error no layer classified (an output that cannot be written, mostly).
+pub fn kind(e: &anyhow::Error) -> Option<ErrorKind> {
+    use hrc_core::Kind;
+    e.chain().find_map(|cause| {
+        if cause.is::<UsageError>() {
+            return Some(ErrorKind::Input);
+        }
+        macro_rules! kind_of {
+            ($($t:ty),*) => {
+                $(if let Some(err) = cause.downcast_ref::<$t>() {
+                    return Some(err.kind());
+                })*
+            };
+        }
+        kind_of!(
+            hrc_core::replay::ReplayError,
+            hrc_core::schedule::ScheduleError,
+            hrc_core::robot::RobotError,
+            hrc_core::plan::PlanError,
+            hrc_core::safety::SafetyError,
+            hrc_core::bag::BagError,
+            hrc_core::replay::synth::SynthError,
+            hrc_core::check::CheckError,
+            hrc_core::output::Refused,
+            hrc_reports::ReportError
+        );
+        None
+    })
 }
 
 /// On SIGINT, SIGTERM or SIGHUP, removes every temporary output (a half-written run directory
@@ -54,7 +83,7 @@ pub fn report(result: anyhow::Result<Outcome>) -> ExitCode {
             if e.downcast_ref::<io::Error>().is_some_and(|io| io.kind() == io::ErrorKind::BrokenPipe) {
                 return ExitCode::SUCCESS;
             }
-            let usage = e.downcast_ref::<UsageError>().is_some();
+            let usage = kind(&e) == Some(ErrorKind::Input);
             eprintln!("hrc: {}{e:#}", if usage { "usage: " } else { "error: " });
             ExitCode::from(if usage { 2 } else { 1 })
         }

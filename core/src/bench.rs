@@ -235,8 +235,10 @@ pub fn reschedule_pairs(cases: &[ScheduleCase]) -> Vec<ReschedulePair> {
 
 /// A solver's error as a status: a time limit reached before any schedule, or the error.
 fn error_status(e: &crate::schedule::ScheduleError) -> String {
-    let text = e.to_string();
-    if text.contains("ime limit") { "time_limit_no_schedule".to_owned() } else { text }
+    match e {
+        crate::schedule::ScheduleError::TimeLimit { .. } => "time_limit_no_schedule".to_owned(),
+        other => crate::error_chain(other),
+    }
 }
 
 /// Solve times of the `models` with every backend built in: the mock-up's nominal plan and

@@ -41,6 +41,46 @@ pub mod scale;
 pub mod schedule;
 pub mod sim;
 
+/// What kind of failure an error is. The binary's exit code follows from the kind alone
+/// (`cli/src/exit.rs`, the README's table): [`ErrorKind::Input`] exits 2, every other kind 1.
+/// Data gaps are not errors: a run that met them finishes and says so (exit 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ErrorKind {
+    /// A file, key, value or flag the user gave is wrong, or an input file cannot be read:
+    /// theirs to fix, and the message names it.
+    Input,
+    /// An output cannot be written.
+    Io,
+    /// A solver failed on valid input: no feasible schedule, a numerical failure, a schedule
+    /// refused once checked.
+    Solver,
+}
+
+/// An error of this crate whose [`ErrorKind`] decides how the program ends.
+pub trait Kind {
+    fn kind(&self) -> ErrorKind;
+}
+
+/// A TOML file that does not parse or does not fit its schema: toml's own error (line, column,
+/// the text at fault), shown without the line break toml ends it with.
+#[derive(Debug)]
+pub struct TomlError(pub Box<toml::de::Error>);
+
+impl From<toml::de::Error> for TomlError {
+    fn from(e: toml::de::Error) -> Self {
+        TomlError(Box::new(e))
+    }
+}
+
+impl std::fmt::Display for TomlError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0.to_string().trim_end())
+    }
+}
+
+impl std::error::Error for TomlError {}
+
 /// An error and its sources, joined by `": "` (as `anyhow` prints `{:#}`): the errors of this
 /// crate keep their cause as a source, never in their own message.
 pub fn error_chain(error: &dyn std::error::Error) -> String {

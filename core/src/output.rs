@@ -53,6 +53,13 @@ pub enum Refused {
     NotALog { path: PathBuf },
 }
 
+/// A refused output is the user's to change.
+impl crate::Kind for Refused {
+    fn kind(&self) -> crate::ErrorKind {
+        crate::ErrorKind::Input
+    }
+}
+
 /// The live temporaries. Once `closed` (by [`remove_temps`]), no temporary is made or moved
 /// into place any more, so that a signal handler's clean-up is the last word.
 #[derive(Debug)]

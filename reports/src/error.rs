@@ -29,3 +29,16 @@ pub enum ReportError {
     #[error(transparent)]
     Io(#[from] io::Error),
 }
+
+/// A run directory that is not one, or not readable as one, is the user's to fix; a report
+/// that cannot be computed, drawn or written is an I/O failure.
+impl hrc_core::Kind for ReportError {
+    fn kind(&self) -> hrc_core::ErrorKind {
+        match self {
+            Self::NotARun { .. } | Self::Mixed { .. } | Self::Invalid { .. } | Self::NoRuns => {
+                hrc_core::ErrorKind::Input
+            }
+            Self::Frame(_) | Self::Plot { .. } | Self::Write { .. } | Self::Io(_) => hrc_core::ErrorKind::Io,
+        }
+    }
+}

@@ -343,7 +343,7 @@ fn audit_needs_maps_and_names_the_topic() {
     w.write("/joint_states", 1, &JointState::default()).unwrap();
     w.finish().unwrap();
     let o = run(&["audit", bag.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2), "a log without maps is the input to fix");
     assert!(stderr(&o).contains("/rs4/voxels") && stderr(&o).contains("joints.mcap"), "{}", stderr(&o));
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -174,7 +174,7 @@ fn plan_refuses_bad_starts_goals_and_scenes() {
         "--goal",
         "0,0,0,0,0,1",
     ]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2), "a scene that cannot be read is the input to fix");
     assert!(
         stderr(&o).contains("bad.yaml") && stderr(&o).contains("\"blob\"") && stderr(&o).contains("mesh_thing"),
         "{}",
@@ -231,7 +231,7 @@ fn bench_planner_of_a_seeded_family_has_its_known_counts() {
     let v = json(&o);
     assert_eq!((v["problems"].as_u64(), v["valid_vamp_rules"].as_u64()), (Some(1), Some(0)), "{v}");
     let o = run(&["bench", "planner", "--mbm", &mbm(""), "--family", "kitchen"]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2), "a family the benchmark does not have is a flag to fix");
     assert!(stderr(&o).contains("no family \"kitchen\"") && stderr(&o).contains("table_pick"), "{}", stderr(&o));
 }
 

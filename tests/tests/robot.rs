@@ -57,7 +57,7 @@ fn fk_of_a_broken_urdf_names_the_file() {
     let file = dir.join("loop.urdf");
     std::fs::write(&file, r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit velocity="1" lower="0" upper="1"/></joint><joint name="k" type="revolute"><parent link="b"/><child link="a"/><limit velocity="1" lower="0" upper="1"/></joint></robot>"#).unwrap();
     let o = run(&["robot", "fk", "--robot", file.to_str().unwrap(), "--q", "0"]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2), "a broken URDF is the input to fix");
     assert!(stderr(&o).contains("loop.urdf") && stderr(&o).contains("loop"), "{}", stderr(&o));
     std::fs::remove_dir_all(&dir).unwrap();
 }

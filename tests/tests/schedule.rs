@@ -205,7 +205,7 @@ fn baseline_models_and_their_sizes() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--big-m is the literal model's"), "{}", stderr(&o));
     let o = run(&["schedule", job, "--scheduler", "baseline", "--baseline-model", "literal", "--big-m", "12"]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2), "a big-M below the horizon is a flag to fix");
     assert!(stderr(&o).contains("below the horizon") && stderr(&o).contains("13 s"), "{}", stderr(&o));
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -260,8 +260,8 @@ fn replay_one(d: &Dataset, file: &ExpectFile) -> Ran {
         // What `hrc replay` refuses as a usage error (a cell, job or events file that cannot be
         // used) makes the dataset invalid; the rest stops its replay.
         Err(e) => {
-            let e = super::replay::classify(e);
-            return if e.is::<UsageError>() {
+            let e = anyhow::Error::new(e);
+            return if crate::exit::kind(&e) == Some(hrc_core::ErrorKind::Input) {
                 Ran::Invalid(format!("{} (from {}): {e}", d.name, file.path.display()))
             } else {
                 Ran::Error(format!("{e:#}"))

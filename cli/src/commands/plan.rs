@@ -25,8 +25,8 @@ use crate::exit::{Outcome, UsageError};
 ///
 ///   hrc plan --robot ur10e --scene datasets/scenes/ur10e-cell.yaml --start=-2.478,-0.144,-0.344,1.441,0.982,1.399 --goal=-0.607,2.579,2.056,2.347,-0.626,2.112
 ///
-/// Exit codes: 0 a path was found; 1 no path within the time limit (or a file could not be
-/// read); 2 a start or goal outside the limits or in collision, which it names.
+/// Exit codes: 0 a path was found; 1 no path within the time limit; 2 a file that cannot be
+/// read or is wrong, or a start or goal outside the limits or in collision, which it names.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// ur3e, ur5e, ur10e, ur16e, or a path to a .urdf file.

@@ -8,9 +8,8 @@ use hrc_core::sim::{Scenario, record};
 
 use super::print_json;
 use super::progress::Progress;
-use super::replay::classify;
 use super::schedule::backend;
-use crate::exit::{Outcome, refused};
+use crate::exit::Outcome;
 
 /// Record a session in the simulated cell of a scenario.
 ///
@@ -52,16 +51,16 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
-    let scenario = Scenario::load(&args.scenario).map_err(classify)?;
+    let scenario = Scenario::load(&args.scenario)?;
     let bag = args.out.clone().unwrap_or_else(|| args.scenario.with_file_name("session.mcap"));
     let mut inputs: Vec<&Path> = vec![&args.scenario, &scenario.cell, &scenario.job];
     inputs.extend(scenario.events.as_deref());
-    check_log(&bag, &inputs, args.force).map_err(refused)?;
+    check_log(&bag, &inputs, args.force)?;
     let backend = backend(&args.solver)?;
     eprintln!("hrc: recording {} into {}", args.scenario.display(), bag.display());
     let mut null = NullRecorder;
     let mut progress = Progress::new(&mut null, "recording");
-    let (report, out) = record(&scenario, &bag, backend, &mut progress).map_err(classify)?;
+    let (report, out) = record(&scenario, &bag, backend, &mut progress)?;
     drop(progress);
     let s = &out.summary;
     if args.json {

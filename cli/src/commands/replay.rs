@@ -7,9 +7,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use hrc_core::output::OutputDir;
 use hrc_core::replay::summary::RUN_DIR;
-use hrc_core::replay::summary::{GanttLine, TimelineRow};
 use hrc_core::replay::{
-    AfterLog, BagRecorder, LoadedSession, Override, ReplayConfig, ReplayError, ReplayOutput, SessionFiles, Summary,
+    AfterLog, BagRecorder, LoadedSession, Override, ReplayConfig, ReplayOutput, SessionFiles, Summary, run_dir,
 };
 use hrc_core::schedule::SchedulerKind;
 use hrc_reports::{Format, SETTINGS_FILE, write_dir_atomically};
@@ -17,7 +16,7 @@ use hrc_reports::{Format, SETTINGS_FILE, write_dir_atomically};
 use super::print_json;
 use super::progress::Progress;
 use super::schedule::backend;
-use crate::exit::{Outcome, UsageError, refused};
+use crate::exit::Outcome;
 
 /// Replay a logged session through the safety, scheduling and execution layers.
 ///
@@ -106,28 +105,15 @@ enum After {
     Empty,
 }
 
-/// Input errors are the user's to fix: usage (exit 2); the rest are errors (exit 1).
-pub(crate) fn classify(e: ReplayError) -> anyhow::Error {
-    match e {
-        ReplayError::Input { .. }
-        | ReplayError::Read { .. }
-        | ReplayError::Model { .. }
-        | ReplayError::Plan { .. }
-        | ReplayError::Schedule(_)
-        | ReplayError::Session(_) => UsageError(hrc_core::error_chain(&e)).into(),
-        other => anyhow::Error::new(other),
-    }
-}
-
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
-    let files = SessionFiles::resolve(&args.session, args.cell.as_deref(), args.job.as_deref(), args.events.as_deref())
-        .map_err(classify)?;
+    let files =
+        SessionFiles::resolve(&args.session, args.cell.as_deref(), args.job.as_deref(), args.events.as_deref())?;
     let out_dir = args.out.clone().unwrap_or_else(|| Path::new("runs").join(&files.name));
     let mut inputs: Vec<&Path> = vec![&args.session, &files.bag, &files.cell, &files.job];
     inputs.extend(files.events.as_deref());
-    let mut out = OutputDir::check(&out_dir, RUN_DIR, &inputs, args.force).map_err(refused)?;
-    let session = LoadedSession::load(files, &args.set).map_err(classify)?;
-    out.protect(&session.cell.sources).map_err(refused)?;
+    let mut out = OutputDir::check(&out_dir, RUN_DIR, &inputs, args.force)?;
+    let session = LoadedSession::load(files, &args.set)?;
+    out.protect(&session.cell.sources)?;
     let kinds: Vec<SchedulerKind> = match args.scheduler {
         Which::Levels => vec![SchedulerKind::Levels],
         Which::Baseline => vec![SchedulerKind::Baseline],
@@ -150,14 +136,14 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             let mut recorder = BagRecorder::create(&run_dir.join("replay.mcap"), names)?;
             eprintln!("hrc: replaying {} with the {} scheduler", session.files.bag.display(), kind.name());
             let mut progress = Progress::new(&mut recorder, kind.name());
-            let output = session.replay(&config, after_log, &mut progress).map_err(classify)?;
+            let output = session.replay(&config, after_log, &mut progress)?;
             drop(progress);
-            write_run(&run_dir, &output)?;
+            run_dir::write(&run_dir, &output)?;
             std::fs::write(run_dir.join(SETTINGS_FILE), settings_json(args, &session)? + "\n")?;
             outputs.push(output);
         }
         if outputs.len() > 1 {
-            std::fs::write(dir.join("compare.json"), compare_json(&outputs)? + "\n")?;
+            std::fs::write(dir.join("compare.json"), run_dir::compare_json(&outputs)? + "\n")?;
         }
         Ok(outputs)
     })
@@ -168,7 +154,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     }
     if args.json {
         if outputs.len() > 1 {
-            print_json(&serde_json::from_str(&compare_json(&outputs)?)?)?;
+            print_json(&serde_json::from_str(&run_dir::compare_json(&outputs)?)?)?;
         } else {
             print_json(&serde_json::to_value(&outputs[0].summary)?)?;
         }
@@ -189,14 +175,6 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     Ok(if gaps { Outcome::Gaps } else { Outcome::Complete })
 }
 
-fn compare_json(outputs: &[ReplayOutput]) -> anyhow::Result<String> {
-    let mut map = serde_json::Map::new();
-    for o in outputs {
-        map.insert(o.summary.scheduler.name().to_owned(), serde_json::to_value(&o.summary)?);
-    }
-    Ok(serde_json::to_string_pretty(&serde_json::Value::Object(map))?)
-}
-
 /// `settings.json`: what a run was replayed with beyond its session, so that `hrc report`
 /// can draw the SSM curve (Fig. 4) and show the settings in which runs differ.
 fn settings_json(args: &Args, session: &LoadedSession) -> anyhow::Result<String> {
@@ -209,55 +187,6 @@ fn settings_json(args: &Args, session: &LoadedSession) -> anyhow::Result<String>
         "plan": cell.plan,
         "latency": cell.latency,
     }))?)
-}
-
-/// The files of one run directory.
-fn write_run(dir: &Path, o: &ReplayOutput) -> anyhow::Result<()> {
-    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&o.summary)? + "\n")?;
-    std::fs::write(dir.join("timings.json"), serde_json::to_string_pretty(&o.timings)? + "\n")?;
-    let mut t = std::io::BufWriter::new(std::fs::File::create(dir.join("timeline.csv"))?);
-    writeln!(t, "{}", TimelineRow::HEADER.join(","))?;
-    let opt = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
-    for r in &o.timeline {
-        writeln!(
-            t,
-            "{},{},{},{},{},{},{},{},{}",
-            r.t_s,
-            csv_text(&r.task),
-            r.s,
-            r.alpha,
-            opt(r.v_max_mps),
-            r.v_rh_mps,
-            opt(r.margin_mps),
-            opt(r.distance_m),
-            r.stop
-        )?;
-    }
-    t.flush()?;
-    let mut e = std::io::BufWriter::new(std::fs::File::create(dir.join("events.jsonl"))?);
-    for ev in &o.events {
-        serde_json::to_writer(&mut e, ev)?;
-        writeln!(e)?;
-    }
-    e.flush()?;
-    let mut g = std::io::BufWriter::new(std::fs::File::create(dir.join("gantt.csv"))?);
-    writeln!(g, "plan,task,actor,level,start_s,end_s,outcome")?;
-    for r in &o.gantt {
-        write_gantt(&mut g, r)?;
-    }
-    g.flush()?;
-    Ok(())
-}
-
-fn write_gantt(w: &mut impl Write, r: &GanttLine) -> std::io::Result<()> {
-    let outcome = r.outcome.map(|o| format!("{o:?}").to_lowercase()).unwrap_or_default();
-    let level = r.level.map(|l| l.to_string()).unwrap_or_default();
-    writeln!(w, "{},{},{},{level},{},{},{outcome}", r.plan, csv_text(&r.task), r.actor.name(), r.start_s, r.end_s)
-}
-
-/// A CSV field, quoted when it must be (RFC 4180).
-fn csv_text(s: &str) -> String {
-    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_owned() }
 }
 
 /// One figure of a summary, as text.

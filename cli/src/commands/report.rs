@@ -6,7 +6,7 @@ use hrc_core::output::{OutputDir, REPORT_DIR};
 use hrc_reports::{Format, Report, ReportError, write_dir_atomically};
 
 use super::print_json;
-use crate::exit::{Outcome, UsageError, refused};
+use crate::exit::Outcome;
 
 /// Compare runs of `hrc replay`: tables (CSV, Parquet), the paper's figures for them (PNG,
 /// SVG) and one self-contained HTML page.
@@ -85,8 +85,8 @@ pub fn write(
     force: bool,
 ) -> anyhow::Result<(Report, Vec<PathBuf>)> {
     let inputs: Vec<&Path> = runs.iter().map(PathBuf::as_path).collect();
-    let target = OutputDir::check(out, REPORT_DIR, &inputs, force).map_err(refused)?;
-    let report = Report::load(runs, allow_mixed).map_err(classify)?;
+    let target = OutputDir::check(out, REPORT_DIR, &inputs, force)?;
+    let report = Report::load(runs, allow_mixed)?;
     let files = write_dir_atomically(&target, |tmp| -> Result<Vec<PathBuf>, ReportError> {
         let files = report.write(tmp, formats, env!("CARGO_PKG_VERSION"))?;
         // Where each file will be once the directory is in place.
@@ -94,15 +94,4 @@ pub fn write(
     })?;
     eprintln!("hrc: wrote the report of {} run(s) to {}", report.runs.len(), out.display());
     Ok((report, files))
-}
-
-/// Input the user must fix (a directory that is not a run directory, a run file that does not
-/// parse, sessions mixed without --allow-mixed) is a usage error (exit 2); the rest exit 1.
-fn classify(e: ReportError) -> anyhow::Error {
-    match e {
-        ReportError::NotARun { .. } | ReportError::Mixed { .. } | ReportError::Invalid { .. } | ReportError::NoRuns => {
-            UsageError(e.to_string()).into()
-        }
-        other => other.into(),
-    }
 }

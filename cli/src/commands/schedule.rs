@@ -6,8 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use hrc_core::schedule::{
-    Actor, Backend, BaselineModel, DEFAULT_BIG_M, Events, Execution, Job, ModelSize, Plan, ScheduleError,
-    SchedulerKind, execute,
+    Actor, Backend, BaselineModel, DEFAULT_BIG_M, Events, Execution, Job, ModelSize, Plan, SchedulerKind, execute,
 };
 use hrc_reports::{Table, write_atomically};
 use serde_json::json;
@@ -152,9 +151,9 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         Scheduler::Levels => SchedulerKind::Levels,
         Scheduler::Baseline => args.baseline.apply(SchedulerKind::Baseline)?,
     };
-    let job = Job::load(&args.job).map_err(input)?;
+    let job = Job::load(&args.job)?;
     let events = match &args.events {
-        Some(p) => Some(Events::load(p, &job).map_err(input)?),
+        Some(p) => Some(Events::load(p, &job)?),
         None => None,
     };
     let plan = Plan::solve(&job, kind, backend, None)?;
@@ -269,12 +268,6 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         }
     }
     Ok(Outcome::Complete)
-}
-
-/// A job or events file that cannot be used is the user's to fix: a usage error (exit 2), as
-/// `hrc replay` makes it.
-fn input(e: ScheduleError) -> anyhow::Error {
-    UsageError(hrc_core::error_chain(&e)).into()
 }
 
 fn gantt(ex: &Execution) -> Table {

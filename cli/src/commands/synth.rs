@@ -7,7 +7,7 @@ use hrc_core::replay::synth::{SynthConfig, write_session};
 
 use super::robot::load_model;
 use super::{positive, print_json};
-use crate::exit::{Outcome, refused};
+use crate::exit::Outcome;
 use serde_json::json;
 
 /// Write a synthetic session with known geometry.
@@ -63,7 +63,7 @@ fn parse_grid(s: &str) -> Result<[u32; 3], String> {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
-    check_log(&args.out, &[], args.force).map_err(refused)?;
+    check_log(&args.out, &[], args.force)?;
     let model = load_model(&args.robot, None)?;
     let res = 0.05;
     let config = SynthConfig {

@@ -28,7 +28,7 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum BagError {
-    /// A file or directory of the log that cannot be opened, mapped, listed or created.
+    /// A file or directory of the log that cannot be opened, mapped or listed.
     #[error("{path}")]
     Io {
         path: String,
@@ -45,7 +45,7 @@ pub enum BagError {
         #[source]
         source: mcap::McapError,
     },
-    /// Flushing, syncing or moving the finished file into place failed.
+    /// Creating, flushing, syncing or moving the file into place failed.
     #[error("{path}: writing failed")]
     Finish {
         path: String,
@@ -58,6 +58,18 @@ pub enum BagError {
     /// The writer was used after it finished.
     #[error("{path}: writing failed: writer finished")]
     Finished { path: String },
+}
+
+/// A log that cannot be read is an input to fix; one that cannot be written, an I/O failure.
+impl crate::Kind for BagError {
+    fn kind(&self) -> crate::ErrorKind {
+        match self {
+            Self::Io { .. } | Self::Unsupported { .. } => crate::ErrorKind::Input,
+            Self::Write { .. } | Self::Finish { .. } | Self::UnknownType { .. } | Self::Finished { .. } => {
+                crate::ErrorKind::Io
+            }
+        }
+    }
 }
 
 /// Why a message cannot be decoded as the type its topic should carry.

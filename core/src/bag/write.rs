@@ -45,7 +45,7 @@ impl Default for WriteSettings {
 impl BagWriter {
     pub fn create(path: &Path, settings: WriteSettings) -> Result<Self, BagError> {
         let (tmp, file) =
-            TempFile::create(path).map_err(|source| BagError::Io { path: path.display().to_string(), source })?;
+            TempFile::create(path).map_err(|source| BagError::Finish { path: path.display().to_string(), source })?;
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("hrc ", env!("CARGO_PKG_VERSION")))

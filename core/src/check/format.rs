@@ -257,7 +257,7 @@ fn parse_expect(i: usize, v: toml::Value, err: &dyn Fn(&str, String) -> CheckErr
         return Err(err(&at(key), format!("unknown key: an [[expect]] takes {}", EXPECT_KEYS.join(", "))));
     }
     let metric = match t.remove("metric") {
-        Some(toml::Value::String(s)) => MetricPath::parse(&s).map_err(|m| err(&at("metric"), m))?,
+        Some(toml::Value::String(s)) => MetricPath::parse(&s).map_err(|m| err(&at("metric"), m.to_string()))?,
         Some(other) => {
             return Err(err(&at("metric"), format!("expected a path into summary.json, got {}", shown(&other))));
         }

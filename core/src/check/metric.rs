@@ -21,10 +21,15 @@ pub enum Lookup {
     NoData(String),
 }
 
+/// A metric path that is empty or has an empty segment (`a..b`, `.a`): the text given.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0:?}: expected a dotted path into summary.json such as safety.violations.count")]
+pub struct BadMetricPath(pub String);
+
 impl MetricPath {
-    pub fn parse(text: &str) -> Result<MetricPath, String> {
+    pub fn parse(text: &str) -> Result<MetricPath, BadMetricPath> {
         if text.is_empty() || text.split('.').any(str::is_empty) {
-            return Err(format!("{text:?}: expected a dotted path into summary.json such as safety.violations.count"));
+            return Err(BadMetricPath(text.to_owned()));
         }
         Ok(MetricPath { text: text.to_owned() })
     }

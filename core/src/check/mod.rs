@@ -23,7 +23,7 @@ use std::path::Path;
 pub use bless::{Blessed, Blessing, bless, unified_diff};
 pub use format::{Expect, ExpectFile, Expected, ReplaySpec};
 pub use junit::junit_xml;
-pub use metric::{Lookup, MetricPath};
+pub use metric::{BadMetricPath, Lookup, MetricPath};
 pub use verdict::{GAPS_METRIC, Row, Tally, Verdict, dataset_order, evaluate, value_text};
 
 /// An `expect.toml` that cannot be used: the file, the key (`expect[2].abs_tol`) and what was
@@ -48,3 +48,9 @@ impl fmt::Display for CheckError {
 }
 
 impl std::error::Error for CheckError {}
+
+impl crate::Kind for CheckError {
+    fn kind(&self) -> crate::ErrorKind {
+        crate::ErrorKind::Input
+    }
+}

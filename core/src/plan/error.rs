@@ -30,3 +30,10 @@ pub enum PlanError {
         source: RobotError,
     },
 }
+
+/// Scenes, SRDFs, planning requests and configurations all come from the user.
+impl crate::Kind for PlanError {
+    fn kind(&self) -> crate::ErrorKind {
+        crate::ErrorKind::Input
+    }
+}

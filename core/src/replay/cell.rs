@@ -348,6 +348,10 @@ fn input(file: &Path, key: impl Into<String>, message: impl Into<String>) -> Rep
     ReplayError::Input { file: file.display().to_string(), key: key.into(), message: message.into() }
 }
 
+fn syntax(file: &Path, key: &'static str, e: toml::de::Error) -> ReplayError {
+    ReplayError::Syntax { file: file.display().to_string(), key, source: crate::TomlError::from(e) }
+}
+
 impl Cell {
     /// Reads `path`, applies `overrides`, and checks the result (robot, poses, scene).
     pub fn load(path: &Path, overrides: &[Override]) -> Result<Cell, ReplayError> {
@@ -358,14 +362,11 @@ impl Cell {
 
     /// Parses cell TOML; `path` names it in errors and anchors its relative paths.
     pub fn parse(text: &str, path: &Path, overrides: &[Override]) -> Result<Cell, ReplayError> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| input(path, "(syntax)", e.to_string()))?;
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| syntax(path, "(syntax)", e))?;
         for o in overrides {
             set_path(&mut table, &o.key, o.value.clone()).map_err(|m| input(path, &o.key, m))?;
         }
-        let file: CellToml = toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| {
-            let message = e.to_string();
-            input(path, "(schema)", message.trim().to_owned())
-        })?;
+        let file: CellToml = toml::Value::Table(table).try_into().map_err(|e| syntax(path, "(schema)", e))?;
         file.check_numbers(path)?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let model_name = file.robot.model.clone();
@@ -430,6 +431,9 @@ impl Cell {
         }
         for (k, t) in self.robot_tasks.iter().enumerate() {
             let key = format!("robot_task[{k}] (task {:?})", t.id);
+            if let Some(first) = self.robot_tasks[..k].iter().position(|other| other.id == t.id) {
+                return Err(input(f, key, format!("id: robot_task[{first}] already has this id")));
+            }
             if t.path.is_empty() {
                 return Err(input(f, key, "path: expected at least one pose"));
             }
@@ -571,8 +575,18 @@ mod tests {
             (CELL.to_owned(), vec!["plan.sampled_m=-0.1"], "plan.sampled_m: expected a value in [0, 1000] m, got -0.1"),
             (CELL.to_owned(), vec!["safety=1"], "safety"),
             (CELL.replace("ur10e", "ur99"), vec![], "robot.model"),
+            (
+                format!("{CELL}\n[[robot_task]]\nid = \"r1\"\npath = [\"b\"]\n"),
+                vec![],
+                "robot_task[1] (task \"r1\"): id: robot_task[0] already has this id",
+            ),
+            (
+                CELL.to_owned(),
+                vec!["safety.zones=[{name = \"press\", min_m = [0, 0, 0], max_m = [1, 1, 1], margin_m = 0.2}]"],
+                "unknown field `margin_m`",
+            ),
         ] {
-            let e = parse(&text, &overrides).unwrap_err().to_string();
+            let e = crate::error_chain(&parse(&text, &overrides).unwrap_err());
             assert!(e.starts_with("cell.toml: ") && e.contains(needle), "{e:?} should name {needle:?}");
         }
     }

@@ -46,14 +46,35 @@ pub enum ReplayError {
         #[source]
         source: std::io::Error,
     },
-    /// An output that cannot be written.
-    #[error("{file}: cannot write")]
-    Write {
+    /// A TOML file that does not parse (`key` is `(syntax)`) or does not fit its schema
+    /// (`(schema)`: an unknown key, a value of the wrong type).
+    #[error("{file}: {key}")]
+    Syntax {
         file: String,
+        key: &'static str,
         #[source]
-        source: std::io::Error,
+        source: crate::TomlError,
     },
     /// A cell, job or session file that is wrong: the file, the key and what was expected.
     #[error("{file}: {key}: {message}")]
     Input { file: String, key: String, message: String },
+}
+
+impl crate::Kind for ReplayError {
+    fn kind(&self) -> crate::ErrorKind {
+        use crate::ErrorKind::Input;
+        match self {
+            Self::Schedule(e) => e.kind(),
+            Self::Bag(e) => e.kind(),
+            // A session without maps or joint states is the log the user gave.
+            Self::Session(_)
+            | Self::Safety(_)
+            | Self::Robot(_)
+            | Self::Plan { .. }
+            | Self::Model { .. }
+            | Self::Read { .. }
+            | Self::Syntax { .. }
+            | Self::Input { .. } => Input,
+        }
+    }
 }

@@ -19,6 +19,7 @@ pub mod files;
 pub mod frames;
 pub mod record;
 mod robot_task;
+pub mod run_dir;
 pub mod session;
 pub mod summary;
 pub mod synth;

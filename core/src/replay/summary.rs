@@ -293,6 +293,10 @@ pub struct GanttLine {
     pub outcome: Option<TaskOutcome>,
 }
 
+impl GanttLine {
+    pub const HEADER: [&'static str; 7] = ["plan", "task", "actor", "level", "start_s", "end_s", "outcome"];
+}
+
 /// Everything a replay produced.
 #[derive(Debug, Clone)]
 pub struct ReplayOutput {

@@ -90,6 +90,15 @@ pub enum SynthError {
     },
 }
 
+impl crate::Kind for SynthError {
+    fn kind(&self) -> crate::ErrorKind {
+        match self {
+            Self::Bag(e) => crate::Kind::kind(e),
+            Self::Grid { .. } => crate::ErrorKind::Input,
+        }
+    }
+}
+
 /// Writes a synthetic session to `path`.
 pub fn write_session(path: &Path, model: &RobotModel, config: &SynthConfig) -> Result<SynthReport, SynthError> {
     let mut w = BagWriter::create(path, WriteSettings::default())?;

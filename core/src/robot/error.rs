@@ -24,3 +24,10 @@ pub enum RobotError {
     #[error("unknown link {0:?}")]
     UnknownLink(String),
 }
+
+/// Every robot error is about a model or a joint vector the user gave.
+impl crate::Kind for RobotError {
+    fn kind(&self) -> crate::ErrorKind {
+        crate::ErrorKind::Input
+    }
+}

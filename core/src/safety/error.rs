@@ -38,3 +38,10 @@ pub enum SafetyError {
     #[error("zone {name:?}: min corner must be <= max corner on every axis")]
     ZoneCorners { name: String },
 }
+
+/// The safety layer refuses parameters and maps it is given.
+impl crate::Kind for SafetyError {
+    fn kind(&self) -> crate::ErrorKind {
+        crate::ErrorKind::Input
+    }
+}

@@ -7,6 +7,7 @@ use super::{Cell, HumanSide, SafetyError, VoxelGrid};
 
 /// An axis-aligned box in the cell frame, metres.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ForbiddenZone {
     pub name: String,
     pub min_m: [f64; 3],

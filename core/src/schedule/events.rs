@@ -125,8 +125,8 @@ impl Events {
         job: &Job,
         has_motions: &dyn Fn(&str) -> bool,
     ) -> Result<Events, ScheduleError> {
-        let parsed: File =
-            toml::from_str(text).map_err(|e| ScheduleError::Parse { file: file.to_owned(), message: e.to_string() })?;
+        let parsed: File = toml::from_str(text)
+            .map_err(|e| ScheduleError::Parse { file: file.to_owned(), source: crate::TomlError::from(e) })?;
         parsed.check(job, has_motions).map_err(|m| ScheduleError::Invalid(format!("{file}: {m}")))
     }
 }
@@ -291,7 +291,7 @@ mod tests {
 
     fn err(text: &str) -> String {
         let job = Job::parse(JOB, "job.toml").unwrap();
-        Events::parse(text, "e.toml", &job).unwrap_err().to_string()
+        crate::error_chain(&Events::parse(text, "e.toml", &job).unwrap_err())
     }
 
     fn assert_names(text: &str, key: &str, rest: &str) {

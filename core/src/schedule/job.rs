@@ -145,8 +145,8 @@ impl Job {
 
     /// Parses and validates job TOML; `file` names the source in errors.
     pub fn parse(text: &str, file: &str) -> Result<Job, ScheduleError> {
-        let job: Job =
-            toml::from_str(text).map_err(|e| ScheduleError::Parse { file: file.to_owned(), message: e.to_string() })?;
+        let job: Job = toml::from_str(text)
+            .map_err(|e| ScheduleError::Parse { file: file.to_owned(), source: crate::TomlError::from(e) })?;
         job.validate().map_err(|e| match e {
             ScheduleError::Invalid(m) => ScheduleError::Invalid(format!("{file}: {m}")),
             ScheduleError::Cycle(m) => ScheduleError::Cycle(format!("{m} (in {file})")),
@@ -266,7 +266,7 @@ mod tests {
     use super::*;
 
     fn err(text: &str) -> String {
-        Job::parse(text, "job.toml").unwrap_err().to_string()
+        crate::error_chain(&Job::parse(text, "job.toml").unwrap_err())
     }
 
     const OK: &str = r#"

@@ -116,8 +116,26 @@ pub(super) fn solve(
         ResolutionError::Infeasible => ScheduleError::Infeasible(
             "the MILP is infeasible (check quality_bounds against the tasks only the human can do)".into(),
         ),
-        other => ScheduleError::Solver { solver: backend.name().into(), message: other.to_string() },
+        ResolutionError::Other(reason) if limit_s.is_some() && ran_out_of_time(backend, reason) => {
+            ScheduleError::TimeLimit { solver: backend.name(), limit_s: limit_s.unwrap_or_default() }
+        }
+        source => ScheduleError::Numerical { solver: backend.name(), source },
     })
+}
+
+/// Whether `reason` is how `backend` says it stopped at its time limit with no schedule yet.
+/// good_lp passes these on as the backends' own words, so they are matched here, the one place
+/// that knows each backend.
+fn ran_out_of_time(backend: Backend, reason: &str) -> bool {
+    match backend {
+        Backend::Microlp => reason.starts_with("Time limit reached"),
+        #[cfg(feature = "highs")]
+        Backend::Highs => reason == "NoSolutionFound",
+        #[cfg(feature = "cbc")]
+        Backend::Cbc => reason == "Stopped",
+        #[allow(unreachable_patterns)]
+        _ => false,
+    }
 }
 
 fn time_limit<M: WithTimeLimit>(m: M, limit_s: Option<f64>) -> M {
@@ -143,4 +161,45 @@ where
     }
     let solution = model.solve()?;
     Ok(read.iter().map(|&v| solution.value(v)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use good_lp::{constraint, variable, variables};
+
+    use super::*;
+
+    /// x + y = 1.5 over binaries: no integer point, but a fractional one to branch on.
+    fn no_integer_point() -> (Milp, Vec<Variable>) {
+        let mut vars = variables!();
+        let x = vars.add(variable().binary());
+        let y = vars.add(variable().binary());
+        let constraints = vec![constraint!(x + y == 1.5)];
+        (Milp { vars, objective: x + y, constraints }, vec![x, y])
+    }
+
+    #[test]
+    fn a_time_limit_before_any_schedule_is_its_own_error() {
+        let (milp, read) = no_integer_point();
+        match solve(milp, Backend::Microlp, &read, Some(0.0)) {
+            Err(ScheduleError::TimeLimit { solver: "microlp", limit_s }) => assert_eq!(limit_s, 0.0),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn an_infeasible_milp_is_infeasible_and_other_failures_keep_the_backends_error() {
+        let (milp, read) = no_integer_point();
+        assert!(matches!(solve(milp, Backend::Microlp, &read, None), Err(ScheduleError::Infeasible(_))));
+
+        let mut vars = variables!();
+        let x = vars.add(variable().min(0.0));
+        let unbounded = Milp { vars, objective: -x, constraints: vec![] };
+        match solve(unbounded, Backend::Microlp, &[x], None) {
+            Err(e @ ScheduleError::Numerical { solver: "microlp", .. }) => {
+                assert_eq!(std::error::Error::source(&e).unwrap().to_string(), ResolutionError::Unbounded.to_string())
+            }
+            other => panic!("{other:?}"),
+        }
+    }
 }

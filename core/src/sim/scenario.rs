@@ -436,7 +436,11 @@ impl Scenario {
     /// Every number is checked against its range here, and the world's memory before the
     /// world is made (`WORLD_BYTES`).
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, ReplayError> {
-        let t: ScenarioToml = toml::from_str(text).map_err(|e| input(path, "(schema)", e.to_string().trim()))?;
+        let t: ScenarioToml = toml::from_str(text).map_err(|source| ReplayError::Syntax {
+            file: path.display().to_string(),
+            key: "(schema)",
+            source: crate::TomlError::from(source),
+        })?;
         let dir = path.parent().unwrap_or(Path::new("."));
         check(path, "duration_s", SPAN_S, t.duration_s)?;
         check(path, "record_rate_hz", RATE_HZ, t.record_rate_hz)?;
@@ -564,7 +568,7 @@ mod tests {
 
     #[test]
     fn errors_name_the_file_and_the_key() {
-        let msg = |text: String| parse(&text).unwrap_err().to_string();
+        let msg = |text: String| crate::error_chain(&parse(&text).unwrap_err());
         let m = msg(SCENARIO.replace("a = \"rest\"", "a = \"nowhere\""));
         assert!(m.starts_with("dir/scenario.toml: human.tasks.a: unknown place \"nowhere\""), "{m}");
         let m = msg(SCENARIO.replace("range_m = 5.0", "range_m = 5.0\nfocus = 1"));
@@ -709,11 +713,7 @@ mod tests {
             let file = entry.unwrap().path().join("scenario.toml");
             if file.exists() {
                 let s = Scenario::load(&file).unwrap_or_else(|e| panic!("{}", crate::error_chain(&e)));
-                assert!(
-                    SimulatedWorld::worst_bytes(&s.grid, &s.cameras) < WORLD_BYTES.max / 100.0,
-                    "{}",
-                    file.display()
-                );
+                assert!(world_worst_bytes(&s.grid, &s.cameras) < WORLD_BYTES.max / 100.0, "{}", file.display());
                 loaded += 1;
             }
         }

@@ -151,13 +151,15 @@ pub fn event_time(t_s: f64) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hrc_core::replay::summary::TimelineRow;
+    use hrc_core::replay::summary::{GanttLine, TimelineRow};
     use hrc_core::schedule::{Actor, TaskOutcome};
 
     #[test]
     fn columns_are_what_hrc_writes() {
         let names: Vec<&str> = TIMELINE.iter().map(|c| c.name).collect();
         assert_eq!(names, TimelineRow::HEADER);
+        let names: Vec<&str> = GANTT.iter().map(|c| c.name).collect();
+        assert_eq!(names, GanttLine::HEADER);
         let actors: Vec<&str> = Actor::BOTH.iter().map(|a| a.name()).collect();
         assert_eq!(actors, ACTORS);
         for (outcome, name) in [(TaskOutcome::Finished, "finished"), (TaskOutcome::Failed, "failed")] {
