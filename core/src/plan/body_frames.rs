@@ -15,10 +15,14 @@ use std::ops::Range;
 
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
-use super::collision::LANES;
 use super::distance::Spheres;
 use super::sin_cos::sin_cos;
 use crate::robot::{JointKind, RobotModel};
+
+/// Configurations decided at once by [`CollisionChecker::all_free`](super::CollisionChecker::all_free): one per vector lane, 8
+/// as in VAMP (Thomason, Kingston & Kavraki, ICRA 2024), which checks a motion several
+/// configurations at a time.
+pub const LANES: usize = 8;
 
 /// A point fixed to a link, stored in the frame it moves with.
 #[derive(Debug, Clone, Copy)]

@@ -8,6 +8,7 @@ use parry3d::math::Vector;
 
 use crate::robot::RobotModel;
 
+pub use super::body_frames::LANES;
 use super::body_frames::{Anchored, AnchoredSet, BodyFrames, LaneFrames, Points};
 use super::distance::Spheres;
 use super::scene::to_parry_points;
@@ -103,11 +104,6 @@ enum Centres {
     Probe,
     Lanes,
 }
-
-/// Configurations decided at once by [`CollisionChecker::all_free`]: one per vector lane, 8
-/// as in VAMP (Thomason, Kingston & Kavraki, ICRA 2024), which checks a motion several
-/// configurations at a time.
-pub const LANES: usize = 8;
 
 /// Random configurations that decide which link pairs are in contact by construction.
 pub const ALWAYS_SAMPLES: usize = 1000;

@@ -14,7 +14,7 @@
 
 use parry3d::math::{Matrix, Pose};
 
-use super::scene::Primitive;
+use super::primitive::Primitive;
 
 /// Bound on the difference between a distance here and `parry3d`'s for the same point and
 /// primitive, m: rounding of `f32` over a few metres (about 1e-7 per operation on

@@ -43,6 +43,7 @@ pub(crate) mod joint_space;
 pub mod mbm;
 pub mod motion;
 pub mod planner;
+pub mod primitive;
 pub mod rrt;
 pub mod scene;
 mod self_collision;

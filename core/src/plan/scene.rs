@@ -12,13 +12,13 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
 use parry3d::math::{Pose, Rot3, Vector};
-use parry3d::query::PointQuery;
-use parry3d::shape::{Ball, Cuboid, Cylinder, Shape};
+use parry3d::shape::{Ball, Cuboid, Cylinder};
 use serde::Deserialize;
 
 use super::PlanError;
 use super::body_frames::Points;
 use super::distance::{Boxes, FAST_ERROR_M, Placed, SphereSoa, Spheres};
+use super::primitive::Primitive;
 
 /// The one place where `nalgebra` poses become `parry3d` (glam, `f32`) poses.
 pub fn to_parry_pose(iso: &Isometry3<f64>) -> Pose {
@@ -41,34 +41,6 @@ pub(crate) fn to_parry_points(points: &Points, out: &mut Spheres) {
     for (to, from) in [(&mut out.x, &points.x_m), (&mut out.y, &points.y_m), (&mut out.z, &points.z_m)] {
         for (to, &from) in to.iter_mut().zip(from) {
             *to = from as f32;
-        }
-    }
-}
-
-/// A solid primitive of a scene.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Primitive {
-    Box(Cuboid),
-    /// `parry3d` cylinders run along their local y axis; the pose of the obstacle includes the
-    /// quarter turn that puts it along MoveIt's z.
-    Cylinder(Cylinder),
-    Sphere(Ball),
-}
-
-impl Primitive {
-    fn shape(&self) -> &dyn Shape {
-        match self {
-            Primitive::Box(s) => s,
-            Primitive::Cylinder(s) => s,
-            Primitive::Sphere(s) => s,
-        }
-    }
-
-    pub(crate) fn distance_to_point(&self, pose: &Pose, p: Vector) -> f32 {
-        match self {
-            Primitive::Box(s) => s.distance_to_point(pose, p, true),
-            Primitive::Cylinder(s) => s.distance_to_point(pose, p, true),
-            Primitive::Sphere(s) => s.distance_to_point(pose, p, true),
         }
     }
 }

@@ -22,7 +22,7 @@
 
 use std::ops::Range;
 
-use super::collision::LANES;
+use super::body_frames::LANES;
 use super::distance::Spheres;
 
 /// How much farther apart than needed two bodies' boxes must stand to skip their pairs, m: it

@@ -437,6 +437,16 @@ fn walk_cells(
     }
 }
 
+/// The most memory a simulated world of `cameras` over `grid` keeps, bytes, known before any
+/// of it is allocated: each camera's ([`Camera::worst_bytes`]), the cells the static scene
+/// fills, and a frame's maps (each camera's and their fusion).
+pub fn world_worst_bytes(grid: &GridGeometry, cameras: &[CameraModel]) -> f64 {
+    let cells = grid.cell_count() as f64;
+    let solid = cells * size_of::<usize>() as f64;
+    let frame = cells * (cameras.len() + 1) as f64;
+    cameras.iter().map(|c| Camera::worst_bytes(c, grid)).sum::<f64>() + solid + frame
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -71,10 +71,9 @@ use nalgebra::Point3;
 use serde::Deserialize;
 
 use super::body::BodySize;
-use super::camera::CameraModel;
+use super::camera::{CameraModel, world_worst_bytes};
 use super::human::{Gait, Intervention, Place};
 use super::rays::Bounds;
-use super::world::SimulatedWorld;
 use crate::limits::{CELLS, DECELERATION_MPS2, LENGTH_M, Limit, POSITION_M, RATE_HZ, RAYS, TIME_S};
 use crate::replay::ReplayError;
 use crate::safety::GridGeometry;
@@ -110,7 +109,7 @@ const WALK_MPS: Limit = Limit::above(0.0, 2.0, "m/s");
 /// beyond a person's few rad/s.
 const TURN_RADPS: Limit = Limit::above(0.0, 100.0, "rad/s");
 
-/// What the simulated world may keep for a recording, bytes ([`SimulatedWorld::worst_bytes`]:
+/// What the simulated world may keep for a recording, bytes ([`world_worst_bytes`]:
 /// the cameras' rays, their walks through the grid and their per-cell counts, and a frame's
 /// maps), checked before any of it is allocated: a workstation's memory. A ray's walk goes to
 /// the grid's edge, so this, not [`RAYS`] or [`CELLS`] alone, is what bounds a many-ray camera
@@ -458,7 +457,7 @@ impl Scenario {
             return Err(input(path, "camera", "a scenario needs at least one [[camera]]"));
         }
         WORLD_BYTES
-            .check(SimulatedWorld::worst_bytes(&grid, &cameras))
+            .check(world_worst_bytes(&grid, &cameras))
             .map_err(|e| input(path, "camera", format!("the cameras' rays, their walks and maps over [grid]: {e}")))?;
         let static_boxes =
             t.static_box.iter().enumerate().map(|(k, b)| parse_box(path, k, b)).collect::<Result<Vec<_>, _>>()?;

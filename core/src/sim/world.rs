@@ -6,13 +6,13 @@ use std::collections::{BTreeMap, VecDeque};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::camera::{Camera, CameraModel, solid_cells};
+use super::camera::{Camera, solid_cells};
 use super::human::{Human, Place};
 use super::rays::RayScene;
 use super::scenario::Scenario;
 use crate::bag::Problem;
 use crate::replay::{Cell, World, WorldInput};
-use crate::safety::{Capsule, GridGeometry, SafetyError, fuse};
+use crate::safety::{Capsule, SafetyError, fuse};
 
 /// The simulated world of a scenario.
 #[derive(Debug)]
@@ -54,16 +54,6 @@ impl SimulatedWorld {
             finished: false,
             rays_cast: 0,
         }
-    }
-
-    /// The most memory the world of `cameras` over `grid` keeps, bytes, known before any of it
-    /// is allocated: each camera's ([`Camera::worst_bytes`]), the cells the static scene fills,
-    /// and a frame's maps (each camera's and their fusion).
-    pub fn worst_bytes(grid: &GridGeometry, cameras: &[CameraModel]) -> f64 {
-        let cells = grid.cell_count() as f64;
-        let solid = cells * size_of::<usize>() as f64;
-        let frame = cells * (cameras.len() + 1) as f64;
-        cameras.iter().map(|c| Camera::worst_bytes(c, grid)).sum::<f64>() + solid + frame
     }
 
     /// Rays cast so far, over all cameras.
