@@ -27,7 +27,7 @@ pub mod world;
 
 pub use audit::{AuditConfig, AuditRow, AuditSummary, RecordedSafety, RobotGeometry, Violations, audit};
 pub use cell::{Cell, Override, OverrideError};
-pub use engine::{ReplayConfig, ReplayInputs, TICK_NS, run};
+pub use engine::{Engine, ReplayConfig, ReplayInputs, TICK_NS, Tick, run};
 pub use error::ReplayError;
 pub use files::{LoadedSession, SessionFiles};
 pub use frames::CellFrame;

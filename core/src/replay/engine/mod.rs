@@ -11,36 +11,41 @@
 //! 6. the scaler (Alg. 3) and 7. the simulated arm;
 //! 8. the recorder and the figures.
 //!
-//! Nothing here reads the wall clock except to fill [`Timings`], which is never fed back:
-//! planning budgets are counted in samples, latencies are parameters.
+//! [`Engine`] is the loop as a value, one method per stage, stepped one tick at a time by its
+//! caller ([`run`] steps it to the end). Nothing here reads the wall clock except to fill
+//! [`Timings`], which is never fed back: planning budgets are counted in samples, latencies
+//! are parameters.
 
+mod dispatch;
+mod execution;
+mod figures;
 mod summarize;
 mod timed;
 
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::time::Instant;
-
-use nalgebra::Vector3;
 
 use self::summarize::{Figures, summarize};
 use self::timed::{Timed, timed_inputs};
 use super::ReplayError;
 use super::cell::Cell;
 use super::frames::CellFrame;
-use super::record::{Recorder, TickRecord};
-use super::robot_task::{RobotRun, Stage, Steps, alg2_config};
+use super::record::Recorder;
+use super::robot_task::{RobotRun, Stage, alg2_config};
 use super::session::TaskEvent;
 use super::summary::{
-    Event, EventKind, FailReason, Layers, ProblemFigures, ReplanFigures, ReplayOutput, SessionFigures, TimelineRow,
-    Timings, Violations,
+    Event, EventKind, Layers, ProblemFigures, ReplanFigures, ReplayOutput, SessionFigures, TimelineRow, Timings,
+    Violations,
 };
-use super::world::{LoggedSpan, World, WorldInput, logged_finish};
+use super::world::{World, WorldInput};
 use crate::plan::joint_space::max_abs_diff;
-use crate::plan::{Alg2Event, MotionOutcome};
+use crate::plan::{Alg2Config, Planner};
 use crate::robot::{DirectedRows, Kinematics, SimConfig, SimulatedArm};
-use crate::safety::{Capsule, RobotSide, SafetyMonitor, StopCause, VoxelGrid};
-use crate::scale::{Eq17Solver, PathVelocity, Scaler, ScalerConfig};
+use crate::safety::{Capsule, HumanSide, RobotSide, SafetyMonitor, SafetyState, StopCause, VoxelGrid};
+use crate::scale::{Scaler, TickReport};
 use crate::schedule::{
-    Actor, Assignment, Backend, DispatchInput, Dispatcher, Events, FailurePolicy, Job, Plan, SchedulerKind, execute,
+    Actor, Assignment, Backend, DispatchInput, Dispatcher, Events, Execution, FailurePolicy, Job, Plan, SchedulerKind,
+    execute,
 };
 
 /// The robot rate: 500 Hz.
@@ -126,446 +131,336 @@ impl Stopwatch {
     }
 }
 
-/// Replays `world` through the whole stack.
+/// The time of one tick, on the engine's clock (from the session's start) and the world's.
+#[derive(Debug, Clone, Copy)]
+struct Now {
+    ns: i64,
+    s: f64,
+    /// `ns` on the world's clock: the session's start plus `ns`.
+    abs_ns: i64,
+}
+
+/// The modelled delivery latencies of the cell (`[latency]`), ns.
+#[derive(Debug, Clone, Copy)]
+struct Latencies {
+    map_ns: i64,
+    replan_ns: i64,
+    reschedule_ns: i64,
+}
+
+/// What the scaler and the arm did in one tick (stages 6 and 7), for the figures.
+struct Motion {
+    /// A robot task was moving along a path this tick.
+    moving: bool,
+    /// The scaler's tick, when it ran.
+    report: Option<TickReport>,
+    /// The path speed fraction the arm realized (1 when the scaler did not run).
+    alpha: f64,
+}
+
+/// Whether the loop goes on after a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Tick {
+    Continue,
+    /// The job is done, the log is over with the robot stopped, or the time limit is reached:
+    /// call [`Engine::finish`].
+    Done,
+}
+
+/// Replays `world` through the whole stack: [`Engine`] from the first tick to the last.
 pub fn run(
     world: &mut dyn World,
     inputs: ReplayInputs<'_>,
     config: &ReplayConfig,
     recorder: &mut dyn Recorder,
 ) -> Result<ReplayOutput, ReplayError> {
-    let began = Instant::now();
-    let cell = inputs.cell;
-    let model = &cell.model;
-    cell.check_job(inputs.job, std::path::Path::new("job"))?;
-    let frame = CellFrame::new(cell.base_in_cell);
-    let side = cell.safety.human_side();
-    let mut monitor = SafetyMonitor::new(cell.safety.config())?;
-    let planner = cell.planner();
-    let alg2 = alg2_config(cell);
-    let mut arm = SimulatedArm::new(model, &cell.home, SimConfig::default());
-    let mut kin = Kinematics::new(model);
-    let mut rows = DirectedRows::new(model);
-    let mut capsules: Vec<Capsule> = Vec::new();
-    let mut scaler: Option<Scaler> = None;
-    let start_ns = world.start_ns();
+    let mut engine = Engine::new(&*world, inputs, config)?;
+    while engine.tick(world, recorder)? == Tick::Continue {}
+    engine.finish(&*world, recorder)
+}
 
-    let nominal = Plan::solve(inputs.job, config.scheduler, config.backend, None)?;
-    let nominal_gantt = execute(inputs.job, &Events::default(), config.scheduler, config.backend, nominal.clone())?;
-    let (mut dispatcher, first) = Dispatcher::new(inputs.job, config.scheduler, config.backend, nominal, 0.0);
+/// The closed loop as a value, driven one tick at a time by its caller, who owns the world
+/// and the recorder: [`Engine::new`], then [`Engine::tick`] until it says
+/// [`Tick::Done`], then [`Engine::finish`]. Each tick runs the stages in the order of the
+/// module's documentation, one method each.
+pub struct Engine<'a> {
+    inputs: ReplayInputs<'a>,
+    config: ReplayConfig,
+    began: Instant,
+    start_ns: i64,
+    latency: Latencies,
+    max_ticks: i64,
+    tick: i64,
 
-    let timed = timed_inputs(inputs.events, inputs.logged, start_ns);
-    let mut next_timed = 0;
+    // The safety layer.
+    frame: CellFrame,
+    side: HumanSide,
+    monitor: SafetyMonitor,
+    /// The robot's geometry at its current configuration, for the world and the monitor.
+    kin: Kinematics,
+    capsules: Vec<Capsule>,
+    maps: u64,
+    last_map_ns: i64,
+    was_stale: bool,
 
-    let mut out = Records::default();
-    let mut timings = Timings::default();
-    let mut layers = Layers::default();
-    let mut watch = Stopwatch { on: config.profile_layers, last: None };
-    timings.reschedules_ms.push(dispatcher.plans()[0].solve_ms);
+    // The scheduling layer.
+    dispatcher: Dispatcher,
+    nominal_gantt: Execution,
+    timed: Vec<(i64, Timed)>,
+    next_timed: usize,
+    inputs_due: Vec<DispatchInput>,
+    /// Assignments and when they take effect (after `latency.reschedule_s`).
+    pending: Vec<(i64, Assignment)>,
+    started_tasks: BTreeSet<String>,
+    /// The actor's nominal time when the task was dispatched (a failure may remove it later).
+    nominal_at_dispatch: BTreeMap<(String, Actor), f64>,
+    human: Option<HumanRun>,
 
-    let mut pending: Vec<(i64, Assignment)> = first.into_iter().map(|a| (0, a)).collect();
-    let mut inputs_due: Vec<DispatchInput> = Vec::new();
-    let mut robot: Option<RobotRun> = None;
-    let mut human: Option<HumanRun> = None;
-    let mut planner_maps: std::collections::VecDeque<(i64, VoxelGrid)> = Default::default();
-    let mut started_tasks: std::collections::BTreeSet<String> = Default::default();
-    // The actor's nominal time when the task was dispatched (a failure may remove it later).
-    let mut nominal_at_dispatch: std::collections::BTreeMap<(String, Actor), f64> = Default::default();
-    let mut was_held = false;
-    let mut was_stale = false;
-    let max_ticks = (config.max_duration_s / TICK_S).ceil() as i64;
-    let map_latency_ns = nanos(cell.latency.map_s);
-    let replan_latency_ns = nanos(cell.latency.replan_s);
-    let reschedule_latency_ns = nanos(cell.latency.reschedule_s);
-    let mut tick: i64 = 0;
-    let mut flushed = 0;
-    let mut maps: u64 = 0;
-    let mut last_map_ns = start_ns;
+    // The execution layer.
+    planner: Planner,
+    alg2: Alg2Config,
+    /// Maps and when the planner sees them (after `latency.replan_s`).
+    planner_maps: VecDeque<(i64, VoxelGrid)>,
+    robot: Option<RobotRun>,
+    scaler: Option<Scaler>,
+    arm: SimulatedArm,
+    rows: DirectedRows,
+    /// The arm's configuration before this tick's step, and a zero command: kept so that a
+    /// tick allocates nothing.
+    q_before: Vec<f64>,
+    zero_cmd: Vec<f64>,
 
-    loop {
-        let now_ns = tick * TICK_NS;
-        let now_s = secs(now_ns);
-        let abs_ns = start_ns + now_ns;
-        watch.lap(&mut layers.recorder_s);
+    // Figures and records.
+    out: Records,
+    was_held: bool,
+    flushed: usize,
+    timings: Timings,
+    layers: Layers,
+    watch: Stopwatch,
+}
 
-        // 1. Inputs due.
+impl std::fmt::Debug for Engine<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Engine")
+            .field("now_ns", &self.now_ns())
+            .field("scheduler", &self.config.scheduler)
+            .field("robot_task", &self.robot.as_ref().map(|r| &r.task))
+            .field("human_task", &self.human.as_ref().map(|h| &h.task))
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'a> Engine<'a> {
+    /// Checks the cell against the job, solves the nominal plan and sets every layer at its
+    /// start: the arm at the cell's home, no map seen, the first assignments pending.
+    pub fn new(world: &dyn World, inputs: ReplayInputs<'a>, config: &ReplayConfig) -> Result<Self, ReplayError> {
+        let began = Instant::now();
+        let cell = inputs.cell;
+        let model = &cell.model;
+        cell.check_job(inputs.job, std::path::Path::new("job"))?;
+        let start_ns = world.start_ns();
+        let nominal = Plan::solve(inputs.job, config.scheduler, config.backend, None)?;
+        let nominal_gantt = execute(inputs.job, &Events::default(), config.scheduler, config.backend, nominal.clone())?;
+        let (dispatcher, first) = Dispatcher::new(inputs.job, config.scheduler, config.backend, nominal, 0.0);
+        let mut timings = Timings::default();
+        timings.reschedules_ms.push(dispatcher.plans()[0].solve_ms);
+        Ok(Engine {
+            inputs,
+            config: config.clone(),
+            began,
+            start_ns,
+            latency: Latencies {
+                map_ns: nanos(cell.latency.map_s),
+                replan_ns: nanos(cell.latency.replan_s),
+                reschedule_ns: nanos(cell.latency.reschedule_s),
+            },
+            max_ticks: (config.max_duration_s / TICK_S).ceil() as i64,
+            tick: 0,
+            frame: CellFrame::new(cell.base_in_cell),
+            side: cell.safety.human_side(),
+            monitor: SafetyMonitor::new(cell.safety.config())?,
+            kin: Kinematics::new(model),
+            capsules: Vec::new(),
+            maps: 0,
+            last_map_ns: start_ns,
+            was_stale: false,
+            dispatcher,
+            nominal_gantt,
+            timed: timed_inputs(inputs.events, inputs.logged, start_ns),
+            next_timed: 0,
+            inputs_due: Vec::new(),
+            pending: first.into_iter().map(|a| (0, a)).collect(),
+            started_tasks: BTreeSet::new(),
+            nominal_at_dispatch: BTreeMap::new(),
+            human: None,
+            planner: cell.planner(),
+            alg2: alg2_config(cell),
+            planner_maps: VecDeque::new(),
+            robot: None,
+            scaler: None,
+            arm: SimulatedArm::new(model, &cell.home, SimConfig::default()),
+            rows: DirectedRows::new(model),
+            q_before: Vec::with_capacity(model.dof()),
+            zero_cmd: vec![0.0; model.dof()],
+            out: Records::default(),
+            was_held: false,
+            flushed: 0,
+            timings,
+            layers: Layers::default(),
+            watch: Stopwatch { on: config.profile_layers, last: None },
+        })
+    }
+
+    /// Runs one tick, every stage in order, and says whether the loop goes on.
+    pub fn tick(&mut self, world: &mut dyn World, recorder: &mut dyn Recorder) -> Result<Tick, ReplayError> {
+        let ns = self.now_ns();
+        let now = Now { ns, s: secs(ns), abs_ns: self.start_ns + ns };
+        self.watch.lap(&mut self.layers.recorder_s);
+        self.world_inputs(world, recorder, now);
+        self.watch.lap(&mut self.layers.world_s);
+        let state = self.safety_state(now);
+        self.watch.lap(&mut self.layers.safety_s);
+        self.planner_maps(now);
+        self.watch.lap(&mut self.layers.planner_s);
+        self.dispatch(world, now)?;
+        self.watch.lap(&mut self.layers.scheduler_s);
+        self.robot_step(now);
+        self.watch.lap(&mut self.layers.planner_s);
+        let motion = self.scale_and_arm(&state);
+        self.figures_and_record(recorder, now, &state, &motion);
+
+        self.tick += 1;
+        let finished = self.dispatcher.is_finished()
+            && self.pending.is_empty()
+            && self.robot.is_none()
+            && self.human.is_none()
+            && self.inputs_due.is_empty();
+        let log_over = world.exhausted() && state.stop;
+        Ok(if finished || log_over || self.tick >= self.max_ticks { Tick::Done } else { Tick::Continue })
+    }
+
+    /// The engine's clock: the time of the next tick, ns from the session's start.
+    pub fn now_ns(&self) -> i64 {
+        self.tick * TICK_NS
+    }
+
+    /// Closes the recorder and computes the figures of the run.
+    pub fn finish(mut self, world: &dyn World, recorder: &mut dyn Recorder) -> Result<ReplayOutput, ReplayError> {
+        self.watch.lap(&mut self.layers.recorder_s);
+        let replayed_s = secs(self.tick * TICK_NS);
+        recorder.finish()?;
+        let figures = Figures {
+            records: &self.out,
+            nominal_at_dispatch: &self.nominal_at_dispatch,
+            accel_relaxed_ticks: self.scaler.as_ref().map_or(0, |s| s.stats().accel_relaxed_ticks),
+            session: SessionFigures {
+                bag: self.inputs.bag_name.to_owned(),
+                start_ns: self.start_ns,
+                duration_s: secs(self.last_map_ns - self.start_ns),
+                maps: self.maps,
+                replayed_s,
+            },
+            problems: world.problems().iter().map(ProblemFigures::from).collect(),
+        };
+        let (summary, gantt) = summarize(
+            self.config.scheduler,
+            self.inputs.cell,
+            self.dispatcher.into_execution(),
+            &self.nominal_gantt,
+            figures,
+        );
+        let mut timings = self.timings;
+        timings.wall_s = self.began.elapsed().as_secs_f64();
+        timings.realtime_factor = if timings.wall_s > 0.0 { replayed_s / timings.wall_s } else { 0.0 };
+        timings.layers = self.layers;
+        Ok(ReplayOutput { summary, timings, timeline: self.out.timeline, events: self.out.events, gantt })
+    }
+
+    /// Stage 1: the robot's spheres for the world when it asks, and every input due: maps
+    /// reach the monitor (measured from the robot's geometry now) and queue for the planner.
+    fn world_inputs(&mut self, world: &mut dyn World, recorder: &mut dyn Recorder, now: Now) {
         // The robot's spheres of this tick, computed once for the world and the maps.
         let mut spheres_fresh = false;
-        if world.wants_robot(abs_ns) {
-            kin.update(model, arm.q());
-            frame.robot_spheres(model, &kin, &mut capsules);
+        if world.wants_robot(now.abs_ns) {
+            self.update_spheres();
             spheres_fresh = true;
-            world.see_robot(abs_ns, &capsules);
+            world.see_robot(now.abs_ns, &self.capsules);
         }
-        while let Some(input) = world.poll(abs_ns, map_latency_ns) {
+        while let Some(input) = world.poll(now.abs_ns, self.latency.map_ns) {
             match input {
                 WorldInput::Map(map) => {
-                    maps += 1;
-                    last_map_ns = last_map_ns.max(map.stamp_ns());
+                    self.maps += 1;
+                    self.last_map_ns = self.last_map_ns.max(map.stamp_ns());
                     if !spheres_fresh {
-                        kin.update(model, arm.q());
-                        frame.robot_spheres(model, &kin, &mut capsules);
+                        self.update_spheres();
                         spheres_fresh = true;
                     }
-                    let state = monitor.observe(&map, RobotSide::Geometry(&capsules));
+                    let state = self.monitor.observe(&map, RobotSide::Geometry(&self.capsules));
                     if state.distance_m.is_finite() {
-                        out.min_distance_m =
-                            Some(out.min_distance_m.map_or(state.distance_m, |d: f64| d.min(state.distance_m)));
+                        let d = state.distance_m;
+                        self.out.min_distance_m = Some(self.out.min_distance_m.map_or(d, |m: f64| m.min(d)));
                     }
-                    recorder.map(abs_ns, &map, side);
-                    planner_maps.push_back((now_ns.saturating_add(replan_latency_ns), map));
+                    recorder.map(now.abs_ns, &map, self.side);
+                    self.planner_maps.push_back((now.ns.saturating_add(self.latency.replan_ns), map));
                 }
-                WorldInput::SensorMap { sensor, map } => recorder.sensor_map(abs_ns, sensor, &map),
+                WorldInput::SensorMap { sensor, map } => recorder.sensor_map(now.abs_ns, sensor, &map),
                 WorldInput::BadMap { stamp_ns, reason } => {
-                    maps += 1;
-                    monitor.observe_malformed(stamp_ns, reason);
+                    self.maps += 1;
+                    self.monitor.observe_malformed(stamp_ns, reason);
                 }
             }
         }
-        watch.lap(&mut layers.world_s);
+    }
 
-        // 2. The safety state of this tick.
-        let state = monitor.state_at(abs_ns);
+    fn update_spheres(&mut self) {
+        let model = &self.inputs.cell.model;
+        self.kin.update(model, self.arm.q());
+        self.frame.robot_spheres(model, &self.kin, &mut self.capsules);
+    }
+
+    /// Stage 2: the safety state of this tick; the watchdog's stop on a stale map is an event.
+    fn safety_state(&mut self, now: Now) -> SafetyState {
+        let state = self.monitor.state_at(now.abs_ns);
         let stale = matches!(state.cause, Some(StopCause::StaleMap { .. }));
-        if stale && !was_stale {
-            out.stale_maps += 1;
+        if stale && !self.was_stale {
+            self.out.stale_maps += 1;
             let age_s = match state.cause {
                 Some(StopCause::StaleMap { age_ns }) => secs(age_ns),
                 _ => 0.0,
             };
-            out.event(now_s, EventKind::StaleMap { age_s });
+            self.out.event(now.s, EventKind::StaleMap { age_s });
         }
-        was_stale = stale;
-        watch.lap(&mut layers.safety_s);
+        self.was_stale = stale;
+        state
+    }
 
-        // 3. Alg. 2 on the maps it has now.
-        while planner_maps.front().is_some_and(|(due, _)| *due <= now_ns) {
-            let Some((_, map)) = planner_maps.pop_front() else { break };
-            if let Some(run) = robot.as_mut()
-                && let Stage::Moving(alg) = &mut run.stage
-            {
-                let (s, s_dot) = scaler.as_ref().map_or((0.0, 1.0), |sc| (sc.s(), sc.s_dot()));
-                let event = alg.on_map(now_s, s, s_dot, frame.human_obstacles(&map, side, cell.safety.d_adm_m));
-                handle_alg2(&event, run.task.clone(), alg.trajectory(), scaler.as_mut(), &mut out, &mut timings, now_s);
-            }
-        }
-        watch.lap(&mut layers.planner_s);
-
-        // 4. The scheduler.
-        if let Some(run) = robot.as_ref()
-            && let Some(at) = run.fail_at_ns
-            && now_ns >= at
-            && !matches!(run.stage, Stage::Done | Stage::Failed(_))
-        {
-            let task = run.task.clone();
-            out.event(
-                now_s,
-                EventKind::TaskFailed { task: task.clone(), actor: Actor::Robot, reason: FailReason::Injected },
-            );
-            inputs_due.push(DispatchInput::Failed { actor: Actor::Robot, policy: policy_of(inputs.events, &task) });
-            robot = None;
-        }
-        let human_ended = match human.as_ref().map(|h| h.ends_ns) {
-            Some(Some(end)) => end <= now_ns,
-            Some(None) => world.human_finished(abs_ns),
-            None => false,
+    /// Stages 6 and 7: the scaler (Alg. 3) under this tick's bound while a motion runs, then
+    /// the arm; where the arm could not follow (a give-up), the path parameter follows the arm.
+    fn scale_and_arm(&mut self, state: &SafetyState) -> Motion {
+        let moving = self.robot.as_ref().is_some_and(|r| matches!(r.stage, Stage::Moving(_)));
+        let input = self.frame.safety_input(state);
+        self.q_before.clear();
+        self.q_before.extend_from_slice(self.arm.q());
+        let report = match (moving, self.scaler.as_mut()) {
+            (true, Some(sc)) => Some(sc.tick(&input, self.arm.q(), self.arm.q_dot())),
+            _ => None,
         };
-        if human_ended && let Some(h) = human.take() {
-            if h.fails.is_some() {
-                world.human_stopped(abs_ns);
-            }
-            match h.fails {
-                Some(policy) => {
-                    out.event(
-                        now_s,
-                        EventKind::TaskFailed { task: h.task, actor: Actor::Human, reason: FailReason::Injected },
-                    );
-                    inputs_due.push(DispatchInput::Failed { actor: Actor::Human, policy: Some(policy) });
-                }
-                None => {
-                    out.event(now_s, EventKind::TaskEnd { task: h.task, actor: Actor::Human });
-                    inputs_due.push(DispatchInput::Ended { actor: Actor::Human });
-                }
-            }
+        self.watch.lap(&mut self.layers.scaler_s);
+        match (report.is_some(), self.scaler.as_ref()) {
+            (true, Some(sc)) => self.arm.step(sc.q_dot_cmd()),
+            _ => self.arm.step(&self.zero_cmd),
         }
-        while let Some((at, t)) = timed.get(next_timed) {
-            if *at > now_ns {
-                break;
-            }
-            match t {
-                Timed::Change(c) => inputs_due.push(DispatchInput::Changed(c.clone())),
-                Timed::RobotFailed { task } => {
-                    if robot.as_ref().is_some_and(|r| &r.task == task) {
-                        robot = None;
-                        out.event(
-                            now_s,
-                            EventKind::TaskFailed {
-                                task: task.clone(),
-                                actor: Actor::Robot,
-                                reason: FailReason::Logged,
-                            },
-                        );
-                        inputs_due.push(DispatchInput::Failed {
-                            actor: Actor::Robot,
-                            policy: policy_of(inputs.events, task),
-                        });
-                    }
-                }
-                Timed::HumanFailed { task } => {
-                    if human.as_ref().is_some_and(|h| &h.task == task) {
-                        human = None;
-                        world.human_stopped(abs_ns);
-                        out.event(
-                            now_s,
-                            EventKind::TaskFailed {
-                                task: task.clone(),
-                                actor: Actor::Human,
-                                reason: FailReason::Logged,
-                            },
-                        );
-                        inputs_due.push(DispatchInput::Failed {
-                            actor: Actor::Human,
-                            policy: policy_of(inputs.events, task),
-                        });
-                    }
-                }
-            }
-            next_timed += 1;
-        }
-        if !inputs_due.is_empty() {
-            let plans_before = dispatcher.plans().len();
-            let assigned = dispatcher.step(now_s, std::mem::take(&mut inputs_due))?;
-            let rescheduled = dispatcher.plans().len() > plans_before;
-            if rescheduled {
-                for r in &dispatcher.plans()[plans_before..] {
-                    timings.reschedules_ms.push(r.solve_ms);
-                    out.event(
-                        now_s,
-                        EventKind::Reschedule {
-                            cause: r.causes.clone(),
-                            objective: r.objective,
-                            makespan_s: r.makespan_s,
-                        },
-                    );
-                }
-            }
-            let due = now_ns.saturating_add(if rescheduled { reschedule_latency_ns } else { 0 });
-            pending.extend(assigned.into_iter().map(|a| (due, a)));
-        }
-        let mut k = 0;
-        while k < pending.len() {
-            if pending[k].0 > now_ns {
-                k += 1;
-                continue;
-            }
-            let (_, a) = pending.remove(k);
-            out.event(now_s, EventKind::Dispatch { task: a.task.clone(), actor: a.actor, level: a.level });
-            let first_time = started_tasks.insert(a.task.clone());
-            let failure = inputs.events.failures.iter().find(|f| f.task == a.task).filter(|_| first_time);
-            let job = dispatcher.job();
-            let nominal_s =
-                job.index_of(&a.task).and_then(|i| job.tasks[i].capability(a.actor)).map_or(0.0, |c| c.time_s);
-            nominal_at_dispatch.insert((a.task.clone(), a.actor), nominal_s);
-            match a.actor {
-                Actor::Robot => {
-                    let mut run = RobotRun::new(
-                        a.task.clone(),
-                        failure.map(|f| now_ns.saturating_add(nanos(f.at_s))),
-                        Steps::of(cell, &a.task, nominal_s),
-                    );
-                    start_step(&mut run, &planner, &alg2, &arm, &mut scaler, cell, now_ns, &mut out, &mut timings);
-                    robot = Some(run);
-                }
-                Actor::Human => {
-                    let work_s = human_duration_s(inputs.events, &a.task, nominal_s);
-                    let duration_ns = nanos(work_s);
-                    let world_times = world.human_assigned(abs_ns, &a.task, work_s);
-                    let logged = logged_finish(inputs.logged, &a.task).map(|s| LoggedSpan {
-                        started_ns: s.started_ns.map(|t| t - start_ns),
-                        finished_ns: s.finished_ns - start_ns,
-                    });
-                    let ends_ns = match (failure, logged) {
-                        (Some(f), _) => Some(now_ns.saturating_add(nanos(f.at_s).min(duration_ns))),
-                        _ if world_times => None,
-                        (None, Some(span)) if span.finished_ns >= now_ns => Some(span.finished_ns),
-                        (None, Some(span)) => {
-                            Some(now_ns.saturating_add(span.started_ns.map_or(duration_ns, |s| span.finished_ns - s)))
-                        }
-                        (None, None) => Some(now_ns.saturating_add(duration_ns)),
-                    };
-                    human = Some(HumanRun { task: a.task.clone(), ends_ns, fails: failure.map(|f| f.policy.clone()) });
-                }
-            }
-        }
-        watch.lap(&mut layers.scheduler_s);
-
-        // 5. Alg. 2's tick, the dwell, the end of the robot's task.
-        if let Some(run) = robot.as_mut() {
-            let s = scaler.as_ref().map_or(0.0, Scaler::s);
-            if let Stage::Moving(alg) = &mut run.stage {
-                let event = alg.on_tick(now_s, s);
-                handle_alg2(&event, run.task.clone(), alg.trajectory(), scaler.as_mut(), &mut out, &mut timings, now_s);
-                if run.motion_outcome() == Some(MotionOutcome::Reached) {
-                    run.arrived(now_ns);
-                }
-            }
-            if matches!(run.stage, Stage::Dwelling { until_ns } if until_ns <= now_ns) {
-                run.step += 1;
-                start_step(run, &planner, &alg2, &arm, &mut scaler, cell, now_ns, &mut out, &mut timings);
-            }
-            match &run.stage {
-                Stage::Done => {
-                    out.event(now_s, EventKind::TaskEnd { task: run.task.clone(), actor: Actor::Robot });
-                    inputs_due.push(DispatchInput::Ended { actor: Actor::Robot });
-                    robot = None;
-                }
-                Stage::Failed(reason) => {
-                    out.replans.fails += u64::from(matches!(reason, FailReason::Unreachable { .. }));
-                    out.event(
-                        now_s,
-                        EventKind::TaskFailed { task: run.task.clone(), actor: Actor::Robot, reason: reason.clone() },
-                    );
-                    inputs_due.push(DispatchInput::Failed { actor: Actor::Robot, policy: None });
-                    robot = None;
-                }
-                _ => {}
-            }
-        }
-        watch.lap(&mut layers.planner_s);
-
-        // 6. The scaler, 7. the arm.
-        let moving = robot.as_ref().is_some_and(|r| matches!(r.stage, Stage::Moving(_)));
-        let input = frame.safety_input(&state);
-        let q_before: Vec<f64> = arm.q().to_vec();
-        let (report, zero) = match (moving, scaler.as_mut()) {
-            (true, Some(sc)) => (Some(sc.tick(&input, arm.q(), arm.q_dot())), false),
-            _ => (None, true),
-        };
-        watch.lap(&mut layers.scaler_s);
-        if zero {
-            arm.step(&vec![0.0; model.dof()]);
-        } else if let Some(sc) = scaler.as_ref() {
-            arm.step(sc.q_dot_cmd());
-        }
-        // Where the arm could not follow (a give-up), the path parameter follows the arm.
-        let realized_alpha = match (report.as_ref(), scaler.as_mut()) {
+        let alpha = match (report.as_ref(), self.scaler.as_mut()) {
             (Some(r), Some(sc)) => {
-                let alpha = sc.follow_measured(arm.q_dot(), r.alpha);
-                out.path_gap_rad = out.path_gap_rad.max(max_abs_diff(arm.q(), sc.q_c()));
+                let alpha = sc.follow_measured(self.arm.q_dot(), r.alpha);
+                self.out.path_gap_rad = self.out.path_gap_rad.max(max_abs_diff(self.arm.q(), sc.q_c()));
                 alpha
             }
             _ => 1.0,
         };
-        watch.lap(&mut layers.arm_s);
-
-        // 8. Figures and records.
-        let v_rh = if state.n_rh == Vector3::zeros() || arm.q_dot().iter().all(|v| *v == 0.0) {
-            0.0
-        } else if let (Some(sc), false) = (scaler.as_ref(), zero) {
-            sc.speed_towards_human_mps(arm.q_dot())
-        } else {
-            kin.update(model, &q_before);
-            rows.update(model, &kin, &input.n_rh);
-            rows.speed_mps(arm.q_dot())
-        };
-        let has_human = state.v_max_mps.is_finite();
-        let margin = has_human.then_some(state.v_max_mps - v_rh);
-        if let Some(m) = margin {
-            out.min_margin_mps = Some(out.min_margin_mps.map_or(m, |x: f64| x.min(m)));
-        }
-        let relaxed = report.as_ref().is_some_and(|r| r.accel_relaxed);
-        if v_rh > state.v_max_mps + VIOLATION_MPS {
-            let v = &mut out.violations;
-            v.count += 1;
-            v.duration_s += TICK_S;
-            v.worst_mps = v.worst_mps.min(state.v_max_mps - v_rh);
-            v.outside_give_ups += u64::from(!relaxed);
-        }
-        let alpha = realized_alpha;
-        let motion_left = moving && !report.as_ref().is_some_and(|r| r.done);
-        let held = motion_left && alpha <= 0.0;
-        if motion_left {
-            if held {
-                out.stop_s += TICK_S;
-            } else if alpha < 1.0 {
-                out.slowed_s += TICK_S;
-            }
-        }
-        if held != was_held {
-            let kind = if held {
-                EventKind::Stop {
-                    cause: state.cause.clone(),
-                    v_max_mps: state.v_max_mps,
-                    distance_m: state.distance_m.is_finite().then_some(state.distance_m),
-                }
-            } else {
-                EventKind::Resume
-            };
-            out.event(now_s, kind);
-            was_held = held;
-        }
-        let record = TickRecord {
-            t_ns: abs_ns,
-            q: arm.q(),
-            q_dot: arm.q_dot(),
-            alpha,
-            s: scaler.as_ref().filter(|_| report.is_some()).map_or(0.0, Scaler::s),
-            s_dot: report.as_ref().map_or(0.0, |r| r.s_dot),
-            v_rh_mps: v_rh,
-            v_max_filtered_mps: report.as_ref().map_or(state.v_max_mps, |r| r.v_max_mps),
-            state: &state,
-        };
-        recorder.tick(&record);
-        for e in &out.events[flushed..] {
-            recorder.event(abs_ns, e);
-        }
-        flushed = out.events.len();
-        if tick % config.timeline_every.max(1) as i64 == 0 {
-            out.timeline.push(TimelineRow {
-                t_s: now_s,
-                task: robot.as_ref().map(|r| r.task.clone()).unwrap_or_default(),
-                s: record.s,
-                alpha,
-                v_max_mps: has_human.then_some(state.v_max_mps),
-                v_rh_mps: v_rh,
-                margin_mps: margin,
-                distance_m: state.distance_m.is_finite().then_some(state.distance_m),
-                stop: state.stop,
-            });
-        }
-
-        tick += 1;
-        let finished = dispatcher.is_finished()
-            && pending.is_empty()
-            && robot.is_none()
-            && human.is_none()
-            && inputs_due.is_empty();
-        let log_over = world.exhausted() && state.stop;
-        if finished || log_over || tick >= max_ticks {
-            break;
-        }
+        self.watch.lap(&mut self.layers.arm_s);
+        Motion { moving, report, alpha }
     }
-    watch.lap(&mut layers.recorder_s);
-    let replayed_s = secs(tick * TICK_NS);
-    recorder.finish()?;
-
-    let figures = Figures {
-        records: &out,
-        nominal_at_dispatch: &nominal_at_dispatch,
-        accel_relaxed_ticks: scaler.as_ref().map_or(0, |s| s.stats().accel_relaxed_ticks),
-        session: SessionFigures {
-            bag: inputs.bag_name.to_owned(),
-            start_ns,
-            duration_s: secs(last_map_ns - start_ns),
-            maps,
-            replayed_s,
-        },
-        problems: world.problems().iter().map(ProblemFigures::from).collect(),
-    };
-    let (summary, gantt) = summarize(config.scheduler, cell, dispatcher.into_execution(), &nominal_gantt, figures);
-    timings.wall_s = began.elapsed().as_secs_f64();
-    timings.realtime_factor = if timings.wall_s > 0.0 { replayed_s / timings.wall_s } else { 0.0 };
-    timings.layers = layers;
-    Ok(ReplayOutput { summary, timings, timeline: out.timeline, events: out.events, gantt })
 }
 
 /// Figures gathered along the run.
@@ -590,98 +485,78 @@ impl Records {
     }
 }
 
-/// The events file's recovery policy for `task`, if it has one.
-fn policy_of(events: &Events, task: &str) -> Option<FailurePolicy> {
-    events.failures.iter().find(|f| f.task == task).map(|f| f.policy.clone())
-}
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
 
-/// The human's time for a task: the events file's actual duration, else the nominal time.
-fn human_duration_s(events: &Events, task: &str, nominal_s: f64) -> f64 {
-    let d = &events.durations;
-    d.get(&(task.to_owned(), Some(Actor::Human)))
-        .or_else(|| d.get(&(task.to_owned(), None)))
-        .copied()
-        .unwrap_or(nominal_s)
-}
+    use super::*;
+    use crate::replay::record::NullRecorder;
+    use crate::replay::session::SessionReader;
+    use crate::replay::world::{AfterLog, LoggedWorld, logged_task_events};
+    use crate::replay::{LoadedSession, SessionFiles};
 
-/// Starts the current step of `run` (a motion, or a dwell), and the following ones while they
-/// take no time; a motion's path goes to the scaler.
-#[allow(clippy::too_many_arguments)]
-fn start_step(
-    run: &mut RobotRun,
-    planner: &crate::plan::Planner,
-    alg2: &crate::plan::Alg2Config,
-    arm: &SimulatedArm,
-    scaler: &mut Option<Scaler>,
-    cell: &Cell,
-    now_ns: i64,
-    out: &mut Records,
-    timings: &mut Timings,
-) {
-    loop {
-        if let Some(m) = run.begin_step(planner, alg2, arm.q(), now_ns) {
-            timings.plans_us.push(m.planning_us);
-            out.event(
-                secs(now_ns),
-                EventKind::Motion { task: run.task.clone(), pose: m.pose, duration_s: m.duration_s },
-            );
-        }
-        match &run.stage {
-            Stage::Moving(alg) => {
-                if let Some(t) = alg.trajectory() {
-                    let path = PathVelocity::new(t.clone());
-                    match scaler {
-                        Some(sc) => sc.start_path(path),
-                        None => {
-                            *scaler = Some(Scaler::new(&cell.model, path, ScalerConfig::default(), Eq17Solver::Fast))
-                        }
-                    }
-                }
-                return;
-            }
-            Stage::Dwelling { until_ns } if *until_ns <= now_ns => run.step += 1,
-            _ => return,
-        }
+    fn demo() -> LoadedSession {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/sessions/demo");
+        LoadedSession::load(SessionFiles::resolve(&dir, None, None, None).unwrap(), &[]).unwrap()
     }
-}
 
-/// Records what Alg. 2 did and hands a changed trajectory to the scaler.
-fn handle_alg2(
-    event: &Alg2Event,
-    task: String,
-    trajectory: Option<&crate::scale::JointTrajectory>,
-    scaler: Option<&mut Scaler>,
-    out: &mut Records,
-    timings: &mut Timings,
-    now_s: f64,
-) {
-    let changed = match event {
-        Alg2Event::Replanned { s_free, late_brake, planning_us } => {
-            out.replans.count += 1;
-            out.replans.solved += 1;
-            out.replans.late_brakes += u64::from(*late_brake);
-            timings.replans_us.push(*planning_us);
-            out.event(now_s, EventKind::Replan { task, s_free: *s_free });
-            true
-        }
-        Alg2Event::TmpFail { s_free, late_brake, planning_us, why } => {
-            out.replans.count += 1;
-            out.replans.tmp_fails += 1;
-            out.replans.late_brakes += u64::from(*late_brake);
-            timings.replans_us.push(*planning_us);
-            out.event(now_s, EventKind::TmpFail { task, s_free: *s_free, why: why.clone() });
-            true
-        }
-        Alg2Event::Retried { solved, planning_us } => {
-            out.replans.retries += 1;
-            out.replans.retries_solved += u64::from(*solved);
-            timings.replans_us.push(*planning_us);
-            out.event(now_s, EventKind::Retry { task, solved: *solved });
-            *solved
-        }
-        Alg2Event::Clear | Alg2Event::Finished => false,
-    };
-    if changed && let (Some(sc), Some(t)) = (scaler, trajectory) {
-        sc.replace_path(PathVelocity::new(t.clone()));
+    /// The demo's world and inputs, handed to `f`.
+    fn with_demo<T>(f: impl FnOnce(&mut LoggedWorld<'_>, ReplayInputs<'_>) -> T) -> T {
+        let session = demo();
+        let (logged, _) = logged_task_events(&session.bag);
+        let reader = SessionReader::new(&session.bag, None, 1_000_000).unwrap();
+        let mut world = LoggedWorld::new(reader, AfterLog::Stop).unwrap();
+        let inputs = ReplayInputs {
+            cell: &session.cell,
+            job: &session.job,
+            events: &session.events,
+            logged: &logged,
+            bag_name: "session.mcap",
+        };
+        f(&mut world, inputs)
+    }
+
+    /// A caller that steps the engine itself, and looks at it between ticks, gets the run of
+    /// `run`: the same summary, timeline and events.
+    #[test]
+    fn stepped_from_outside_it_is_the_same_run() {
+        let config = ReplayConfig { timeline_every: 50, profile_layers: false, ..ReplayConfig::default() };
+        let whole = with_demo(|world, inputs| run(world, inputs, &config, &mut NullRecorder).unwrap());
+        let stepped = with_demo(|world, inputs| {
+            let mut engine = Engine::new(&*world, inputs, &config).unwrap();
+            let mut ticks = 0_i64;
+            while engine.tick(world, &mut NullRecorder).unwrap() == Tick::Continue {
+                ticks += 1;
+                assert_eq!(engine.now_ns(), ticks * TICK_NS);
+            }
+            engine.finish(&*world, &mut NullRecorder).unwrap()
+        });
+        assert_eq!(serde_json::to_value(&whole.summary).unwrap(), serde_json::to_value(&stepped.summary).unwrap());
+        assert_eq!(whole.timeline, stepped.timeline);
+        assert_eq!(whole.events, stepped.events);
+        assert!(whole.summary.makespan_s.is_some_and(|m| m > 0.0) && whole.events.len() > 10);
+    }
+
+    /// The dispatch stage alone: at the first tick it starts the nominal plan's first
+    /// assignments, one per actor, each a dispatch event.
+    #[test]
+    fn the_dispatch_stage_starts_the_first_assignments_at_once() {
+        with_demo(|world, inputs| {
+            let mut engine = Engine::new(&*world, inputs, &ReplayConfig::default()).unwrap();
+            assert!(!engine.pending.is_empty());
+            engine.dispatch(world, Now { ns: 0, s: 0.0, abs_ns: engine.start_ns }).unwrap();
+            assert!(engine.pending.is_empty());
+            let dispatched: Vec<Actor> = engine
+                .out
+                .events
+                .iter()
+                .filter_map(|e| match &e.kind {
+                    EventKind::Dispatch { actor, .. } => Some(*actor),
+                    _ => None,
+                })
+                .collect();
+            assert_eq!(dispatched.len(), usize::from(engine.robot.is_some()) + usize::from(engine.human.is_some()));
+            assert!(engine.robot.is_some(), "the demo's robot starts with r1");
+        });
     }
 }
