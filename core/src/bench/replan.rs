@@ -2,6 +2,8 @@
 //! walking across the robot's path, run through the closed-loop replay engine (safety layer,
 //! scheduler, Alg. 2, the scaler and the simulated arm on one 500 Hz clock).
 
+use std::collections::BTreeMap;
+
 use nalgebra::Point3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -9,12 +11,13 @@ use serde::Serialize;
 
 use super::{LayerShares, Percentiles, ticks_in};
 use crate::bag::Problem;
-use crate::plan::{Blocked, CollisionChecker, SAMPLED_M, Scene, Timing};
+use crate::plan::{Blocked, CollisionChecker, Scene, Timing};
+use crate::replay::cell::{CellToml, LatencySection, PlanSection, RobotSection, RobotTask, SafetySection};
 use crate::replay::summary::{Event, EventKind, Layers, ReplanFigures, Violations};
 use crate::replay::{Cell as CellFile, NullRecorder, ReplayConfig, ReplayError, ReplayInputs, World, WorldInput, run};
 use crate::robot::{Kinematics, RobotModel, UrModel};
 use crate::safety::{Cell, CellState, GridGeometry, Label, VoxelGrid};
-use crate::schedule::{Actor, Events, Job, SchedulerKind, TaskOutcome};
+use crate::schedule::{Actor, Capability, Events, Job, SchedulerKind, Task, TaskOutcome};
 
 /// The workload.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -39,19 +42,22 @@ pub struct ReplanSetup {
 }
 
 impl Default for ReplanSetup {
+    /// Ten minutes of 15 Hz maps, a human walking at up to 2 m/s, five cycles a task; the
+    /// planner as a cell's defaults have it.
     fn default() -> Self {
+        let plan = PlanSection::default();
         Self {
             sim_s: 600.0,
             map_rate_hz: 15.0,
-            horizon_steps: 20,
-            step_s: 0.05,
-            d_adm_m: 0.1,
+            horizon_steps: plan.horizon_steps,
+            step_s: plan.step_s,
+            d_adm_m: SafetySection::default().d_adm_m,
             human_max_speed_mps: 2.0,
-            budget: 2000,
+            budget: plan.budget,
             cycles_per_task: 5,
             seed: 1,
-            timing: Timing::RestToRest,
-            sampled_m: SAMPLED_M,
+            timing: plan.timing,
+            sampled_m: plan.sampled_m,
         }
     }
 }
@@ -287,12 +293,6 @@ impl World for ReplanWorld {
     }
 }
 
-/// TOML for a list of joint values (`{:?}` keeps a decimal point, so TOML reads floats).
-fn toml_list(q: &[f64]) -> String {
-    let items: Vec<String> = q.iter().map(|v| format!("{v:?}")).collect();
-    format!("[{}]", items.join(", "))
-}
-
 /// The session of the bench: the cell (pick over the table and place at the machine, drawn by
 /// seeded sampling as free configurations; the robot starts at the place), the job (a chain
 /// of robot tasks, each `cycles_per_task` times pick then place) and the walking human's world.
@@ -316,30 +316,55 @@ pub fn replan_session(setup: &ReplanSetup) -> Result<(CellFile, Job, ReplanWorld
     let task_s = 2.0 * cycles as f64 * motion_s.max(1e-3);
     let tasks = (setup.sim_s / task_s).ceil() as usize + 1;
 
-    let mut cell = format!(
-        "name = \"bench-replan\"\n[robot]\nmodel = \"ur10e\"\nhome = {place}\n[poses]\npick = {pick}\nplace = {place}\n",
-        pick = toml_list(&pick),
-        place = toml_list(&place),
-    );
-    let path: Vec<&str> = (0..cycles).flat_map(|_| ["\"pick\"", "\"place\""]).collect();
-    let mut job = String::from("name = \"bench-replan\"\n");
-    for k in 0..tasks {
-        cell += &format!("[[robot_task]]\nid = \"c{k}\"\npath = [{}]\n", path.join(", "));
-        job += &format!("[[task]]\nid = \"c{k}\"\nrobot = {{ time_s = {task_s:?}, cost = 0.1 }}\n");
-        if k > 0 {
-            job += &format!("after = [\"c{}\"]\n", k - 1);
-        }
-    }
-    cell += &format!(
-        "[safety]\nd_adm_m = {:?}\n[plan]\nhorizon_steps = {}\nstep_s = {:?}\nseed = {}\nbudget = {}\n",
-        setup.d_adm_m, setup.horizon_steps, setup.step_s, setup.seed, setup.budget
-    );
-    let mut cell = CellFile::parse(&cell, std::path::Path::new("bench-replan/cell.toml"), &[])?;
+    let path: Vec<String> = (0..cycles).flat_map(|_| ["pick", "place"]).map(str::to_owned).collect();
+    let ids: Vec<String> = (0..tasks).map(|k| format!("c{k}")).collect();
+    let file = CellToml {
+        name: "bench-replan".into(),
+        robot: RobotSection {
+            model: "ur10e".into(),
+            base: None,
+            home: place.clone(),
+            scene: None,
+            srdf: None,
+            package_path: Vec::new(),
+        },
+        poses: [("pick".to_owned(), pick), ("place".to_owned(), place)].into(),
+        robot_task: ids
+            .iter()
+            .map(|id| RobotTask { id: id.clone(), path: path.clone(), dwell_s: Vec::new() })
+            .collect(),
+        safety: SafetySection { d_adm_m: setup.d_adm_m, ..SafetySection::default() },
+        plan: PlanSection {
+            horizon_steps: setup.horizon_steps,
+            step_s: setup.step_s,
+            seed: setup.seed,
+            budget: setup.budget,
+            timing: setup.timing,
+            sampled_m: setup.sampled_m,
+            ..PlanSection::default()
+        },
+        latency: LatencySection::default(),
+    };
+    let mut cell = CellFile::from_toml(file, std::path::Path::new("bench-replan/cell.toml"))?;
     // The scene is bundled (a cell file names a scene file): the poses were drawn free in it.
     cell.scene = replan_cell();
-    cell.plan.timing = setup.timing;
-    cell.plan.sampled_m = setup.sampled_m;
-    let job = Job::parse(&job, "bench-replan/job.toml")?;
+    let job = Job {
+        name: "bench-replan".into(),
+        tasks: ids
+            .iter()
+            .enumerate()
+            .map(|(k, id)| Task {
+                id: id.clone(),
+                name: String::new(),
+                human: None,
+                robot: Some(Capability { time_s: task_s, cost: 0.1 }),
+                after: k.checked_sub(1).map(|p| ids[p].clone()).into_iter().collect(),
+                quality: BTreeMap::new(),
+            })
+            .collect(),
+        quality_bounds: BTreeMap::new(),
+    };
+    job.validate()?;
     Ok((cell, job, ReplanWorld::new(rng, setup)))
 }
 

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use super::ReplayError;
 use crate::limits::{ANGLE_RAD, LATENCY_S, LENGTH_M, Limit, MAP_AGE_S, POSITION_M, SAFETY_DISTANCE_M, TIME_S};
 use crate::plan::{
-    AllowedPairs, Budget, CollisionChecker, Planner, PlannerConfig, RrtConfig, SAMPLED_M, Scene, Timing,
+    Alg2Config, AllowedPairs, Budget, CollisionChecker, Planner, PlannerConfig, RrtConfig, SAMPLED_M, Scene, Timing,
 };
 use crate::robot::{self, RobotModel, UrdfOptions};
 use crate::safety::{ForbiddenZone, HumanSide, SafetyConfig, SafetyError, SsmParams};
@@ -165,17 +165,20 @@ pub struct PlanSection {
 }
 
 impl Default for PlanSection {
+    /// Alg. 2's and the planner's own defaults, with a sample budget instead of Alg. 2's live
+    /// time budget, so that a replay plans the same on any machine.
     fn default() -> Self {
+        let alg2 = Alg2Config::default();
         Self {
-            horizon_steps: 20,
-            step_s: 0.05,
-            retry_s: 1.0,
+            horizon_steps: alg2.horizon_steps,
+            step_s: alg2.step_s,
+            retry_s: alg2.retry_after_s,
             seed: 0,
             budget: 2000,
             range: RrtConfig::default().range_rad,
             shortcut_attempts: PlannerConfig::default().shortcut_attempts,
             sampled_m: SAMPLED_M,
-            timing: Timing::RestToRest,
+            timing: alg2.timing,
         }
     }
 }
@@ -217,21 +220,23 @@ pub struct LatencySection {
     pub reschedule_s: f64,
 }
 
+/// A cell file as typed, before its model, scene and checks: what `cell.toml` holds, or what
+/// a program builds as a value ([`Cell::from_toml`] checks either the same way).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct CellToml {
-    name: String,
-    robot: RobotSection,
+pub struct CellToml {
+    pub name: String,
+    pub robot: RobotSection,
     #[serde(default)]
-    poses: BTreeMap<String, Vec<f64>>,
+    pub poses: BTreeMap<String, Vec<f64>>,
     #[serde(default)]
-    robot_task: Vec<RobotTask>,
+    pub robot_task: Vec<RobotTask>,
     #[serde(default)]
-    safety: SafetySection,
+    pub safety: SafetySection,
     #[serde(default)]
-    plan: PlanSection,
+    pub plan: PlanSection,
     #[serde(default)]
-    latency: LatencySection,
+    pub latency: LatencySection,
 }
 
 impl CellToml {
@@ -367,6 +372,12 @@ impl Cell {
             set_path(&mut table, &o.key, o.value.clone()).map_err(|m| input(path, &o.key, m))?;
         }
         let file: CellToml = toml::Value::Table(table).try_into().map_err(|e| syntax(path, "(schema)", e))?;
+        Cell::from_toml(file, path)
+    }
+
+    /// Checks `file` (every number in its range, then the robot, the poses and the scene) and
+    /// loads what it names; `path` names it in errors and anchors its relative paths.
+    pub fn from_toml(file: CellToml, path: &Path) -> Result<Cell, ReplayError> {
         file.check_numbers(path)?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let model_name = file.robot.model.clone();

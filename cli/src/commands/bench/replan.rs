@@ -42,28 +42,27 @@ use crate::exit::Outcome;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Simulated time, s.
-    #[arg(long, default_value_t = 600.0, value_parser = crate::commands::positive)]
+    #[arg(long, default_value_t = ReplanSetup::default().sim_s, value_parser = crate::commands::positive)]
     sim_s: f64,
     /// Fastest walking speed of the human, m/s.
-    #[arg(long, default_value_t = 2.0, value_parser = crate::commands::positive)]
+    #[arg(long, default_value_t = ReplanSetup::default().human_max_speed_mps, value_parser = crate::commands::positive)]
     human_speed_mps: f64,
     /// Steps of 50 ms checked ahead at each map (h_P).
-    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, default_value_t = ReplanSetup::default().horizon_steps as u64, value_parser = clap::value_parser!(u64).range(1..))]
     horizon_steps: u64,
     /// Samples a plan, replan or retry may draw (the cell's plan.budget).
-    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, default_value_t = ReplanSetup::default().budget as u64, value_parser = clap::value_parser!(u64).range(1..))]
     budget: u64,
     /// Seeds the poses, the human's walk and the planner.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = ReplanSetup::default().seed)]
     seed: u64,
     /// How Alg. 2 times its plans, replans and retries (the time of a replan includes it).
     #[arg(long, value_enum, default_value_t = TimingArg::RestToRest)]
     timing: TimingArg,
     /// Sampled checks while the trees grow and while shortcutting, m of sphere travel (the
     /// planner's default); 0 certifies every edge as it is tried. The paths kept are certified
-    /// either way, so the counts barely move. Measured in callgrind instructions: replans around
-    /// the human cost 10-35 % less sampled, plans in this open cell more.
-    #[arg(long, default_value_t = hrc_core::plan::SAMPLED_M, value_parser = crate::commands::non_negative)]
+    /// either way, so the counts barely move.
+    #[arg(long, default_value_t = ReplanSetup::default().sampled_m, value_parser = crate::commands::non_negative)]
     sampled_m: f64,
     #[arg(long)]
     json: bool,
