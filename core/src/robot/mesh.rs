@@ -24,7 +24,7 @@ pub const MAX_FILE_BYTES: u64 = 1 << 26;
 /// - anything else: a path relative to the URDF's folder.
 ///
 /// The first candidate that exists wins; the error lists what was tried.
-pub fn resolve(uri: &str, urdf_dir: &Path, package_path: &[PathBuf]) -> Result<PathBuf, String> {
+pub(crate) fn resolve(uri: &str, urdf_dir: &Path, package_path: &[PathBuf]) -> Result<PathBuf, String> {
     let candidates = candidates(uri, urdf_dir, package_path);
     if let Some(found) = candidates.iter().find(|p| p.is_file()) {
         return Ok(found.clone());
@@ -59,7 +59,7 @@ fn candidates(uri: &str, urdf_dir: &Path, package_path: &[PathBuf]) -> Vec<PathB
 }
 
 /// The triangles of a mesh file, scaled per axis and placed by `at` (the collision origin).
-pub fn read_triangles(path: &Path, scale: Vector3<f64>, at: &Isometry3<f64>) -> Result<Vec<Triangle>, String> {
+pub(crate) fn read_triangles(path: &Path, scale: Vector3<f64>, at: &Isometry3<f64>) -> Result<Vec<Triangle>, String> {
     let name = path.display();
     let is_stl = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("stl"));
     if !is_stl {
@@ -78,7 +78,7 @@ pub fn read_triangles(path: &Path, scale: Vector3<f64>, at: &Isometry3<f64>) -> 
 }
 
 /// The triangles of STL bytes (binary or ASCII), scaled and placed.
-pub fn stl_triangles(bytes: &[u8], scale: Vector3<f64>, at: &Isometry3<f64>) -> Result<Vec<Triangle>, String> {
+pub(crate) fn stl_triangles(bytes: &[u8], scale: Vector3<f64>, at: &Isometry3<f64>) -> Result<Vec<Triangle>, String> {
     let mesh = stl_io::read_stl(&mut Cursor::new(bytes)).map_err(|e| format!("does not parse as STL: {e}"))?;
     if mesh.faces.len() > MAX_TRIANGLES {
         return Err(format!("holds more than {MAX_TRIANGLES} triangles"));

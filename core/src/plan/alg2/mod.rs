@@ -81,23 +81,14 @@
 
 use std::time::Instant;
 
-use super::joint_space::max_abs_diff;
 use super::timing::rest_knots;
 use super::{Budget, HumanObstacles, PlanError, Planner, Timing};
-use crate::scale::{JointTrajectory, Knot, RateCap};
+use crate::scale::{JointTrajectory, Knot};
 
-/// Spacing of the knots that store a brake, nominal s.
-const BRAKE_KNOT_S: f64 = 0.01;
+mod brake;
+mod horizon;
 
-/// The densest brake knots tried when the brake's curve is not certified, nominal s: a
-/// sixteenth of [`BRAKE_KNOT_S`], finer than a blended trajectory's own knots.
-const MIN_BRAKE_KNOT_S: f64 = BRAKE_KNOT_S / 16.0;
-
-/// The most pieces a brake is stored in: memory and the brake's certification stay bounded
-/// whatever `delta` is (a `plan.step_s` of 1e308 once asked for an unbounded count). A brake
-/// as long as a whole horizon of the bundled sessions (1 s at [`MIN_BRAKE_KNOT_S`]) takes
-/// 3,200; a brake needing more is stored sparser.
-const MAX_BRAKE_PIECES: usize = 1 << 16;
+use self::horizon::first_blocked;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Alg2Config {
@@ -401,164 +392,6 @@ impl TrajectoryPlanner {
         Ok(())
     }
 
-    /// Replaces the trajectory after `s` by a brake along it to rest at `q_old(s_free)`, or
-    /// farther along it where the arm cannot stop that soon (a late brake; see the module
-    /// docs); returns the time at which it is at rest, and whether the brake is late.
-    fn brake(&mut self, s: f64, s_dot: f64, s_free: f64) -> (f64, bool) {
-        let Some(old) = self.trajectory.take() else { return (s, false) };
-        let dof = old.dof();
-        let rest_before = self
-            .knots
-            .iter()
-            .filter(|k| k.t_s >= s && k.t_s <= s_free && is_rest(k))
-            .map(|k| k.t_s)
-            .fold(f64::NEG_INFINITY, f64::max);
-        let mut s_a = rest_before.max(s);
-        let (mut q, mut v, mut a) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
-        old.eval(s_a, &mut q, &mut v, &mut a);
-        let before = [q.clone(), v.clone(), a.clone()];
-        let moving = v.iter().chain(&a).any(|x| x.abs() > 1e-9);
-        let mut delta = s_free - s_a;
-        if moving && delta < 1e-6 {
-            // The collision is in the very next step: stop as soon as the brake allows.
-            delta = self.config.step_s / 4.0;
-        }
-        let (junction_s, mut from) = (s_a, Knot { t_s: s_a, q, q_dot: v, q_ddot: a });
-        let mut late = false;
-        if moving {
-            // Where the old trajectory comes to rest by itself after `q_free` (a waypoint of a
-            // rest-to-rest motion, or its end) within the limits: no brake need go past it.
-            let own_stop_s =
-                self.knots.iter().find(|k| k.t_s > s_a + delta && is_rest(k)).map_or(old.end_s(), |k| k.t_s);
-            match self.shortest_brake(&old, &from, delta, own_stop_s - s_a, s_dot) {
-                Some(d) => {
-                    late = d > delta;
-                    delta = d;
-                }
-                None => {
-                    late = true;
-                    s_a = own_stop_s;
-                    delta = 0.0;
-                    old.eval(s_a, &mut from.q, &mut from.q_dot, &mut from.q_ddot);
-                    from.t_s = s_a;
-                }
-            }
-        }
-        self.knots.retain(|k| k.t_s < s_a);
-        let changed = self.knots.len();
-        if delta > 1e-9 {
-            // Sparse knots first; denser ones while the certified check rejects the curve
-            // they make (the quintics between them leave a curved old trajectory slightly).
-            // A late brake runs into the step found blocked: its curve is certified on the
-            // static scene, where the old trajectory was.
-            let (mut spacing_s, step_s, timing) = (BRAKE_KNOT_S, self.config.step_s, self.config.timing);
-            let (knots, certified) = loop {
-                let knots = self.brake_knots(&old, &from, delta, spacing_s);
-                // A rest-to-rest brake is on the old trajectory's certified segments.
-                let certified = timing == Timing::RestToRest
-                    || JointTrajectory::new(&knots).is_ok_and(|brake| {
-                        let span = (s_a, brake.end_s());
-                        first_blocked(&mut self.planner, &brake, &knots, span, step_s, timing, !late).is_none()
-                    });
-                if certified || spacing_s <= MIN_BRAKE_KNOT_S {
-                    break (knots, certified);
-                }
-                spacing_s /= 4.0;
-            };
-            self.stats.uncertified_brakes += usize::from(!certified);
-            self.knots.extend(knots);
-        } else {
-            // At rest at q_free, or where the old trajectory stops by itself.
-            let zero = vec![0.0; dof];
-            self.knots.push(Knot { q_dot: zero.clone(), q_ddot: zero, ..from });
-        }
-        self.stats.late_brakes += usize::from(late);
-        self.trajectory = Some(old);
-        self.rebuild(changed);
-        if let Some(new) = &self.trajectory {
-            let (mut q, mut v, mut a) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
-            new.eval(junction_s, &mut q, &mut v, &mut a);
-            for (slot, (x, y)) in self.stats.junction_jump.iter_mut().zip([&q, &v, &a].into_iter().zip(&before)) {
-                *slot = slot.max(max_abs_diff(x, y));
-            }
-        }
-        (self.knots.last().map_or(s, |k| k.t_s), late)
-    }
-
-    /// The shortest brake of the module docs from `from`, in `[delta, cap]` (nominal s), that
-    /// the arm follows within its joint acceleration limits while the scaler runs at `s_dot`:
-    /// the scaler's own test, [`RateCap::steady`] of the brake at least `s_dot` (a steady
-    /// `s_dot` scales the path's acceleration by `s_dot^2`); `None` when not even `cap` does.
-    /// The brake's peak acceleration falls about as `1 / delta`, so the search grows `delta`
-    /// by the excess and then bisects between the last brake too hard and the first one within
-    /// the limits.
-    fn shortest_brake(&self, old: &JointTrajectory, from: &Knot, delta: f64, cap: f64, s_dot: f64) -> Option<f64> {
-        let model = self.planner.checker.model();
-        // The squared excess of the rate over the brake's steady rate (within: at most 1).
-        let excess = |d: f64| {
-            let knots = self.brake_knots(old, from, d, BRAKE_KNOT_S);
-            JointTrajectory::new(&knots).map_or(f64::INFINITY, |brake| (s_dot / RateCap::steady(model, &brake)).powi(2))
-        };
-        // A rate of 1 measured a few ulp above it (1.0000000000000009) is full speed, which
-        // every brake within the limits allows.
-        let within = |e: f64| e <= 1.0 + 1e-9;
-        let mut e = excess(delta);
-        if within(e) {
-            return Some(delta);
-        }
-        let (mut hard, mut d) = (delta, delta);
-        let mut good = loop {
-            if d >= cap {
-                return None;
-            }
-            d = (d * e.clamp(1.25, 16.0)).min(cap);
-            e = excess(d);
-            if within(e) {
-                break d;
-            }
-            hard = d;
-        };
-        for _ in 0..8 {
-            let mid = 0.5 * (hard + good);
-            if within(excess(mid)) {
-                good = mid;
-            } else {
-                hard = mid;
-            }
-        }
-        Some(good)
-    }
-
-    /// The brake of the module docs from `from` (the old trajectory's state at `s_a`) over
-    /// `2 delta`, as knots about `spacing_s` apart from `from` on, and at most
-    /// [`MAX_BRAKE_PIECES`] of them (sparser on a brake that long).
-    fn brake_knots(&self, old: &JointTrajectory, from: &Knot, delta: f64, spacing_s: f64) -> Vec<Knot> {
-        let (s_a, dof) = (from.t_s, from.q.len());
-        // The cast saturates (an infinite count is usize::MAX) and takes NaN to 0.
-        let pieces = ((2.0 * delta / spacing_s).ceil() as usize).clamp(2, MAX_BRAKE_PIECES);
-        let (mut qo, mut vo, mut ao) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
-        let mut knots = vec![from.clone()];
-        for i in 1..=pieces {
-            let tau = i as f64 / pieces as f64;
-            let sigma = s_a + delta * (2.0 * tau - 2.0 * tau.powi(3) + tau.powi(4));
-            let sd = (1.0 - tau).powi(2) * (1.0 + 2.0 * tau);
-            let sdd = (12.0 * tau * tau - 12.0 * tau) / (4.0 * delta);
-            old.eval(sigma, &mut qo, &mut vo, &mut ao);
-            let last = i == pieces;
-            knots.push(Knot {
-                t_s: s_a + 2.0 * delta * tau,
-                q: qo.clone(),
-                q_dot: if last { vec![0.0; dof] } else { vo.iter().map(|x| x * sd).collect() },
-                q_ddot: if last {
-                    vec![0.0; dof]
-                } else {
-                    ao.iter().zip(&vo).map(|(a, v)| a * sd * sd + v * sdd).collect()
-                },
-            });
-        }
-        knots
-    }
-
     /// The trajectory through the knots again, after a change to those from index `changed`
     /// on: the pieces before knot `changed - 1` are kept ([`JointTrajectory::splice`]).
     fn rebuild(&mut self, changed: usize) {
@@ -588,110 +421,12 @@ fn is_rest(k: &Knot) -> bool {
     k.q_dot.iter().chain(&k.q_ddot).all(|v| *v == 0.0)
 }
 
-/// `checkTraj`: the start of the first step (`step_s` long, from `from_s`; the last one ends at
-/// `to_s`) of `traj` (through `knots`) that collides with the dynamic scene (or with the static
-/// one alone, `dynamic = false`), if any.
-///
-/// `Timing::RestToRest`: every piece between knots lies on the straight segment between them
-/// (a rest-to-rest quintic, or a brake along one), so a step is certified as the chain of
-/// straight edges from the step's start through the knots inside it to its end
-/// ([`EdgeChecker::is_free`](super::EdgeChecker::is_free), exact there). `Timing::Blended`:
-/// the pieces are quintics off any chord, so a step `[t0, t1]` is certified as the curve
-/// `eval(t) = q(t0 + t (t1 - t0))`, `t` in `[0, 1]`, with
-/// [`EdgeChecker::curve_is_free`](super::EdgeChecker::curve_is_free) and
-/// `speed = (t1 - t0) max |q_dot|` from [`speed_bound`].
-fn first_blocked(
-    planner: &mut Planner,
-    traj: &JointTrajectory,
-    knots: &[Knot],
-    (from_s, to_s): (f64, f64),
-    step_s: f64,
-    timing: Timing,
-    dynamic: bool,
-) -> Option<f64> {
-    let dof = traj.dof();
-    let (mut prev, mut q, mut speed) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
-    traj.eval(from_s, &mut prev, &mut [], &mut []);
-    let mut t0 = from_s;
-    for k in 1.. {
-        let t1 = (from_s + f64::from(k) * step_s).min(to_s);
-        if t1 <= t0 {
-            break;
-        }
-        let free = match timing {
-            Timing::RestToRest => {
-                let inside = knots.iter().filter(|kn| kn.t_s > t0 && kn.t_s < t1).map(|kn| kn.q.as_slice());
-                traj.eval(t1, &mut q, &mut [], &mut []);
-                let chain: Vec<&[f64]> = std::iter::once(prev.as_slice()).chain(inside).chain([q.as_slice()]).collect();
-                chain.windows(2).all(|w| planner.edges.is_free(&mut planner.checker, w[0], w[1], dynamic))
-            }
-            Timing::Blended => {
-                speed_bound(traj, knots, t0, t1, &mut speed);
-                let span = t1 - t0;
-                speed.iter_mut().for_each(|v| *v *= span);
-                planner.edges.curve_is_free(&mut planner.checker, &speed, dynamic, |t, q| {
-                    traj.eval(t0 + t * span, q, &mut [], &mut []);
-                })
-            }
-        };
-        if !free {
-            return Some(t0);
-        }
-        std::mem::swap(&mut prev, &mut q);
-        t0 = t1;
-    }
-    None
-}
-
-/// Per joint, an upper bound of `|q_dot_j|` over `[t0, t1]` of `traj`, rad/s (or m/s), into
-/// `out`. Between two knots the trajectory is one quintic, and so is its restriction to any
-/// sub-interval `[u0, u1]`, `h = u1 - u0`, fixed by `(q, q_dot, q_ddot)` at its ends; its
-/// Bezier control points are `P0 = q0`, `P1 = q0 + h v0 / 5`, `P2 = q0 + 2 h v0 / 5 + h^2 a0 / 20`,
-/// `P3 = q1 - 2 h v1 / 5 + h^2 a1 / 20`, `P4 = q1 - h v1 / 5`, `P5 = q1`, and its derivative is
-/// the quartic Bezier curve with control points `5 (P_{i+1} - P_i) / h`, inside their convex
-/// hull. So `max_i 5 |P_{i+1} - P_i| / h` bounds `|q_dot|` on the sub-interval, exactly (no
-/// limit or sampling assumed), and tightly for short ones. The sub-intervals are `[t0, t1]`
-/// cut at the knots inside it; the ends come from `traj.eval`, the knots' values are exact.
-fn speed_bound(traj: &JointTrajectory, knots: &[Knot], t0: f64, t1: f64, out: &mut [f64]) {
-    let dof = traj.dof();
-    let at = |t_s: f64| {
-        let (mut q, mut q_dot, mut q_ddot) = (vec![0.0; dof], vec![0.0; dof], vec![0.0; dof]);
-        traj.eval(t_s, &mut q, &mut q_dot, &mut q_ddot);
-        Knot { t_s, q, q_dot, q_ddot }
-    };
-    let (first, last) = (at(t0), at(t1));
-    let inside = &knots[knots.partition_point(|k| k.t_s <= t0)..knots.partition_point(|k| k.t_s < t1)];
-    let chain: Vec<&Knot> = std::iter::once(&first).chain(inside).chain(std::iter::once(&last)).collect();
-    out.iter_mut().for_each(|v| *v = 0.0);
-    for w in chain.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let h = b.t_s - a.t_s;
-        for j in 0..dof {
-            let bound = if h < 1e-9 {
-                // Too short for the control points' differences to be resolved in f64: the
-                // speed changes by at most |q_ddot| h there (a few nrad/s).
-                a.q_dot[j].abs().max(b.q_dot[j].abs()) + a.q_ddot[j].abs().max(b.q_ddot[j].abs()) * h + 1e-9
-            } else {
-                let p = [
-                    a.q[j],
-                    a.q[j] + h * a.q_dot[j] / 5.0,
-                    a.q[j] + 2.0 * h * a.q_dot[j] / 5.0 + h * h * a.q_ddot[j] / 20.0,
-                    b.q[j] - 2.0 * h * b.q_dot[j] / 5.0 + h * h * b.q_ddot[j] / 20.0,
-                    b.q[j] - h * b.q_dot[j] / 5.0,
-                    b.q[j],
-                ];
-                p.windows(2).map(|d| (d[1] - d[0]).abs()).fold(0.0, f64::max) * 5.0 / h
-            };
-            // A relative 1e-9 covers the rounding of the control points and of `traj.eval`.
-            out[j] = out[j].max(bound * (1.0 + 1e-9));
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use nalgebra::{Isometry3, Point3, Translation3};
 
+    use super::brake::{BRAKE_KNOT_S, MAX_BRAKE_PIECES, MIN_BRAKE_KNOT_S};
+    use super::horizon::speed_bound;
     use super::*;
     use crate::plan::{CollisionChecker, PlannerConfig, RrtConfig, Scene};
     use crate::robot::{Kinematics, UrModel};
