@@ -22,7 +22,7 @@ impl Engine<'_> {
                 let human = self.frame.human_obstacles(&map, self.side, cell.safety.d_adm_m);
                 let event = alg.on_map(now.s, s, s_dot, human);
                 let (out, timings) = (&mut self.out, &mut self.timings);
-                handle_alg2(&event, run.task.clone(), alg.trajectory(), self.scaler.as_mut(), out, timings, now.s);
+                handle_alg2(&event, &run.task, alg.trajectory(), self.scaler.as_mut(), out, timings, now.s);
             }
         }
     }
@@ -35,7 +35,7 @@ impl Engine<'_> {
         if let Stage::Moving(alg) = &mut run.stage {
             let event = alg.on_tick(now.s, s);
             let (out, timings) = (&mut self.out, &mut self.timings);
-            handle_alg2(&event, run.task.clone(), alg.trajectory(), self.scaler.as_mut(), out, timings, now.s);
+            handle_alg2(&event, &run.task, alg.trajectory(), self.scaler.as_mut(), out, timings, now.s);
             if run.motion_outcome() == Some(MotionOutcome::Reached) {
                 run.arrived(now.ns);
             }
@@ -92,7 +92,7 @@ impl Engine<'_> {
 /// Records what Alg. 2 did and hands a changed trajectory to the scaler.
 fn handle_alg2(
     event: &Alg2Event,
-    task: String,
+    task: &str,
     trajectory: Option<&JointTrajectory>,
     scaler: Option<&mut Scaler>,
     out: &mut Records,
@@ -105,7 +105,7 @@ fn handle_alg2(
             out.replans.solved += 1;
             out.replans.late_brakes += u64::from(*late_brake);
             timings.replans_us.push(*planning_us);
-            out.event(now_s, EventKind::Replan { task, s_free: *s_free });
+            out.event(now_s, EventKind::Replan { task: task.to_owned(), s_free: *s_free });
             true
         }
         Alg2Event::TmpFail { s_free, late_brake, planning_us, why } => {
@@ -113,14 +113,14 @@ fn handle_alg2(
             out.replans.tmp_fails += 1;
             out.replans.late_brakes += u64::from(*late_brake);
             timings.replans_us.push(*planning_us);
-            out.event(now_s, EventKind::TmpFail { task, s_free: *s_free, why: why.clone() });
+            out.event(now_s, EventKind::TmpFail { task: task.to_owned(), s_free: *s_free, why: why.clone() });
             true
         }
         Alg2Event::Retried { solved, planning_us } => {
             out.replans.retries += 1;
             out.replans.retries_solved += u64::from(*solved);
             timings.replans_us.push(*planning_us);
-            out.event(now_s, EventKind::Retry { task, solved: *solved });
+            out.event(now_s, EventKind::Retry { task: task.to_owned(), solved: *solved });
             *solved
         }
         Alg2Event::Clear | Alg2Event::Finished => false,
