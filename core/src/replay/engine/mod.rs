@@ -537,6 +537,27 @@ mod tests {
         assert!(whole.summary.makespan_s.is_some_and(|m| m > 0.0) && whole.events.len() > 10);
     }
 
+    /// The safety stage alone: a second without a new map is one stale-map event (the
+    /// watchdog's stop), not one per tick.
+    #[test]
+    fn the_safety_stage_reports_a_stale_map_once() {
+        with_demo(|world, inputs| {
+            let mut engine = Engine::new(&*world, inputs, &ReplayConfig::default()).unwrap();
+            while engine.maps == 0 {
+                engine.tick(world, &mut NullRecorder).unwrap();
+            }
+            let stale = |e: &Event| matches!(e.kind, EventKind::StaleMap { .. });
+            assert_eq!(engine.out.events.iter().filter(|e| stale(e)).count(), 0);
+            for late_ns in [1_000_000_000, 1_002_000_000] {
+                let ns = engine.now_ns() + late_ns;
+                let state = engine.safety_state(Now { ns, s: secs(ns), abs_ns: engine.start_ns + ns });
+                assert!(state.stop && matches!(state.cause, Some(StopCause::StaleMap { .. })), "{state:?}");
+            }
+            assert_eq!(engine.out.events.iter().filter(|e| stale(e)).count(), 1);
+            assert_eq!(engine.out.stale_maps, 1);
+        });
+    }
+
     /// The dispatch stage alone: at the first tick it starts the nominal plan's first
     /// assignments, one per actor, each a dispatch event.
     #[test]
