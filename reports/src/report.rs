@@ -175,7 +175,7 @@ impl Report {
 /// The run directories a directory given on the command line stands for, with their labels.
 fn expand(dir: &Path) -> Result<Vec<(PathBuf, String)>, ReportError> {
     let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
-    if dir.join("summary.json").is_file() || !dir.join("compare.json").is_file() {
+    if dir.join("summary.json").is_file() || !dir.join(hrc_core::replay::run_dir::COMPARE_FILE).is_file() {
         // A run directory, or not one at all: `Run::load` names the missing file.
         return Ok(vec![(dir.to_path_buf(), name)]);
     }

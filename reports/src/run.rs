@@ -16,11 +16,7 @@ use serde::Deserialize;
 
 use crate::ReportError;
 
-/// The files a run directory must have, in the order the report lists their hashes.
-pub const RUN_FILES: [&str; 5] = ["summary.json", "timings.json", "timeline.csv", "events.jsonl", "gantt.csv"];
-/// Written by `hrc replay` beside them: the cell's settings after `--set`. Run directories
-/// written before it existed lack it; their report has no v_max curve and no settings columns.
-pub const SETTINGS_FILE: &str = "settings.json";
+pub use hrc_core::replay::run_dir::{RUN_FILES, SETTINGS_FILE};
 
 /// One replay: its figures, its frames, and what it was read from.
 #[derive(Debug, Clone)]

@@ -11,7 +11,7 @@ use hrc_core::replay::{
     AfterLog, BagRecorder, LoadedSession, Override, ReplayConfig, ReplayOutput, SessionFiles, Summary, run_dir,
 };
 use hrc_core::schedule::SchedulerKind;
-use hrc_reports::{Format, SETTINGS_FILE, write_dir_atomically};
+use hrc_reports::{Format, write_dir_atomically};
 
 use super::print_json;
 use super::progress::Progress;
@@ -139,11 +139,21 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             let output = session.replay(&config, after_log, &mut progress)?;
             drop(progress);
             run_dir::write(&run_dir, &output)?;
-            std::fs::write(run_dir.join(SETTINGS_FILE), settings_json(args, &session)? + "\n")?;
+            let after_log = format!("{:?}", args.after_log).to_lowercase();
+            let cell = &session.cell;
+            let settings = run_dir::Settings {
+                solver: &args.solver,
+                timeline_every: args.timeline_every,
+                after_log: &after_log,
+                safety: &cell.safety,
+                plan: &cell.plan,
+                latency: &cell.latency,
+            };
+            run_dir::write_settings(&run_dir, &settings)?;
             outputs.push(output);
         }
         if outputs.len() > 1 {
-            std::fs::write(dir.join("compare.json"), run_dir::compare_json(&outputs)? + "\n")?;
+            std::fs::write(dir.join(run_dir::COMPARE_FILE), run_dir::compare_json(&outputs)? + "\n")?;
         }
         Ok(outputs)
     })
@@ -173,20 +183,6 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         eprintln!("hrc: warning: robot cover: {a}");
     }
     Ok(if gaps { Outcome::Gaps } else { Outcome::Complete })
-}
-
-/// `settings.json`: what a run was replayed with beyond its session, so that `hrc report`
-/// can draw the SSM curve (Fig. 4) and show the settings in which runs differ.
-fn settings_json(args: &Args, session: &LoadedSession) -> anyhow::Result<String> {
-    let cell = &session.cell;
-    Ok(serde_json::to_string_pretty(&serde_json::json!({
-        "solver": args.solver,
-        "timeline_every": args.timeline_every,
-        "after_log": format!("{:?}", args.after_log).to_lowercase(),
-        "safety": cell.safety,
-        "plan": cell.plan,
-        "latency": cell.latency,
-    }))?)
 }
 
 /// One figure of a summary, as text.

@@ -6,9 +6,42 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
+use serde::Serialize;
+
+use super::cell::{LatencySection, PlanSection, SafetySection};
 use super::summary::{GanttLine, ReplayOutput, TimelineRow};
 
-/// `summary.json`, `timings.json`, `timeline.csv`, `events.jsonl` and `gantt.csv` of `o`, in `dir`.
+/// The files every run directory has, in the order a report lists their hashes.
+pub const RUN_FILES: [&str; 5] = ["summary.json", "timings.json", "timeline.csv", "events.jsonl", "gantt.csv"];
+/// Beside them: what the run was replayed with ([`Settings`]). Run directories written before
+/// it existed lack it.
+pub const SETTINGS_FILE: &str = "settings.json";
+/// In the directory of a run of several schedulers, beside one run directory per scheduler.
+pub const COMPARE_FILE: &str = "compare.json";
+
+/// `settings.json`: what a run was replayed with beyond its session (the cell's sections
+/// after `--set`, and the replay's flags), so that a report can draw the SSM curve (Fig. 4)
+/// and show the settings in which runs differ.
+#[derive(Debug, Clone, Serialize)]
+pub struct Settings<'a> {
+    /// The MILP backend's name.
+    pub solver: &'a str,
+    /// One timeline row every this many ticks.
+    pub timeline_every: u64,
+    /// What the world does once the log is over: `stop` or `empty`.
+    pub after_log: &'a str,
+    pub safety: &'a SafetySection,
+    pub plan: &'a PlanSection,
+    pub latency: &'a LatencySection,
+}
+
+/// `settings.json` in `dir`, keys sorted at every level (the same bytes for the same settings).
+pub fn write_settings(dir: &Path, settings: &Settings<'_>) -> io::Result<()> {
+    let sorted = serde_json::to_value(settings)?;
+    std::fs::write(dir.join(SETTINGS_FILE), serde_json::to_string_pretty(&sorted)? + "\n")
+}
+
+/// The five [`RUN_FILES`] of `o`, in `dir`.
 pub fn write(dir: &Path, o: &ReplayOutput) -> io::Result<()> {
     std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&o.summary)? + "\n")?;
     std::fs::write(dir.join("timings.json"), serde_json::to_string_pretty(&o.timings)? + "\n")?;
@@ -22,7 +55,7 @@ pub fn write(dir: &Path, o: &ReplayOutput) -> io::Result<()> {
     e.flush()
 }
 
-/// `compare.json` of a run of several schedulers: each one's summary under its name.
+/// [`COMPARE_FILE`] of a run of several schedulers: each one's summary under its name.
 pub fn compare_json(outputs: &[ReplayOutput]) -> serde_json::Result<String> {
     let mut map = serde_json::Map::new();
     for o in outputs {
