@@ -10,7 +10,7 @@ use serde::Deserialize;
 use nalgebra::Point3;
 use parry3d::shape::{Ball, Cuboid};
 
-use super::primitive::Primitive;
+use super::collision::primitive::Primitive;
 use super::{AllowedPairs, CollisionChecker, PlanError, Scene};
 use crate::robot::{RobotModel, Sphere};
 

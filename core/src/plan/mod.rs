@@ -1,15 +1,15 @@
 //! The trajectory planner of the flexible execution layer (paper Sec. VI-B1, Alg. 2).
 //!
-//! - [`scene`]: static obstacles from a MoveIt planning-scene YAML file, as `parry3d` shapes.
 //! - [`srdf`]: the link pairs a SRDF declares unable to collide.
-//! - [`human`]: the dynamic part of the scene, the human and occluded cells of the latest voxel
-//!   map, kept out by the admissible distance `d_adm` of Eq. 1.
-//! - [`collision`]: the robot's spheres against the scene, itself and the human, posed by
-//!   `body_frames` (the joint frames only, fixed links folded in);
-//!   [`distance`]: sphere-to-primitive distances for many spheres at once, vectorised;
-//!   `self_collision`: the sphere pairs of links that may not touch, vectorised too;
-//!   [`CollisionChecker::all_free`]: up to [`collision::LANES`] configurations at once, one per
-//!   vector lane, as VAMP checks a motion.
+//! - [`collision`]: collision checking, in a one-way order: [`collision::primitive`] (the solid
+//!   shapes of a scene) and [`collision::distance`] (sphere-to-primitive distances for many
+//!   spheres at once, vectorised); `body_frames` (the joint frames of up to
+//!   [`collision::LANES`] configurations at once, fixed links folded in); the checks:
+//!   [`collision::scene`] (static obstacles from a MoveIt planning-scene YAML file),
+//!   `self_collision` (the sphere pairs of links that may not touch) and [`collision::human`]
+//!   (the human and occluded cells of the latest voxel map, kept out by the admissible
+//!   distance `d_adm` of Eq. 1); and the checker, [`CollisionChecker::all_free`], one
+//!   configuration per vector lane, as VAMP checks a motion.
 //! - [`motion`]: certified edge checks: an accepted edge is collision-free along its whole
 //!   length, not only at samples.
 //! - [`planner`]: one query end to end (endpoint checks, planning, shortcutting, timings).
@@ -27,26 +27,21 @@
 //! map (the caller places them in one frame).
 //!
 //! `parry3d` works in `f32` with `glam` types while the robot models are `nalgebra` `f64`:
-//! the conversion happens in one place, [`scene::to_parry_pose`], [`scene::to_parry_point`]
+//! the conversion happens in one place, [`collision::scene::to_parry_pose`],
+//! [`collision::scene::to_parry_point`]
 //! and its structure-of-arrays form `to_parry_points`, when a scene is loaded (poses) and once
 //! per sphere per configuration (centres). `f32` keeps about 0.1 um at 1 m, far below any
 //! clearance that matters here.
 
 pub mod alg2;
 pub mod blend;
-mod body_frames;
 pub mod collision;
-pub mod distance;
 mod error;
-pub mod human;
 pub(crate) mod joint_space;
 pub mod mbm;
 pub mod motion;
 pub mod planner;
-pub mod primitive;
 pub mod rrt;
-pub mod scene;
-mod self_collision;
 pub mod simplify;
 mod sin_cos;
 pub mod srdf;
@@ -56,13 +51,13 @@ pub mod timing;
 pub mod topp;
 
 pub use alg2::{Alg2Config, Alg2Event, Blocked, MotionOutcome, Phase, TrajectoryPlanner};
+pub use collision::human::HumanObstacles;
+pub use collision::scene::Scene;
 pub use collision::{CollisionChecker, Contact};
 pub use error::PlanError;
-pub use human::HumanObstacles;
 pub use motion::{EdgeChecker, EdgeEnd, MIN_STEP_M};
 pub use planner::{Fallback, Planned, Planner, PlannerConfig};
 pub use rrt::{Budget, DynamicDomain, RrtConfig, RrtConnect, RrtOutcome, SAMPLED_M};
-pub use scene::Scene;
 pub use simplify::{EdgeStatus, Shortcut, ShortcutConfig, shortcut, shortcut_lazily};
 pub use srdf::AllowedPairs;
 pub use timing::{Timing, time_parametrize};

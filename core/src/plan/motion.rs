@@ -51,7 +51,7 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 use super::CollisionChecker;
-use super::body_frames::LANES;
+use super::collision::LANES;
 use super::joint_space::lerp_into;
 use crate::robot::{JointKind, RobotModel};
 

@@ -315,7 +315,7 @@ mod tests {
         use parry3d::math::Vector;
         use parry3d::shape::{Ball, Cuboid, Cylinder};
 
-        use crate::plan::primitive::Primitive;
+        use crate::plan::collision::primitive::Primitive;
 
         let (_, model, allowed) = crate::plan::mbm::bundled();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x13);

@@ -8,8 +8,8 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d::query::{PointQuery, Ray, RayCast};
 
 use crate::plan::Scene;
-use crate::plan::primitive::Primitive;
-use crate::plan::scene::{to_parry_point, to_parry_pose};
+use crate::plan::collision::primitive::Primitive;
+use crate::plan::collision::scene::{to_parry_point, to_parry_pose};
 use crate::safety::{Capsule, Label};
 
 /// An axis-aligned box, cell frame, m.

@@ -4,7 +4,7 @@
 //! them change it. So a pair's gap is booked to its outer sphere (the one more joints move),
 //! in the slot of the inner one's level (the number of joints that move it): the edge check
 //! covers it by the outer sphere's travel relative to the inner one's body, from the joints
-//! past that level only (see [`motion`](super::motion)).
+//! past that level only (see [`motion`](crate::plan::motion)).
 //!
 //! The spheres fall into bodies, runs of consecutive spheres of one level (in a chain, the
 //! links between two joints, which move rigidly together). The pairs are tested body pair by

@@ -8,12 +8,20 @@ use parry3d::math::Vector;
 
 use crate::robot::RobotModel;
 
-pub use super::body_frames::LANES;
-use super::body_frames::{Anchored, AnchoredSet, BodyFrames, LaneFrames, Points};
-use super::distance::Spheres;
-use super::scene::to_parry_points;
-use super::self_collision::{BodyBoxes, SelfPairs, gap};
-use super::{AllowedPairs, HumanObstacles, Scene};
+mod body_frames;
+pub mod distance;
+pub mod human;
+pub mod primitive;
+pub mod scene;
+mod self_collision;
+
+pub use self::body_frames::LANES;
+use self::body_frames::{Anchored, AnchoredSet, BodyFrames, LaneFrames, Points};
+use self::distance::Spheres;
+use self::human::HumanObstacles;
+use self::scene::{Scene, to_parry_points};
+use self::self_collision::{BodyBoxes, SelfPairs, gap};
+use super::AllowedPairs;
 
 /// What a configuration collides with.
 #[derive(Debug, Clone, PartialEq)]

@@ -16,7 +16,7 @@ use std::ops::Range;
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 use super::distance::Spheres;
-use super::sin_cos::sin_cos;
+use crate::plan::sin_cos::sin_cos;
 use crate::robot::{JointKind, RobotModel};
 
 /// Configurations decided at once by [`CollisionChecker::all_free`](super::CollisionChecker::all_free): one per vector lane, 8
@@ -461,7 +461,7 @@ mod tests {
                     let from = if lane < count { lane } else { 0 };
                     frames.update(&qs[from * model.dof()..][..model.dof()]);
                     frames.place(&set, &mut one);
-                    crate::plan::scene::to_parry_points(&one, &mut soa);
+                    crate::plan::collision::scene::to_parry_points(&one, &mut soa);
                     for i in 0..n {
                         let got = [out.x[i * LANES + lane], out.y[i * LANES + lane], out.z[i * LANES + lane]];
                         assert_eq!(

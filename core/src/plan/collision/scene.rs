@@ -15,10 +15,10 @@ use parry3d::math::{Pose, Rot3, Vector};
 use parry3d::shape::{Ball, Cuboid, Cylinder};
 use serde::Deserialize;
 
-use super::PlanError;
 use super::body_frames::Points;
 use super::distance::{Boxes, FAST_ERROR_M, Placed, SphereSoa, Spheres};
 use super::primitive::Primitive;
+use crate::plan::PlanError;
 
 /// The one place where `nalgebra` poses become `parry3d` (glam, `f32`) poses.
 pub fn to_parry_pose(iso: &Isometry3<f64>) -> Pose {

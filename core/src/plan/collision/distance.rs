@@ -10,7 +10,7 @@
 //! `parry3d`'s `distance_to_point(.., solid = true)` gives it; the two differ by rounding only,
 //! at most [`FAST_ERROR_M`] (what the scene's callers account for; see [`Scene::clearances`]).
 //!
-//! [`Scene::clearances`]: super::Scene::clearances
+//! [`Scene::clearances`]: crate::plan::Scene
 
 use parry3d::math::{Matrix, Pose};
 
