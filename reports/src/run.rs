@@ -118,7 +118,7 @@ impl Run {
     pub fn ssm(&self) -> Result<Option<SsmParams>, ReportError> {
         let Some(safety) = self.settings.as_ref().and_then(|s| s.get("safety")) else { return Ok(None) };
         let file = self.dir.join(SETTINGS_FILE);
-        let ssm = SafetySection::deserialize(safety).map_err(|e| invalid(&file, format!("safety: {e}")))?.ssm();
+        let ssm = SafetySection::deserialize(safety).map_err(|e| invalid(&file, format!("safety: {e}")))?.ssm;
         checks::ssm(&ssm).map_err(|e| invalid(&file, e))?;
         Ok(Some(ssm))
     }

@@ -73,15 +73,14 @@ pub struct RobotTask {
 }
 
 /// `[safety]`: the SSM parameters of `hrc ssm --json`, the planner's clearance and the watchdog.
+/// Its keys are refused when unknown by [`SafetySection::check_keys`] (serde cannot refuse
+/// them in a struct it flattens another into).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct SafetySection {
-    pub v_human_mps: f64,
-    pub a_max_mps2: f64,
-    pub t_reaction_s: f64,
-    pub c_m: f64,
-    pub z_d_m: f64,
-    pub z_r_m: f64,
+    /// Eq. 5 and 12-15's parameters, as keys of `[safety]` itself (`v_human_mps`, ...).
+    #[serde(flatten)]
+    pub ssm: SsmParams,
     /// `d_adm` of Eq. 1: the clearance the planner keeps from human and occluded cells, m.
     pub d_adm_m: f64,
     /// The watchdog: a map older than this stops the robot, s.
@@ -93,31 +92,18 @@ pub struct SafetySection {
 
 impl Default for SafetySection {
     fn default() -> Self {
-        let p = SsmParams::default();
-        Self {
-            v_human_mps: p.v_human_mps,
-            a_max_mps2: p.a_max_mps2,
-            t_reaction_s: p.t_reaction_s,
-            c_m: p.c_m,
-            z_d_m: p.z_d_m,
-            z_r_m: p.z_r_m,
-            d_adm_m: 0.1,
-            max_map_age_s: 0.2,
-            include_occluded: true,
-            zones: Vec::new(),
-        }
+        Self { ssm: SsmParams::default(), d_adm_m: 0.1, max_map_age_s: 0.2, include_occluded: true, zones: Vec::new() }
     }
 }
 
 impl SafetySection {
-    pub fn ssm(&self) -> SsmParams {
-        SsmParams {
-            v_human_mps: self.v_human_mps,
-            a_max_mps2: self.a_max_mps2,
-            t_reaction_s: self.t_reaction_s,
-            c_m: self.c_m,
-            z_d_m: self.z_d_m,
-            z_r_m: self.z_r_m,
+    /// The first key of a `[safety]` table that is not one of this section's, and the keys it
+    /// has: a misspelt SSM parameter would otherwise be ignored and its default used.
+    pub fn check_keys(table: &toml::Table) -> Result<(), (String, String)> {
+        let known = toml::Table::try_from(SafetySection::default()).unwrap_or_default();
+        match table.keys().find(|k| !known.contains_key(*k)) {
+            Some(k) => Err((k.clone(), known.keys().cloned().collect::<Vec<_>>().join(", "))),
+            None => Ok(()),
         }
     }
 
@@ -126,7 +112,7 @@ impl SafetySection {
     /// taken for the human.
     pub fn config(&self) -> SafetyConfig {
         SafetyConfig {
-            ssm: self.ssm(),
+            ssm: self.ssm,
             human_side: self.human_side(),
             zones: self.zones.clone(),
             max_map_age_ns: (self.max_map_age_s * 1e9).round() as i64,
@@ -245,7 +231,7 @@ impl CellToml {
     fn check_numbers(&self, f: &Path) -> Result<(), ReplayError> {
         let (s, p, l) = (&self.safety, &self.plan, &self.latency);
         // The SSM parameters' ranges are the safety layer's own.
-        s.ssm().validate().map_err(|e| safety_error(f, e))?;
+        s.ssm.validate().map_err(|e| safety_error(f, e))?;
         let scalars = [
             ("safety.d_adm_m", s.d_adm_m, SAFETY_DISTANCE_M),
             ("safety.max_map_age_s", s.max_map_age_s, MAP_AGE_S),
@@ -370,6 +356,11 @@ impl Cell {
         let mut table: toml::Table = toml::from_str(text).map_err(|e| syntax(path, "(syntax)", e))?;
         for o in overrides {
             set_path(&mut table, &o.key, o.value.clone()).map_err(|m| input(path, &o.key, m))?;
+        }
+        if let Some(toml::Value::Table(safety)) = table.get("safety") {
+            SafetySection::check_keys(safety).map_err(|(key, known)| {
+                input(path, format!("safety.{key}"), format!("unknown key (the keys of [safety] are {known})"))
+            })?;
         }
         let file: CellToml = toml::Value::Table(table).try_into().map_err(|e| syntax(path, "(schema)", e))?;
         Cell::from_toml(file, path)
@@ -557,10 +548,10 @@ mod tests {
     #[test]
     fn parses_and_overrides() {
         let c = parse(CELL, &[]).unwrap();
-        assert_eq!(c.safety.a_max_mps2, 7.5);
+        assert_eq!(c.safety.ssm.a_max_mps2, 7.5);
         assert_eq!(c.robot_task("r1").unwrap().dwell_s, [1.0, 0.5]);
         let c = parse(CELL, &["safety.a_max_mps2=5", "plan.horizon_steps=10", "name=other"]).unwrap();
-        assert_eq!((c.safety.a_max_mps2, c.plan.horizon_steps, c.name.as_str()), (5.0, 10, "other"));
+        assert_eq!((c.safety.ssm.a_max_mps2, c.plan.horizon_steps, c.name.as_str()), (5.0, 10, "other"));
         // The timing: rest-to-rest unless the file or a `--set` says otherwise (a bare word
         // on the command line is taken as a string).
         assert_eq!(parse(CELL, &[]).unwrap().plan.timing, Timing::RestToRest);
@@ -582,6 +573,12 @@ mod tests {
             (CELL.replace("a = [0.5,", "a = [9.5,"), vec![], "poses.a"),
             (CELL.to_owned(), vec!["safety.a_max_mps2=-1"], "safety"),
             (CELL.to_owned(), vec!["plan.bogus=1"], "bogus"),
+            (
+                CELL.to_owned(),
+                vec!["safety.v_human=1e308"],
+                "safety.v_human: unknown key (the keys of [safety] are a_max_mps2, c_m, d_adm_m, include_occluded, max_map_age_s, t_reaction_s, v_human_mps, z_d_m, z_r_m, zones)",
+            ),
+            (format!("{CELL}\n[safety]\nc = 0.5\n"), vec![], "safety.c: unknown key"),
             (CELL.to_owned(), vec!["plan.timing=smooth"], "unknown variant `smooth`"),
             (CELL.to_owned(), vec!["plan.sampled_m=-0.1"], "plan.sampled_m: expected a value in [0, 1000] m, got -0.1"),
             (CELL.to_owned(), vec!["safety=1"], "safety"),

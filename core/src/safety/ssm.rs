@@ -17,8 +17,11 @@ const DIRECT_FORM_MPS: f64 = 1e6;
 /// Speeds are the components along the human-robot line: `v_human_mps` is the human's speed
 /// towards the robot, the robot speed in [`SsmParams::protective_separation_distance_m`] is the
 /// robot's speed towards the human (`v_RH`). The defaults are those of the paper's Fig. 4.
+///
+/// A cell reads them as keys of its `[safety]` section, which refuses unknown keys itself
+/// (`replay::cell::SafetySection::check_keys`): serde cannot refuse them here and flatten.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct SsmParams {
     /// `v_h`, the human's directed speed towards the robot, m/s (ISO 13855 walking: 1.6).
     pub v_human_mps: f64,

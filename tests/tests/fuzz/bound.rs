@@ -80,7 +80,7 @@ pub fn strictness(key: &str) -> Strictness {
 /// The violations of the rule by `run` against `reference`, at most a few, each with its tick.
 pub fn weaker(run: &Replay, reference: &Replay, strictness: Strictness) -> Vec<String> {
     let mut out = Vec::new();
-    let ssm = run.safety.ssm();
+    let ssm = run.safety.ssm;
     for (i, t) in run.ticks.iter().enumerate() {
         if let Some(d) = t.distance_m {
             match t.v_max.parse::<f64>() {
