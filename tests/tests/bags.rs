@@ -348,6 +348,27 @@ fn audit_needs_maps_and_names_the_topic() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A log whose every chunk is damaged has no map to audit: refused naming the damage (exit 2),
+/// as a replay refuses it, not audited as a run of no frames.
+#[test]
+fn audit_of_a_log_whose_maps_are_all_lost_names_the_damage() {
+    let dir = temp_dir("audit-lost");
+    let good = dir.join("good.mcap");
+    session(&good, 67, [0.0; 6], None);
+    let mut bytes = std::fs::read(&good).unwrap();
+    let chunks: Vec<_> = records(&bytes).into_iter().filter(|r| r.1 == 0x06).collect();
+    assert!(chunks.len() > 1, "{chunks:?}");
+    for (at, _, len) in chunks {
+        bytes[at + 9 + len - 10] ^= 0x55;
+    }
+    let lost = dir.join("lost.mcap");
+    std::fs::write(&lost, &bytes).unwrap();
+    let o = run(&["audit", lost.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("lost.mcap") && stderr(&o).contains("could not be read"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// The records of an MCAP file: (offset, opcode, length).
 fn records(b: &[u8]) -> Vec<(usize, u8, usize)> {
     let mut out = Vec::new();
@@ -483,32 +504,46 @@ fn bad_schemas_undecodable_messages_and_disorder_are_named() {
     assert_eq!(v["problems"][0]["kind"], "out_of_order", "{v}");
     assert_eq!(v["problems"].as_array().unwrap().len(), 1, "{v}");
 
-    // A map topic whose schema does not parse, and joint states that do not decode.
-    let p = dir.join("badschema.mcap");
-    {
+    // A map topic whose schema does not parse, and joint states that do not decode. With no
+    // other map, nothing can be audited: refused naming both (exit 2), as a replay refuses it.
+    let bad_schema_log = |name: &str, topic: &str, good_maps: bool| {
+        let p = dir.join(name);
         let f = std::io::BufWriter::new(std::fs::File::create(&p).unwrap());
         let mut w = mcap::WriteOptions::new().profile("ros2").create(f).unwrap();
         let s1 = w.add_schema("hrc_msgs/msg/VoxelGrid", "ros2msg", b"this is not a schema at all").unwrap();
-        let c1 = w.add_channel(s1, "/rs4/voxels", "cdr", &Default::default()).unwrap();
+        let c1 = w.add_channel(s1, topic, "cdr", &Default::default()).unwrap();
         let s2 = w.add_schema("sensor_msgs/msg/JointState", "ros2msg", def.as_bytes()).unwrap();
         let c2 = w.add_channel(s2, "/joint_states", "cdr", &Default::default()).unwrap();
         let h = |c, t| mcap::records::MessageHeader { channel_id: c, sequence: 0, log_time: t, publish_time: t };
         w.write_to_known_channel(&h(c1, 5), &map).unwrap();
+        if good_maps {
+            let grid = hrc_core::bag::msg::definition("hrc_msgs/msg/VoxelGrid").unwrap();
+            let s3 = w.add_schema("hrc_msgs/msg/VoxelGrid", "ros2msg", grid.as_bytes()).unwrap();
+            let c3 = w.add_channel(s3, "/rs4/voxels", "cdr", &Default::default()).unwrap();
+            w.write_to_known_channel(&h(c3, 6), &map).unwrap();
+        }
         w.write_to_known_channel(&h(c2, 10), &js(10)).unwrap();
         w.write_to_known_channel(&h(c2, 20), &[0, 1, 0, 0, 0xff, 0xff, 0xff, 0x7f]).unwrap();
         w.finish().unwrap();
-    }
-    let o = run(&["audit", p.to_str().unwrap(), "--json"]);
+        p
+    };
+    let named = |e: &str, file: &str, topic: &str| {
+        let schema = format!("topic {topic}: schema hrc_msgs/msg/VoxelGrid does not parse");
+        assert!(e.contains(file) && e.contains(&schema), "{e}");
+        assert!(e.contains("topic /joint_states: message at 20 ns does not decode"), "{e}");
+    };
+    let o = run(&["audit", bad_schema_log("badschema.mcap", "/rs4/voxels", false).to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    named(&stderr(&o), "badschema.mcap", "/rs4/voxels");
+    assert!(stderr(&o).contains("no /rs4/voxels"), "{}", stderr(&o));
+
+    // A bad schema on the recorded safety topic, beside good maps: the audit runs (exit 3).
+    let o = run(&["audit", bad_schema_log("badsafety.mcap", "/rs4/safety", true).to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    let e = stderr(&o);
-    assert!(
-        e.contains("badschema.mcap") && e.contains("topic /rs4/voxels: schema hrc_msgs/msg/VoxelGrid does not parse"),
-        "{e}"
-    );
-    assert!(e.contains("topic /joint_states: message at 20 ns does not decode"), "{e}");
+    named(&stderr(&o), "badsafety.mcap", "/rs4/safety");
     let v = json(&o);
     assert_eq!(v["joint_states"], 1);
-    assert_eq!(v["frames"], 0);
+    assert_eq!(v["frames"], 1);
     assert_eq!(v["lost_messages"], 1, "the joint state that does not decode");
     let kinds: Vec<(serde_json::Value, serde_json::Value)> =
         v["problems"].as_array().unwrap().iter().map(|p| (p["kind"].clone(), p["lost"].clone())).collect();

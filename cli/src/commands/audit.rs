@@ -46,7 +46,7 @@ pub struct Args {
     #[arg(long, value_name = "X,Y,Z[,R,P,Y]", allow_hyphen_values = true)]
     base: Option<String>,
     /// The watchdog: a map older than this is a stop demand, s.
-    #[arg(long, default_value_t = 0.2, value_parser = non_negative)]
+    #[arg(long, default_value_t = hrc_core::replay::cell::SafetySection::default().max_map_age_s, value_parser = non_negative)]
     max_map_age_s: f64,
     /// Leave occluded cells out of the human side (default: they count, as the paper does).
     #[arg(long)]

@@ -4,7 +4,7 @@ use nalgebra::Isometry3;
 
 use super::ReplayError;
 use super::frames::CellFrame;
-use super::session::{SessionItem, SessionReader};
+use super::session::{SessionError, SessionItem, SessionReader};
 use crate::bag::{Bag, Problem};
 use crate::robot::{DirectedRows, Kinematics, RobotModel};
 use crate::safety::{Capsule, RobotSide, SafetyConfig, SafetyMonitor, StopCause};
@@ -90,7 +90,7 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
     let mut rows = DirectedRows::new(model);
     let mut last_q: Option<Vec<f64>> = None;
     let mut capsules: Vec<Capsule> = Vec::new();
-    let (mut frames, mut joint_states) = (0u64, 0u64);
+    let (mut frames, mut bad_maps, mut joint_states) = (0u64, 0u64, 0u64);
     let mut summary = Summary::default();
     let mut recorded: Option<RecordedSafety> = None;
     let mut prev_row: Option<AuditRow> = None;
@@ -134,7 +134,10 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
                 }
                 r.stop_disagreements += u64::from(stop != ours.stop);
             }
-            SessionItem::BadMap { stamp_ns, reason } => monitor.observe_malformed(stamp_ns, reason),
+            SessionItem::BadMap { stamp_ns, reason } => {
+                bad_maps += 1;
+                monitor.observe_malformed(stamp_ns, reason)
+            }
             SessionItem::Map(grid) => {
                 frames += 1;
                 let state = match config.geometry {
@@ -159,6 +162,10 @@ pub fn audit(bag: &Bag, config: &AuditConfig, mut row: impl FnMut(&AuditRow)) ->
     }
     if let Some(p) = prev_row {
         summary.account(&p, last_dt);
+    }
+    // As a replay refuses it: a log of which no map could be read, naming what was met.
+    if frames + bad_maps == 0 {
+        return Err(SessionError::NoMaps.explained_by(reader.problems().to_vec()).into());
     }
     Ok(AuditSummary {
         map_source,

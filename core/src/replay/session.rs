@@ -103,7 +103,7 @@ const NAMED_PROBLEMS: usize = 10;
 
 impl SessionError {
     /// This lack with the problems that may explain it; itself when there are none.
-    fn explained_by(self, problems: Vec<Problem>) -> SessionError {
+    pub(crate) fn explained_by(self, problems: Vec<Problem>) -> SessionError {
         if problems.is_empty() { self } else { SessionError::Damaged { lacks: Box::new(self), problems } }
     }
 }
