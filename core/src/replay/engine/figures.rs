@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use super::{Engine, Motion, Now, TICK_S, VIOLATION_MPS};
+use super::{ArmStep, Engine, Now, TICK_S, VIOLATION_MPS};
 use crate::replay::record::{Recorder, TickRecord};
 use crate::replay::summary::{EventKind, TimelineRow};
 use crate::safety::SafetyState;
@@ -18,9 +18,9 @@ impl Engine<'_> {
         recorder: &mut dyn Recorder,
         now: Now,
         state: &SafetyState,
-        motion: &Motion,
+        step: &ArmStep,
     ) {
-        let report = motion.report.as_ref();
+        let report = step.report.as_ref();
         let v_rh = self.speed_towards_human_mps(state, report.is_some());
         let has_human = state.v_max_mps.is_finite();
         let margin = has_human.then_some(state.v_max_mps - v_rh);
@@ -35,8 +35,8 @@ impl Engine<'_> {
             v.worst_mps = v.worst_mps.min(state.v_max_mps - v_rh);
             v.outside_give_ups += u64::from(!relaxed);
         }
-        let alpha = motion.alpha;
-        let motion_left = motion.moving && !report.is_some_and(|r| r.done);
+        let alpha = step.alpha;
+        let motion_left = step.moving && !report.is_some_and(|r| r.done);
         let held = motion_left && alpha <= 0.0;
         if motion_left {
             if held {

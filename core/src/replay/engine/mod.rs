@@ -149,7 +149,7 @@ struct Latencies {
 }
 
 /// What the scaler and the arm did in one tick (stages 6 and 7), for the figures.
-struct Motion {
+struct ArmStep {
     /// A robot task was moving along a path this tick.
     moving: bool,
     /// The scaler's tick, when it ran.
@@ -183,6 +183,39 @@ pub fn run(
 /// and the recorder: [`Engine::new`], then [`Engine::tick`] until it says
 /// [`Tick::Done`], then [`Engine::finish`]. Each tick runs the stages in the order of the
 /// module's documentation, one method each.
+///
+/// A session's log replayed tick by tick, looked at once per simulated second:
+///
+/// ```
+/// use hrc_core::replay::session::SessionReader;
+/// use hrc_core::replay::{
+///     AfterLog, Engine, LoadedSession, LoggedWorld, NullRecorder, ReplayConfig, ReplayInputs, SessionFiles, Tick,
+///     logged_task_events,
+/// };
+///
+/// let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/sessions/demo");
+/// let session = LoadedSession::load(SessionFiles::resolve(&demo, None, None, None)?, &[])?;
+/// let (logged, _) = logged_task_events(&session.bag);
+/// let reader = SessionReader::new(&session.bag, None, 1_000_000)?;
+/// let mut world = LoggedWorld::new(reader, AfterLog::Stop).expect("the demo has maps");
+/// let inputs = ReplayInputs {
+///     cell: &session.cell,
+///     job: &session.job,
+///     events: &session.events,
+///     logged: &logged,
+///     bag_name: "session.mcap",
+/// };
+/// let mut engine = Engine::new(&world, inputs, &ReplayConfig::default())?;
+/// let mut seconds = 0;
+/// while engine.tick(&mut world, &mut NullRecorder)? == Tick::Continue {
+///     if engine.now_ns() % 1_000_000_000 == 0 {
+///         seconds += 1; // a viewer would draw the cell here
+///     }
+/// }
+/// let output = engine.finish(&world, &mut NullRecorder)?;
+/// assert!(seconds > 10 && output.summary.makespan_s.is_some());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub struct Engine<'a> {
     inputs: ReplayInputs<'a>,
     config: ReplayConfig,
@@ -326,8 +359,8 @@ impl<'a> Engine<'a> {
         self.watch.lap(&mut self.layers.scheduler_s);
         self.robot_step(now);
         self.watch.lap(&mut self.layers.planner_s);
-        let motion = self.scale_and_arm(&state);
-        self.figures_and_record(recorder, now, &state, &motion);
+        let step = self.scale_and_arm(&state);
+        self.figures_and_record(recorder, now, &state, &step);
 
         self.tick += 1;
         let finished = self.dispatcher.is_finished()
@@ -436,7 +469,7 @@ impl<'a> Engine<'a> {
 
     /// Stages 6 and 7: the scaler (Alg. 3) under this tick's bound while a motion runs, then
     /// the arm; where the arm could not follow (a give-up), the path parameter follows the arm.
-    fn scale_and_arm(&mut self, state: &SafetyState) -> Motion {
+    fn scale_and_arm(&mut self, state: &SafetyState) -> ArmStep {
         let moving = self.robot.as_ref().is_some_and(|r| matches!(r.stage, Stage::Moving(_)));
         let input = self.frame.safety_input(state);
         self.q_before.clear();
@@ -459,7 +492,7 @@ impl<'a> Engine<'a> {
             _ => 1.0,
         };
         self.watch.lap(&mut self.layers.arm_s);
-        Motion { moving, report, alpha }
+        ArmStep { moving, report, alpha }
     }
 }
 
