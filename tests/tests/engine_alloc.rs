@@ -9,7 +9,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use hrc_core::replay::{Engine, LoadedSession, NullRecorder, ReplayConfig, ReplayInputs, SessionFiles, Tick};
+use hrc_core::replay::{AfterLog, Engine, LoadedSession, NullRecorder, ReplayConfig, SessionFiles, Tick};
 use hrc_tests::workspace_root;
 
 struct Counting;
@@ -37,28 +37,22 @@ static GLOBAL: Counting = Counting;
 fn a_tick_allocates_only_when_a_map_or_an_event_comes() {
     let dir = workspace_root().join("datasets/sessions/demo");
     let session = LoadedSession::load(SessionFiles::resolve(&dir, None, None, None).unwrap(), &[]).unwrap();
-    let (logged, _) = hrc_core::replay::logged_task_events(&session.bag);
-    let reader = hrc_core::replay::session::SessionReader::new(&session.bag, None, 1_000_000).unwrap();
-    let mut world = hrc_core::replay::LoggedWorld::new(reader, hrc_core::replay::AfterLog::Stop).unwrap();
-    let inputs = ReplayInputs {
-        cell: &session.cell,
-        job: &session.job,
-        events: &session.events,
-        logged: &logged,
-        bag_name: "session.mcap",
-    };
     let config = ReplayConfig { timeline_every: 1_000_000, profile_layers: false, ..ReplayConfig::default() };
-    let mut engine = Engine::new(&world, inputs, &config).unwrap();
-    let mut per_tick = Vec::new();
-    loop {
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        let t = engine.tick(&mut world, &mut NullRecorder).unwrap();
-        per_tick.push(ALLOCATIONS.load(Ordering::Relaxed) - before);
-        if t == Tick::Done {
-            break;
-        }
-    }
-    let out = engine.finish(&world, &mut NullRecorder).unwrap();
+    let ((out, per_tick), _) = session
+        .with_world(AfterLog::Stop, |world, inputs| {
+            let mut engine = Engine::new(&*world, inputs, &config).unwrap();
+            let mut per_tick = Vec::new();
+            loop {
+                let before = ALLOCATIONS.load(Ordering::Relaxed);
+                let t = engine.tick(world, &mut NullRecorder).unwrap();
+                per_tick.push(ALLOCATIONS.load(Ordering::Relaxed) - before);
+                if t == Tick::Done {
+                    break;
+                }
+            }
+            (engine.finish(&*world, &mut NullRecorder).unwrap(), per_tick)
+        })
+        .unwrap();
     let ticks = per_tick.len();
     let allocating = per_tick.iter().filter(|n| **n > 0).count() as u64;
     let (maps, events) = (out.summary.session.maps, out.events.len() as u64);

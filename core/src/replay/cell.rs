@@ -97,12 +97,20 @@ impl Default for SafetySection {
 }
 
 impl SafetySection {
-    /// The first key of a `[safety]` table that is not one of this section's, and the keys it
-    /// has: a misspelt SSM parameter would otherwise be ignored and its default used.
-    pub fn check_keys(table: &toml::Table) -> Result<(), (String, String)> {
+    /// Refuses the first key of the `[safety]` table of `file` that is not one of this
+    /// section's, naming the keys it has: a misspelt SSM parameter would otherwise be ignored
+    /// and its default used.
+    pub fn check_keys(table: &toml::Table, file: &Path) -> Result<(), ReplayError> {
         let known = toml::Table::try_from(SafetySection::default()).unwrap_or_default();
         match table.keys().find(|k| !known.contains_key(*k)) {
-            Some(k) => Err((k.clone(), known.keys().cloned().collect::<Vec<_>>().join(", "))),
+            Some(k) => {
+                let names: Vec<&str> = known.keys().map(String::as_str).collect();
+                Err(input(
+                    file,
+                    format!("safety.{k}"),
+                    format!("unknown key (the keys of [safety] are {})", names.join(", ")),
+                ))
+            }
             None => Ok(()),
         }
     }
@@ -358,9 +366,7 @@ impl Cell {
             set_path(&mut table, &o.key, o.value.clone()).map_err(|m| input(path, &o.key, m))?;
         }
         if let Some(toml::Value::Table(safety)) = table.get("safety") {
-            SafetySection::check_keys(safety).map_err(|(key, known)| {
-                input(path, format!("safety.{key}"), format!("unknown key (the keys of [safety] are {known})"))
-            })?;
+            SafetySection::check_keys(safety, path)?;
         }
         let file: CellToml = toml::Value::Table(table).try_into().map_err(|e| syntax(path, "(schema)", e))?;
         Cell::from_toml(file, path)

@@ -10,7 +10,7 @@ use super::session::SessionReader;
 use super::summary::ReplayOutput;
 use super::world::{AfterLog, LoggedWorld, logged_task_events};
 use super::{ReplayError, SessionError};
-use crate::bag::Bag;
+use crate::bag::{Bag, Problem};
 use crate::schedule::{Events, Job};
 
 /// The files of one session.
@@ -138,7 +138,24 @@ impl LoadedSession {
         after_log: AfterLog,
         recorder: &mut dyn Recorder,
     ) -> Result<ReplayOutput, ReplayError> {
-        let (logged, mut event_problems) = logged_task_events(&self.bag);
+        let (out, mut event_problems) =
+            self.with_world(after_log, |world, inputs| run(world, inputs, config, recorder))?;
+        let mut out = out?;
+        // Damage in the events topic counts like damage anywhere else, once.
+        event_problems.retain(|p| !out.summary.problems.iter().any(|q| q.detail == p.detail));
+        out.summary.problems.extend(event_problems.iter().map(Into::into));
+        Ok(out)
+    }
+
+    /// The log as the world of a replay, and what the engine runs on besides it, handed to
+    /// `f` (to [`run`], or to an [`Engine`](super::Engine) stepped by the caller); beside
+    /// `f`'s result, the problems met reading the log's task events.
+    pub fn with_world<T>(
+        &self,
+        after_log: AfterLog,
+        f: impl FnOnce(&mut LoggedWorld<'_>, ReplayInputs<'_>) -> T,
+    ) -> Result<(T, Vec<Problem>), ReplayError> {
+        let (logged, event_problems) = logged_task_events(&self.bag);
         let reader = SessionReader::new(&self.bag, None, 1_000_000)?;
         let mut world = LoggedWorld::new(reader, after_log).ok_or(SessionError::NoMaps)?;
         let bag_name = self.files.bag.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -149,11 +166,7 @@ impl LoadedSession {
             logged: &logged,
             bag_name: &bag_name,
         };
-        let mut out = run(&mut world, inputs, config, recorder)?;
-        // Damage in the events topic counts like damage anywhere else, once.
-        event_problems.retain(|p| !out.summary.problems.iter().any(|q| q.detail == p.detail));
-        out.summary.problems.extend(event_problems.iter().map(Into::into));
-        Ok(out)
+        Ok((f(&mut world, inputs), event_problems))
     }
 }
 

@@ -112,14 +112,14 @@ pub(super) fn solve(
             return Err(ScheduleError::Unavailable(other.name().into(), have.join(", ")));
         }
     };
-    result.map_err(|e| match e {
-        ResolutionError::Infeasible => ScheduleError::Infeasible(
+    result.map_err(|e| match (e, limit_s) {
+        (ResolutionError::Infeasible, _) => ScheduleError::Infeasible(
             "the MILP is infeasible (check quality_bounds against the tasks only the human can do)".into(),
         ),
-        ResolutionError::Other(reason) if limit_s.is_some() && ran_out_of_time(backend, reason) => {
-            ScheduleError::TimeLimit { solver: backend.name(), limit_s: limit_s.unwrap_or_default() }
+        (ResolutionError::Other(reason), Some(limit_s)) if ran_out_of_time(backend, reason) => {
+            ScheduleError::TimeLimit { solver: backend.name(), limit_s }
         }
-        source => ScheduleError::Numerical { solver: backend.name(), source },
+        (source, _) => ScheduleError::Numerical { solver: backend.name(), source },
     })
 }
 

@@ -187,33 +187,22 @@ pub fn run(
 /// A session's log replayed tick by tick, looked at once per simulated second:
 ///
 /// ```
-/// use hrc_core::replay::session::SessionReader;
-/// use hrc_core::replay::{
-///     AfterLog, Engine, LoadedSession, LoggedWorld, NullRecorder, ReplayConfig, ReplayInputs, SessionFiles, Tick,
-///     logged_task_events,
-/// };
+/// use hrc_core::replay::{AfterLog, Engine, LoadedSession, NullRecorder, ReplayConfig, SessionFiles, Tick};
 ///
 /// let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/sessions/demo");
 /// let session = LoadedSession::load(SessionFiles::resolve(&demo, None, None, None)?, &[])?;
-/// let (logged, _) = logged_task_events(&session.bag);
-/// let reader = SessionReader::new(&session.bag, None, 1_000_000)?;
-/// let mut world = LoggedWorld::new(reader, AfterLog::Stop).expect("the demo has maps");
-/// let inputs = ReplayInputs {
-///     cell: &session.cell,
-///     job: &session.job,
-///     events: &session.events,
-///     logged: &logged,
-///     bag_name: "session.mcap",
-/// };
-/// let mut engine = Engine::new(&world, inputs, &ReplayConfig::default())?;
-/// let mut seconds = 0;
-/// while engine.tick(&mut world, &mut NullRecorder)? == Tick::Continue {
-///     if engine.now_ns() % 1_000_000_000 == 0 {
-///         seconds += 1; // a viewer would draw the cell here
+/// let (output, _) = session.with_world(AfterLog::Stop, |world, inputs| {
+///     let mut engine = Engine::new(&*world, inputs, &ReplayConfig::default())?;
+///     let mut seconds = 0;
+///     while engine.tick(world, &mut NullRecorder)? == Tick::Continue {
+///         if engine.now_ns() % 1_000_000_000 == 0 {
+///             seconds += 1; // a viewer would draw the cell here
+///         }
 ///     }
-/// }
-/// let output = engine.finish(&world, &mut NullRecorder)?;
-/// assert!(seconds > 10 && output.summary.makespan_s.is_some());
+///     assert!(seconds > 10);
+///     engine.finish(&*world, &mut NullRecorder)
+/// })?;
+/// assert!(output?.summary.makespan_s.is_some());
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub struct Engine<'a> {
@@ -524,8 +513,7 @@ mod tests {
 
     use super::*;
     use crate::replay::record::NullRecorder;
-    use crate::replay::session::SessionReader;
-    use crate::replay::world::{AfterLog, LoggedWorld, logged_task_events};
+    use crate::replay::world::{AfterLog, LoggedWorld};
     use crate::replay::{LoadedSession, SessionFiles};
 
     fn demo() -> LoadedSession {
@@ -535,18 +523,7 @@ mod tests {
 
     /// The demo's world and inputs, handed to `f`.
     fn with_demo<T>(f: impl FnOnce(&mut LoggedWorld<'_>, ReplayInputs<'_>) -> T) -> T {
-        let session = demo();
-        let (logged, _) = logged_task_events(&session.bag);
-        let reader = SessionReader::new(&session.bag, None, 1_000_000).unwrap();
-        let mut world = LoggedWorld::new(reader, AfterLog::Stop).unwrap();
-        let inputs = ReplayInputs {
-            cell: &session.cell,
-            job: &session.job,
-            events: &session.events,
-            logged: &logged,
-            bag_name: "session.mcap",
-        };
-        f(&mut world, inputs)
+        demo().with_world(AfterLog::Stop, f).unwrap().0
     }
 
     /// A caller that steps the engine itself, and looks at it between ticks, gets the run of
